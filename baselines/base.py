@@ -1,0 +1,96 @@
+"""What every controller sees and returns.
+
+Controllers take a typed :class:`ControlState` (measured) and a
+:class:`~ortho_gym.reference.task.ReferencePoint` (desired) and return joint torques (N·m).
+They never touch PyBullet or Gymnasium, so they can be tested against the model alone. They
+run at every physics tick with zero-order hold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ortho_gym.reference.task import ReferencePoint
+from ortho_gym.surfaces.base import Surface
+from ortho_gym.type_aliases import JointVector
+
+
+@dataclass(frozen=True)
+class ControlState:
+    """Measured state at one tick.
+
+    tick: index k of the tick (t = k·Δt since the start of the episode).
+    q, dq: joint positions (rad) and velocities (rad/s).
+    force: measured normal contact force f (N, ≥ 0 in contact).
+    impulse: F = ∫₀ᵗ f dτ (N·s), eq. (8), integrated by the environment.
+    """
+
+    tick: int
+    time: float
+    q: JointVector
+    dq: JointVector
+    force: float
+    impulse: float
+
+
+@dataclass(frozen=True)
+class ControllerContext:
+    """What a controller is told about the world when it is made.
+
+    model: the *nominal* :class:`~ortho_gym.robot.model.RobotModel` (it may differ from the
+        plant when the environment perturbs payload or inertias).
+    surface: the nominal workpiece surface (the tip-centre surface is its offset by the tip
+        radius; see :attr:`tip_surface`).
+    time_step: tick length Δt (s).
+    n_ticks: number of ticks of one episode (the learning controller's memory length).
+    tip_friction: the viscous tip-friction coefficient ξ (N·s/m) the controller is told.
+    task_id: identity of the task (used by controllers that store memories).
+    """
+
+    model: object
+    surface: Surface
+    time_step: float
+    n_ticks: int
+    tip_friction: float = 0.0
+    task_id: str = ""
+
+    @property
+    def tip_surface(self) -> Surface:
+        """φ_r = φ − r: the surface on which the tip centre moves."""
+        return self.surface.offset(float(self.model.tool_radius))  # type: ignore[attr-defined]
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A torque controller run at every physics tick."""
+
+    name: str
+
+    def reset(self) -> None:
+        """Start of an episode (a trial, for the learning controller)."""
+        ...
+
+    def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
+        """Joint torques u (N·m), shape (n,)."""
+        ...
+
+    def end_episode(self) -> None:
+        """End of an episode; learning controllers update their memories here."""
+        ...
+
+    def diagnostics(self) -> dict[str, float]:
+        """Scalars of the last :meth:`compute` (e.g. Lyapunov function V, ‖s‖)."""
+        ...
+
+
+def check_finite_gain(name: str, value: float, *, positive: bool = False) -> None:
+    """ValueError naming the gain when it is not finite (or not > 0 / ≥ 0)."""
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if positive and not value > 0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    if not positive and value < 0:
+        raise ValueError(f"{name} must be ≥ 0, got {value!r}")

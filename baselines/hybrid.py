@@ -1,0 +1,123 @@
+"""The modified hybrid computed-torque controller, eq. (16), with inertia-shaped damping.
+
+Control law (eq. 16, with the analytic q̈_r of :mod:`ortho_gym.constraint`)::
+
+    u = H(q) q̈_r + {B₀ + C(q, q̇) + ξ J_xᵀJ_x} q̇_r + g(q) − J_φᵀ (f_d − γ ΔF) − λ H(q) s
+
+C is the Christoffel-form Coriolis matrix (C = ½Ḣ + S), B₀ the joint damping of the model and
+ξ the viscous tip-friction coefficient the controller is told (N·s/m). Forces are joint-space
+forces f_φ = ν(q) f_tip (see :mod:`ortho_gym.baselines.orthogonal`). Substituted into the
+dynamics, eq. (1), it gives the closed loop (eq. 17 plus the extension)::
+
+    H ṡ + {B₀ + C + ξ J_xᵀJ_x + λ H} s = J_φᵀ (Δf + γ ΔF)
+
+and along it the Lyapunov function of eq. (19), V = ½ (sᵀH s + β ΔF²), obeys (eq. 18)::
+
+    dV/dt = −sᵀ(B₀ + ξ J_xᵀJ_x) s − λ sᵀH s − β γ ΔF²  ≤  −c V,   c ≥ 2 min(λ, γ)
+
+**Extension.** λ = 0 is the paper exactly; its only damping of s is then B₀, so its rate c is
+about λ_min(B₀)/λ_max(H) — seconds on a real arm. The term −λ H s keeps eq. (18)'s argument
+(it adds −λ sᵀH s) and, being shaped by H, has the same effective gain λ·Δt on every joint, so
+it is stable at 1 kHz even on the iiwa's wrist (H₇₇ ≈ 1e-3 kg·m²), where a diagonal gain K s
+with K·Δt/H₇₇ ≥ 2 is not. Default λ = 20 1/s: c ≈ 40 1/s (V falls e-fold in 25 ms), and
+λ·Δt = 0.02 at 1 kHz, far from the discrete stability limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ortho_gym.constraint import Gains
+from ortho_gym.reference.task import ReferencePoint
+from ortho_gym.type_aliases import JointVector
+
+from .base import ControllerContext, ControlState, check_finite_gain
+from .orthogonal import OrthogonalTerms
+
+
+@dataclass(frozen=True)
+class HybridConfig:
+    """Gains of the modified hybrid computed-torque controller.
+
+    alpha: α (1/s) of the nominal reference, eq. (9).
+    beta: β (rad/(N·s²)) of the nominal reference, eq. (9).
+    gamma: γ (1/s), impulse-error gain of the force term, eq. (16).
+    damping: λ (1/s) of the inertia-shaped damping −λ H s (0 = the paper exactly).
+    compensate_friction: use the tip-friction coefficient ξ of the context in eq. (16).
+    """
+
+    alpha: float = 20.0
+    beta: float = 0.01
+    gamma: float = 20.0
+    damping: float = 20.0
+    compensate_friction: bool = True
+
+    def __post_init__(self) -> None:
+        check_finite_gain("alpha", self.alpha, positive=True)
+        check_finite_gain("beta", self.beta)
+        check_finite_gain("gamma", self.gamma, positive=True)
+        check_finite_gain("damping", self.damping)
+
+    @property
+    def gains(self) -> Gains:
+        return Gains(alpha=self.alpha, beta=self.beta)
+
+    @property
+    def design_rate(self) -> float:
+        """The guaranteed decay rate c ≥ 2 min(λ, γ) of V (1/s), ignoring B₀ and ξ."""
+        return 2.0 * min(self.damping, self.gamma) if self.damping > 0 else 0.0
+
+
+class HybridController:
+    """Eq. (16): the modified hybrid computed-torque method (exact model)."""
+
+    name = "hybrid"
+
+    def __init__(self, context: ControllerContext, config: HybridConfig | None = None) -> None:
+        self.context = context
+        self.config = config or HybridConfig()
+        self._model = context.model
+        self._terms = OrthogonalTerms(
+            context.model, context.tip_surface, context.time_step, self.config.gains
+        )
+        self._xi = context.tip_friction if self.config.compensate_friction else 0.0
+        self._diagnostics: dict[str, float] = {}
+
+    def reset(self) -> None:
+        self._terms.reset()
+        self._diagnostics = {}
+
+    def end_episode(self) -> None:
+        return None
+
+    def diagnostics(self) -> dict[str, float]:
+        return dict(self._diagnostics)
+
+    def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
+        cfg = self.config
+        dec, kin = self._terms.evaluate(state, reference)
+        dyn = self._model.dynamics(state.q, state.dq)  # type: ignore[attr-defined]
+        h = dyn.mass_matrix
+        dq_r = dec.nominal_velocity
+        damping = self._model.damping  # type: ignore[attr-defined]
+        u = (
+            h @ dec.nominal_acceleration
+            + dyn.coriolis_matrix @ dq_r
+            + damping * dq_r
+            + dyn.gravity
+            - dec.normal * (reference.joint_force - cfg.gamma * dec.delta_impulse)
+            - cfg.damping * (h @ dec.residual)
+        )
+        if self._xi:
+            jac = kin.jacobian
+            u = u + self._xi * (jac.T @ (jac @ dq_r))
+        s = dec.residual
+        self._diagnostics = {
+            "lyapunov": 0.5 * float(s @ h @ s + cfg.beta * dec.delta_impulse**2),
+            "residual_norm": float(np.linalg.norm(s)),
+            "tangent_residual_norm": float(np.linalg.norm(dec.residual_tangent)),
+            "delta_impulse": dec.delta_impulse,
+        }
+        return u

@@ -1,0 +1,555 @@
+"""The contact-task environment: an arm presses its tool tip on a surface while tracing a path."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ortho_gym.baselines import ControllerContext, ControlState, make_controller
+from ortho_gym.baselines.registry import controller_entry
+from ortho_gym.reference.task import Reference, build_reference
+from ortho_gym.robot.model import RobotModel
+from ortho_gym.sim.config import Perturbations, WorldConfig
+from ortho_gym.sim.world import World
+from ortho_gym.surfaces.base import Pose
+
+from .metrics import EpisodeAccumulator, split_error
+from .tasks import Placement, TaskChoice, resolve_task
+
+#: Scale of the force terms of the observation (N).
+FORCE_SCALE = 10.0
+#: Largest magnitude of any observation entry (keeps observations finite).
+OBS_CLIP = 1e4
+#: Force below which the tip counts as out of contact (N).
+CONTACT_THRESHOLD = 1e-3
+
+
+def _check(name: str, value: float, ok: bool, expected: str) -> None:
+    if not ok:
+        raise ValueError(f"{name} must be {expected}, got {value!r}")
+
+
+class ContactEnv(gym.Env):
+    r"""An arm presses a spherical tool tip onto a smooth surface and traces a path on it.
+
+    A robot arm simulated in PyBullet (1 kHz by default) must move its tool tip along a path on
+    a workpiece surface (a dome, a pipe, a plate, a freeform panel, a board) while pressing
+    with a prescribed normal force f_d(t). An analytic *base controller* — by default the
+    modified hybrid computed-torque controller of the orthogonalization principle (eq. 16 of
+    Arimoto et al.) — runs at every physics tick; the agent adds a residual torque on top of it,
+    held over each policy step (50 Hz by default). The zero action is exactly the base
+    controller.
+
+    ## Action space
+
+    ``Box(-1, 1, (n,), float32)``, n = number of arm joints. Action a gives the residual torque
+    τ_res = a ⊙ τ_scale (N·m) added to the base controller's torque at every tick of the
+    policy step. A number ``action_scale`` = F (N, default 20) sets τ_scale,j = F·max(‖∂x/∂q_j‖,
+    0.05 m) at the home posture: the torque a tip force F exerts at joint j through its moment
+    arm, so that every joint, the light wrist included, gets authority of the same physical
+    size. A sequence of n values sets τ_scale in N·m directly. With ``controller="none"`` the
+    action is the whole torque and τ_scale is the effort limit.
+
+    ## Observation space
+
+    A flat ``float32`` vector of length 6n + 10 (entries clipped to ±1e4):
+
+    ==========  ========  ====================================================  ========
+    index       size      observation                                           unit
+    ==========  ========  ====================================================  ========
+    0           n         joint positions q                                     rad
+    n           n         joint velocities q̇                                    rad/s
+    2n          n         desired joint positions q_d                           rad
+    3n          n         desired joint velocities q̇_d                          rad/s
+    4n          n         Δq = q − q_d, times 100                               crad
+    5n          n         Δq̇ = q̇ − q̇_d, times 10                               0.1 rad/s
+    6n          3         tip-centre error x − x_d (world frame)                mm
+    6n+3        1         measured normal force f / 10 N                        —
+    6n+4        1         desired force f_d / 10 N                              —
+    6n+5        1         force error Δf = f − f_d, / 10 N                      —
+    6n+6        1         impulse error ΔF = ∫(f − f_d)dt, / 1 N·s              —
+    6n+7        1         phase t / T                                           —
+    6n+8        1         pen signal (1 working, 0 on a connecting move)        —
+    6n+9        1         in contact (1 or 0)                                   —
+    ==========  ========  ====================================================  ========
+
+    ## Rewards
+
+    Per policy step, the reward is minus the mean over its physics ticks of the cost
+
+    c = min(w_t (e_t / 1 mm)² + w_f (Δf / 1 N)², c_max) + w_a ‖a‖² / n
+
+    with e_t the tangential tracking error (the part of x − x_d in the tangent plane at the
+    desired point), Δf the force error, ``reward_weights = (w_t, w_f, w_a) = (1, 1, 0.01)`` and
+    c_max = ``cost_cap`` = 10. Each term is in ``info`` as ``cost_tangential``,
+    ``cost_force``, ``cost_action``. When the episode terminates on a failure the last reward
+    also carries c_max for every policy step left, so failing early never pays.
+
+    ## Starting state
+
+    The arm starts at rest at q_d(0) — the tip on the surface at the start of the path, with no
+    force (f_d rises smoothly from 0). With ``randomize=True`` a tangential joint offset
+    Q(q_d(0))·ε, ε ~ N(0, initial_joint_noise² I) (rad), is added and the tip is put back on the
+    surface; all randomness comes from ``np_random`` (``reset(seed=...)``).
+
+    ## Episode end
+
+    Truncation when the task's time is over (``duration`` seconds). Termination, with
+    ``info["metrics"]["failure"]`` set, on: contact lost for longer than ``contact_loss_time``
+    (``"contact_lost"``), a force above ``max_force`` (``"force_limit"``), a joint outside its
+    limits (``"joint_limit"``), a tangential error above ``max_tracking_error``
+    (``"tracking_lost"``), or a non-finite state or torque (``"unstable"``). The episode's
+    figures are in ``info["metrics"]`` on its last step (keys in
+    :data:`ortho_gym.envs.metrics.METRIC_KEYS`), taken over every physics tick after
+    ``settle_time``.
+
+    ## Info
+
+    Every step: ``tangential_error_mm``, ``normal_offset_mm``, ``force_N``, ``force_error_N``,
+    ``in_contact``, the cost terms, ``time``, ``trial`` (episodes since the learning memory
+    was last cleared) and the base controller's diagnostics (for example ``lyapunov``, V of
+    eq. 19). ``reset(options={"reset_learning": True})`` clears the memory of a learning
+    controller.
+
+    ## Arguments
+
+    robot, surface, path, force: a name or an object (``RobotSpec``, ``Surface``, ``Path2D``,
+        force profile or a number of newtons for a constant force). Named surfaces are placed
+        in the robot's workspace by :func:`ortho_gym.envs.tasks.resolve_task`.
+    controller: base controller name (:func:`ortho_gym.baselines.controller_names`);
+        ``controller_params`` overrides its config fields.
+    duration: task length (s); ``surface_pose``: pose of a named surface, or ``placement``
+        (:class:`~ortho_gym.envs.tasks.Placement`): its orientation and offset relative to
+        the tool tip at the robot's home posture (the default puts the chart origin under the
+        home tip, normal up).
+    time_step: physics tick (s); ``policy_rate``: policy steps per second.
+    settle_time: seconds excluded from the metrics at the start.
+    randomize, initial_joint_noise: per-episode initial offset.
+    action_scale, reward_weights, cost_cap: see above.
+    max_force (N, default max(50, 5·max f_d)), contact_loss_time (s), max_tracking_error (m).
+    contact_stiffness (N/m), contact_damping (N·s/m), lateral_friction (Coulomb μ),
+    tip_friction (viscous ξ, N·s/m, known to the controllers), and the plant perturbations the
+    controllers are not told: payload_mass (kg), inertia_scale, surface_offset (m),
+    surface_tilt (rad, rad), force_noise_std (N), force_bias (N), torque_limit (N·m),
+    actuation_delay (ticks).
+    render_mode: ``None``, ``"rgb_array"`` or ``"human"`` (PyBullet GUI).
+
+    ## Version history
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}  # noqa: RUF012
+
+    def __init__(
+        self,
+        robot: TaskChoice = "iiwa7",
+        surface: TaskChoice = "sphere",
+        path: TaskChoice | None = None,
+        force: TaskChoice = 10.0,
+        controller: str = "hybrid",
+        controller_params: Mapping[str, Any] | None = None,
+        duration: float | None = None,
+        surface_pose: Pose | None = None,
+        placement: Placement | None = None,
+        time_step: float = 1e-3,
+        policy_rate: float = 50.0,
+        settle_time: float = 0.5,
+        randomize: bool = True,
+        initial_joint_noise: float = 0.005,
+        action_scale: float | Sequence[float] = 20.0,
+        reward_weights: tuple[float, float, float] = (1.0, 1.0, 0.01),
+        cost_cap: float = 10.0,
+        max_force: float | None = None,
+        contact_loss_time: float = 0.05,
+        max_tracking_error: float = 0.05,
+        contact_stiffness: float = 1e5,
+        contact_damping: float | None = None,
+        lateral_friction: float = 0.0,
+        tip_friction: float = 0.0,
+        payload_mass: float = 0.0,
+        inertia_scale: float = 1.0,
+        surface_offset: float = 0.0,
+        surface_tilt: tuple[float, float] = (0.0, 0.0),
+        force_noise_std: float = 0.0,
+        force_bias: float = 0.0,
+        torque_limit: float | Sequence[float] | None = None,
+        actuation_delay: int = 0,
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode {render_mode!r} is not supported; valid: None, "
+                + ", ".join(repr(m) for m in self.metadata["render_modes"])
+            )
+        controller_entry(controller)  # fail fast on an unknown name, before any heavy work
+        _check("policy_rate", policy_rate, np.isfinite(policy_rate) and policy_rate > 0, "> 0")
+        _check("settle_time", settle_time, np.isfinite(settle_time) and settle_time >= 0, "≥ 0")
+        _check(
+            "initial_joint_noise",
+            initial_joint_noise,
+            np.isfinite(initial_joint_noise) and initial_joint_noise >= 0,
+            "≥ 0",
+        )
+        _check("cost_cap", cost_cap, np.isfinite(cost_cap) and cost_cap > 0, "> 0")
+        _check(
+            "contact_loss_time",
+            contact_loss_time,
+            np.isfinite(contact_loss_time) and contact_loss_time >= 0,
+            "≥ 0",
+        )
+        _check(
+            "max_tracking_error",
+            max_tracking_error,
+            np.isfinite(max_tracking_error) and max_tracking_error > 0,
+            "> 0 (m)",
+        )
+        weights = tuple(float(w) for w in reward_weights)
+        _check(
+            "reward_weights",
+            reward_weights,
+            len(weights) == 3 and all(np.isfinite(w) and w >= 0 for w in weights),
+            "three finite weights ≥ 0 (tangential, force, action)",
+        )
+        self.render_mode = render_mode
+        task = resolve_task(
+            robot,
+            surface,
+            path,
+            force,
+            duration,
+            surface_pose,
+            time_step,
+            placement,
+        )
+        self.task = task
+        self.model = RobotModel(task.robot)
+        self.reference: Reference = build_reference(task, self.model)
+        n = self.model.n
+        self.n_joints = n
+        self._dt = task.time_step
+        self._ticks_per_step = max(1, round(1.0 / (policy_rate * self._dt)))
+        self._last_tick = self.reference.n_ticks - 1
+        self._settle_ticks = round(settle_time / self._dt)
+        self._randomize = bool(randomize)
+        self._noise = float(initial_joint_noise)
+        self._weights = weights
+        self._cost_cap = float(cost_cap)
+        peak = float(np.max(self.reference.force))
+        self._max_force = float(max_force) if max_force is not None else max(50.0, 5.0 * peak)
+        _check("max_force", self._max_force, self._max_force > peak, f"> max f_d = {peak:.3g} N")
+        self._contact_loss_ticks = round(contact_loss_time / self._dt)
+        self._max_tracking_error = float(max_tracking_error)
+
+        self._action_scale = _action_scale(self.model, action_scale, controller == "none")
+
+        config = WorldConfig(
+            time_step=self._dt,
+            contact_stiffness=contact_stiffness,
+            **({} if contact_damping is None else {"contact_damping": contact_damping}),
+            lateral_friction=lateral_friction,
+        )
+        perturbations = Perturbations(
+            payload_mass=payload_mass,
+            inertia_scale=inertia_scale,
+            surface_offset=surface_offset,
+            surface_tilt=tuple(surface_tilt),
+            viscous_tip_friction=tip_friction,
+            force_noise_std=force_noise_std,
+            force_bias=force_bias,
+            torque_limit=None if torque_limit is None else _torque_limits(torque_limit, n),
+            actuation_delay=actuation_delay,
+        )
+        self.controller_name = controller
+        self.controller = make_controller(
+            controller,
+            ControllerContext(
+                model=self.model,
+                surface=task.surface,
+                time_step=self._dt,
+                n_ticks=self.reference.n_ticks,
+                tip_friction=float(tip_friction),
+                task_id=repr(task),
+            ),
+            controller_params,
+        )
+        self.world = World(
+            task.robot, task.surface, config, perturbations, render_mode=render_mode
+        )
+        self._tip_surface = task.surface.offset(self.model.tool_radius)
+
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
+        self.observation_space = spaces.Box(
+            -np.inf, np.inf, shape=(6 * n + 10,), dtype=np.float32
+        )
+        self._trial = 0
+        self._episode_started = False
+        self._tick = 0
+        self._q = np.zeros(n)
+        self._dq = np.zeros(n)
+        self._force = 0.0
+        self._impulse = 0.0
+        self._in_contact = False
+        self._last_torque = np.zeros(n)
+        self._acc = EpisodeAccumulator(self._settle_ticks, self._dt)
+        self._no_contact_ticks = 0
+        self._done = False
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"reset_learning"})
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; valid: ['reset_learning']")
+        if self._episode_started and not self._done:
+            self.controller.end_episode()
+        if options.get("reset_learning"):
+            reset_learning = getattr(self.controller, "reset_learning", None)
+            if reset_learning is not None:
+                reset_learning()
+            self._trial = 0
+        elif self._episode_started:
+            self._trial += 1
+        self._episode_started = True
+        q0 = self.reference.q[0].copy()
+        if self._randomize and self._noise > 0:
+            q0 = self._initial_offset(q0)
+        self.world.reset(q0, np.zeros(self.n_joints))
+        self.controller.reset()
+        self._tick = 0
+        self._q, self._dq = self.world.joint_state()
+        contact = self.world.contact()
+        self._in_contact = bool(contact.in_contact)
+        self._force = self.world.measured_force(self.np_random)
+        self._impulse = 0.0
+        self._acc = EpisodeAccumulator(self._settle_ticks, self._dt)
+        self._no_contact_ticks = 0
+        self._done = False
+        self._last_torque = np.zeros(self.n_joints)
+        return self._observation(), self._step_info(0.0, 0.0, (0.0, 0.0, 0.0))
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if not self._episode_started:
+            raise RuntimeError("call reset() before step()")
+        if self._done:
+            raise RuntimeError("the episode is over; call reset()")
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != (self.n_joints,):
+            raise ValueError(f"action must have shape ({self.n_joints},), got {a.shape}")
+        a = np.clip(np.nan_to_num(a, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+        residual = a * self._action_scale
+        w_t, w_f, w_a = self._weights
+        action_cost = w_a * float(a @ a) / self.n_joints
+        failure: str | None = None
+        sum_t = sum_f = 0.0
+        ticks = 0
+        tangential = normal_offset = 0.0
+        while ticks < self._ticks_per_step and self._tick < self._last_tick:
+            state = ControlState(
+                tick=self._tick,
+                time=self._tick * self._dt,
+                q=self._q,
+                dq=self._dq,
+                force=self._force,
+                impulse=self._impulse,
+            )
+            try:
+                base = self.controller.compute(state, self.reference.point(self._tick))
+            except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+                base = np.full(self.n_joints, np.nan)
+            torque = base + residual
+            if not np.all(np.isfinite(torque)):
+                failure = "unstable"
+                break
+            self.world.step(torque)
+            self._last_torque = torque
+            self._tick += 1
+            ticks += 1
+            q, dq = self.world.joint_state()
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+                failure = "unstable"
+                break
+            self._q, self._dq = q, dq
+            contact = self.world.contact()
+            force = self.world.measured_force(self.np_random)
+            self._impulse += 0.5 * (self._force + force) * self._dt
+            self._force = force
+            self._in_contact = bool(contact.in_contact) and contact.force > CONTACT_THRESHOLD
+            ref = self.reference.point(self._tick)
+            x = self.model.tip_position(q)
+            tangential, normal_offset = split_error(x, ref.position, ref.normal)
+            force_error = contact.force - ref.force
+            self._acc.add_tick(
+                tangential,
+                normal_offset,
+                contact.force,
+                force_error,
+                self._in_contact,
+                float(torque @ torque),
+            )
+            c_t = w_t * (tangential * 1e3) ** 2
+            c_f = w_f * force_error**2
+            scale = min(1.0, self._cost_cap / (c_t + c_f)) if c_t + c_f > 0 else 1.0
+            sum_t += c_t * scale
+            sum_f += c_f * scale
+            failure = self._check_failure(q, contact.force, tangential)
+            if failure is not None:
+                break
+        ticks = max(ticks, 1)
+        costs = (sum_t / ticks, sum_f / ticks, action_cost)
+        cost = sum(costs)
+        terminated = failure is not None
+        truncated = not terminated and self._tick >= self._last_tick
+        if terminated:
+            remaining = math.ceil((self._last_tick - self._tick) / self._ticks_per_step)
+            cost += self._cost_cap * remaining
+        self._acc.cost += cost
+        info = self._step_info(tangential, normal_offset, costs)
+        if terminated or truncated:
+            self._done = True
+            self.controller.end_episode()
+            info["metrics"] = self._acc.metrics(failure)
+        return self._observation(), -float(cost), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode == "rgb_array":
+            return self.world.render()
+        return None
+
+    def close(self) -> None:
+        world = getattr(self, "world", None)
+        if world is not None:
+            world.close()
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def trial(self) -> int:
+        """Episodes since the learning memory was last cleared (0 for the first)."""
+        return self._trial
+
+    @property
+    def last_torque(self) -> np.ndarray:
+        """The torque (N·m) applied at the last physics tick (base + residual)."""
+        return self._last_torque.copy()
+
+    def _initial_offset(self, q0: np.ndarray) -> np.ndarray:
+        """q_d(0) + Q ε, then moved along J_φᵀ until the tip is back on the surface."""
+        from ortho_gym.constraint import normal_row, tangent_projector
+
+        jac = self.model.tip_jacobian(q0)
+        normal, _ = normal_row(self._tip_surface.grad(self.model.tip_position(q0)), jac)
+        eps = self.np_random.normal(0.0, self._noise, size=self.n_joints)
+        q = q0 + tangent_projector(normal) @ eps
+        for _ in range(20):
+            x = self.model.tip_position(q)
+            phi = self._tip_surface.phi(x)
+            if abs(phi) < 1e-10:
+                break
+            a = self.model.tip_jacobian(q).T @ self._tip_surface.grad(x)
+            q = q - a * (phi / float(a @ a))
+        return np.clip(q, self.model.lower, self.model.upper)
+
+    def _check_failure(self, q: np.ndarray, force: float, tangential: float) -> str | None:
+        if force > self._max_force:
+            return "force_limit"
+        if np.any(q < self.model.lower) or np.any(q > self.model.upper):
+            return "joint_limit"
+        if tangential > self._max_tracking_error:
+            return "tracking_lost"
+        if self._in_contact:
+            self._no_contact_ticks = 0
+        elif self.reference.force[self._tick] > CONTACT_THRESHOLD:
+            self._no_contact_ticks += 1
+            if self._no_contact_ticks > self._contact_loss_ticks:
+                return "contact_lost"
+        return None
+
+    def _observation(self) -> np.ndarray:
+        ref = self.reference.point(self._tick)
+        x = self.model.tip_position(self._q)
+        dq_err = self._dq - ref.dq
+        obs = np.concatenate(
+            [
+                self._q,
+                self._dq,
+                ref.q,
+                ref.dq,
+                100.0 * (self._q - ref.q),
+                10.0 * dq_err,
+                1e3 * (x - ref.position),
+                [
+                    self._force / FORCE_SCALE,
+                    ref.force / FORCE_SCALE,
+                    (self._force - ref.force) / FORCE_SCALE,
+                    self._impulse - ref.impulse,
+                    self._tick / max(self._last_tick, 1),
+                    ref.pen,
+                    float(self._in_contact),
+                ],
+            ]
+        )
+        obs = np.nan_to_num(obs, nan=0.0, posinf=OBS_CLIP, neginf=-OBS_CLIP)
+        return np.clip(obs, -OBS_CLIP, OBS_CLIP).astype(np.float32)
+
+    def _step_info(
+        self, tangential: float, normal_offset: float, costs: tuple[float, float, float]
+    ) -> dict[str, Any]:
+        ref_force = float(self.reference.force[min(self._tick, self._last_tick)])
+        info: dict[str, Any] = {
+            "tangential_error_mm": 1e3 * tangential,
+            "normal_offset_mm": 1e3 * normal_offset,
+            "force_N": float(self._force),
+            "force_error_N": float(self._force - ref_force),
+            "in_contact": bool(self._in_contact),
+            "cost_tangential": costs[0],
+            "cost_force": costs[1],
+            "cost_action": costs[2],
+            "time": self._tick * self._dt,
+            "trial": self._trial,
+        }
+        info.update(self.controller.diagnostics())
+        return info
+
+
+#: Shortest moment arm (m) used for the residual-torque scale of a joint.
+MIN_MOMENT_ARM = 0.05
+
+
+def _action_scale(
+    model: RobotModel, action_scale: float | Sequence[float], raw_torque: bool
+) -> np.ndarray:
+    """Per-joint residual-torque scale τ_scale (N·m); see the class docstring."""
+    n = model.n
+    if raw_torque:
+        return np.asarray(model.effort_limit, dtype=float).copy()
+    if isinstance(action_scale, int | float) and not isinstance(action_scale, bool):
+        if not (np.isfinite(action_scale) and action_scale >= 0):
+            raise ValueError(
+                f"action_scale must be a tip force ≥ 0 (N) or {n} torques (N·m), "
+                f"got {action_scale!r}"
+            )
+        arms = np.linalg.norm(model.tip_jacobian(model.home), axis=0)
+        return float(action_scale) * np.maximum(arms, MIN_MOMENT_ARM)
+    scale = np.asarray(action_scale, dtype=float)
+    if scale.shape != (n,) or not np.all(np.isfinite(scale)) or np.any(scale < 0):
+        raise ValueError(
+            f"action_scale must be a tip force ≥ 0 (N) or {n} torques ≥ 0 (N·m), "
+            f"got {action_scale!r}"
+        )
+    return scale
+
+
+def _torque_limits(value: float | Sequence[float], n: int) -> tuple[float, ...]:
+    limits = np.broadcast_to(np.asarray(value, dtype=float), (n,))
+    if not np.all(np.isfinite(limits)) or np.any(limits <= 0):
+        raise ValueError(f"torque_limit must be > 0 (one value or {n}), got {value!r}")
+    return tuple(float(v) for v in limits)

@@ -1,0 +1,357 @@
+"""A task definition and the reference it produces: x_d, q_d, q̇_d, q̈_d, f_d, F_d on the tick grid.
+
+A :class:`TaskSpec` is a frozen, hashable description (robot, surface, path in the surface's
+chart, time scaling, force profile, tick length, preferred posture). :func:`build_reference`
+turns it into a :class:`Reference`:
+
+1. u, v (m) = path(s(t)), s(t) the time scaling, t_k = k·Δt for k = 0 … N−1;
+2. x_d(t) = chart_r(u, v): the point of the *tip-centre* surface (workpiece offset by the tip
+   radius r) at those chart coordinates, so φ_r(x_d) = 0;
+   ẋ_d by central differences in t with a step of 1e-5 s (the chart is smooth, so this is
+   accurate to ~1e-9 m/s);
+3. q_d, q̇_d by inverse kinematics along the path (:func:`ortho_gym.reference.ik.track_path`),
+   q̈_d = dq̇_d/dt by second-order finite differences on the tick grid;
+4. f_d(t) from the force profile (given the path's pen signal), F_d(t) = ∫₀ᵗ f_d dτ by the
+   trapezoidal rule (the environments integrate the measured force with the same rule);
+5. the joint-space force of the paper: eq. (1) writes the contact as J_φᵀ f with J_φ a *unit*
+   row in joint space, so the paper's f is the magnitude of the joint torque vector the
+   contact exerts, f_φ = ‖J_xᵀ∇φ‖ f_tip (N·m), not the tip force f_tip (N). The reference
+   carries ν_d(t) = ‖J_xᵀ(q_d)∇φ(x_d)‖ (m/rad), f_φ,d = ν_d f_d and F_φ,d = ∫ f_φ,d dt, which
+   the orthogonalization controllers use (they convert the measured tip force with ν(q)).
+
+References are cached in memory and on disk (``$ORTHO_GYM_CACHE`` or
+``~/.cache/ortho_gym/references``, one ``.npz`` per task, written atomically), keyed by the
+task's ``repr`` and the package version; a task whose repr is not reproducible (it contains an
+object address) is cached in memory only.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from ortho_gym.reference.ik import IKError, solve_position, track_path
+from ortho_gym.surfaces.base import Surface
+from ortho_gym.type_aliases import Array, JointVector
+
+CACHE_FORMAT = 2
+
+
+class PathLike(Protocol):
+    """A 2-D path in chart coordinates (see ``ortho_gym.reference.paths``)."""
+
+    @property
+    def length(self) -> float: ...
+
+    def evaluate(self, s: Array): ...  # -> PathSample
+
+
+class TimingLike(Protocol):
+    """A time scaling s(t) (see ``ortho_gym.reference.timing``)."""
+
+    @property
+    def duration(self) -> float: ...
+
+    def evaluate(self, t: Array) -> tuple[Array, Array, Array]: ...
+
+
+class ForceLike(Protocol):
+    """A force profile f_d(t) (see ``ortho_gym.reference.force``)."""
+
+    def evaluate(self, t: Array, pen: Array | None = None) -> tuple[Array, Array]: ...
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """A contact task: follow ``path`` on ``surface`` with ``robot`` while pressing ``force``.
+
+    Parameters
+    ----------
+    robot:
+        A :class:`~ortho_gym.robot.spec.RobotSpec`.
+    surface:
+        The workpiece surface (the one the controllers know); its chart carries the path.
+    path, timing, force:
+        Path in chart coordinates (m), time scaling (its ``duration`` is the task length, s),
+        normal-force profile f_d (N).
+    time_step:
+        Tick length Δt (s) of the reference grid; the simulator and controllers use the same.
+    posture:
+        Preferred posture (rad) for the redundancy resolution; ``None`` = the robot's home.
+    """
+
+    robot: object
+    surface: Surface
+    path: PathLike
+    timing: TimingLike
+    force: ForceLike
+    time_step: float = 1e-3
+    posture: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.time_step) and 0 < self.time_step <= 0.01):
+            raise ValueError(f"time_step must be in (0, 0.01] s, got {self.time_step!r}")
+
+    @property
+    def duration(self) -> float:
+        """Task length T (s)."""
+        return float(self.timing.duration)
+
+    @property
+    def n_ticks(self) -> int:
+        """Number of reference samples N = round(T/Δt) + 1."""
+        return round(self.duration / self.time_step) + 1
+
+
+@dataclass(frozen=True)
+class ReferencePoint:
+    """The reference at one tick (joint vectors are (n,) arrays)."""
+
+    time: float  #: t (s)
+    q: JointVector  #: q_d (rad)
+    dq: JointVector  #: q̇_d (rad/s)
+    ddq: JointVector  #: q̈_d (rad/s²)
+    force: float  #: f_d (N)
+    impulse: float  #: F_d (N·s)
+    position: Array  #: x_d, tip centre (m)
+    normal: Array  #: unit surface normal at x_d
+    pen: float  #: 1 while working, 0 on connecting moves
+    normal_gain: float  #: ν_d = ‖J_xᵀ(q_d)∇φ(x_d)‖ (m/rad)
+    joint_force: float  #: f_φ,d = ν_d f_d (N·m)
+    joint_impulse: float  #: F_φ,d = ∫ f_φ,d dt (N·m·s)
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """Reference arrays on the tick grid t_k = k·Δt (row k is tick k)."""
+
+    time: Array  #: (N,) s
+    q: Array  #: (N, n) rad
+    dq: Array  #: (N, n) rad/s
+    ddq: Array  #: (N, n) rad/s²
+    position: Array  #: (N, 3) tip-centre x_d, m
+    velocity: Array  #: (N, 3) ẋ_d, m/s
+    normal: Array  #: (N, 3) unit normal ∇φ(x_d)
+    uv: Array  #: (N, 2) chart coordinates, m
+    force: Array  #: (N,) f_d, N
+    force_rate: Array  #: (N,) ḟ_d, N/s
+    impulse: Array  #: (N,) F_d, N·s
+    pen: Array  #: (N,)
+    normal_gain: Array  #: (N,) ν_d, m/rad
+    joint_force: Array  #: (N,) f_φ,d, N·m
+    joint_impulse: Array  #: (N,) F_φ,d, N·m·s
+    time_step: float = field(default=1e-3)
+
+    @property
+    def n_ticks(self) -> int:
+        return int(self.time.shape[0])
+
+    def point(self, tick: int) -> ReferencePoint:
+        """The reference at tick ``tick`` (clamped to the last sample after the end)."""
+        k = min(max(tick, 0), self.n_ticks - 1)
+        return ReferencePoint(
+            time=float(self.time[k]),
+            q=self.q[k],
+            dq=self.dq[k],
+            ddq=self.ddq[k],
+            force=float(self.force[k]),
+            impulse=float(self.impulse[k]),
+            position=self.position[k],
+            normal=self.normal[k],
+            pen=float(self.pen[k]),
+            normal_gain=float(self.normal_gain[k]),
+            joint_force=float(self.joint_force[k]),
+            joint_impulse=float(self.joint_impulse[k]),
+        )
+
+    def arrays(self) -> dict[str, Array]:
+        return {
+            name: getattr(self, name)
+            for name in (
+                "time", "q", "dq", "ddq", "position", "velocity", "normal", "uv",
+                "force", "force_rate", "impulse", "pen", "normal_gain", "joint_force",
+                "joint_impulse",
+            )
+        }  # fmt: skip
+
+
+_MEMORY_CACHE: dict[TaskSpec, Reference] = {}
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("ORTHO_GYM_CACHE")
+    base = Path(root) if root else Path.home() / ".cache" / "ortho_gym"
+    return base / "references"
+
+
+def _disk_key(task: TaskSpec) -> str | None:
+    from ortho_gym import __version__
+
+    text = repr(task)
+    if " at 0x" in text:
+        return None
+    return hashlib.sha256(f"{CACHE_FORMAT}|{__version__}|{text}".encode()).hexdigest()[:32]
+
+
+def _load(path: Path, time_step: float) -> Reference | None:
+    try:
+        with np.load(path) as data:
+            return Reference(**{k: data[k] for k in data.files}, time_step=time_step)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _save(path: Path, reference: Reference) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            np.savez(handle, **reference.arrays())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def cached_reference_count() -> int:
+    """How many references this process holds in memory."""
+    return len(_MEMORY_CACHE)
+
+
+def clear_reference_cache(disk: bool = False) -> None:
+    """Forget the in-memory references (and the disk cache when ``disk``)."""
+    _MEMORY_CACHE.clear()
+    if disk:
+        for file in _cache_dir().glob("*.npz"):
+            file.unlink(missing_ok=True)
+
+
+def build_reference(
+    task: TaskSpec, model: object | None = None, use_cache: bool = True
+) -> Reference:
+    """The reference of ``task`` (from the cache when it was built before).
+
+    ``model`` is the :class:`~ortho_gym.robot.model.RobotModel` of ``task.robot``; it is built
+    when not given. Raises :class:`~ortho_gym.reference.ik.IKError` (a ``ValueError``) when
+    the path is not reachable.
+    """
+    try:
+        hash(task)
+        hashable = True
+    except TypeError:
+        hashable = False
+    if use_cache and hashable and task in _MEMORY_CACHE:
+        return _MEMORY_CACHE[task]
+    key = _disk_key(task) if (use_cache and hashable) else None
+    path = _cache_dir() / f"{key}.npz" if key else None
+    if path is not None and path.exists():
+        loaded = _load(path, task.time_step)
+        if loaded is not None and loaded.n_ticks == task.n_ticks:
+            _MEMORY_CACHE[task] = loaded
+            return loaded
+    reference = _compute(task, model)
+    if use_cache and hashable:
+        _MEMORY_CACHE[task] = reference
+        if path is not None:
+            try:
+                _save(path, reference)
+            except OSError:
+                pass  # a read-only cache directory only costs recomputation
+    return reference
+
+
+def _tip_targets(task: TaskSpec, t: Array) -> tuple[Array, Array, Array]:
+    """uv (N×2), pen (N,), tip-centre x_d (N×3) at times ``t``."""
+    s, _, _ = task.timing.evaluate(np.clip(t, 0.0, task.duration))
+    sample = task.path.evaluate(np.clip(s, 0.0, 1.0))
+    uv = np.asarray(sample.uv, dtype=float)
+    radius = float(task.robot.tool_radius)  # type: ignore[attr-defined]
+    surface = task.surface.offset(radius)
+    x = np.array([surface.chart(float(u), float(v)) for u, v in uv])
+    return uv, np.asarray(sample.pen, dtype=float), x
+
+
+def _compute(task: TaskSpec, model: object | None) -> Reference:
+    if model is None:
+        from ortho_gym.robot.model import RobotModel
+
+        model = RobotModel(task.robot)  # type: ignore[arg-type]
+    dt = task.time_step
+    t = np.arange(task.n_ticks) * dt
+    uv, pen, x = _tip_targets(task, t)
+    h1 = 1e-5
+    _, _, x_plus = _tip_targets(task, t + h1)
+    _, _, x_minus = _tip_targets(task, t - h1)
+    velocity = (x_plus - x_minus) / (2 * h1)
+    # Clamping at the ends makes the one-sided difference exact to O(h) there; the time
+    # scaling has zero velocity at both ends, so no correction is needed.
+    posture = np.asarray(
+        task.posture if task.posture is not None else model.home,  # type: ignore[attr-defined]
+        dtype=float,
+    )
+    q0 = solve_position(model, x[0], posture, posture)  # type: ignore[arg-type]
+    q, dq = track_path(model, x, velocity, q0, posture, dt)  # type: ignore[arg-type]
+    ddq = np.gradient(dq, dt, axis=0, edge_order=2)
+    lower = np.asarray(model.lower)  # type: ignore[attr-defined]
+    upper = np.asarray(model.upper)  # type: ignore[attr-defined]
+    outside = (q < lower - 1e-9) | (q > upper + 1e-9)
+    if outside.any():
+        k, j = np.argwhere(outside)[0]
+        raise IKError(
+            f"reference leaves the limits of joint {j} at t = {t[k]:.3f} s "
+            f"(q = {q[k, j]:.3f} rad, limits [{lower[j]:.3f}, {upper[j]:.3f}])"
+        )
+    surface_r = task.surface.offset(float(task.robot.tool_radius))  # type: ignore[attr-defined]
+    normal = np.array([surface_r.grad(xk) for xk in x])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    pen_rate = np.gradient(pen, dt) if pen.size > 1 else np.zeros_like(pen)
+    force, force_rate = task.force.evaluate(t, pen, pen_rate)
+    force = np.asarray(force, dtype=float)
+    impulse = _cumulative_trapezoid(force, dt)
+    normal_gain = np.array(
+        [
+            float(np.linalg.norm(model.tip_jacobian(qk).T @ nk))  # type: ignore[attr-defined]
+            for qk, nk in zip(q, normal, strict=True)
+        ]
+    )
+    joint_force = normal_gain * force
+    return Reference(
+        time=t,
+        q=q,
+        dq=dq,
+        ddq=ddq,
+        position=x,
+        velocity=velocity,
+        normal=normal,
+        uv=uv,
+        force=force,
+        force_rate=np.asarray(force_rate, dtype=float),
+        impulse=impulse,
+        pen=pen,
+        normal_gain=normal_gain,
+        joint_force=joint_force,
+        joint_impulse=_cumulative_trapezoid(joint_force, dt),
+        time_step=dt,
+    )
+
+
+def _cumulative_trapezoid(values: Array, dt: float) -> Array:
+    """∫₀^{t_k} by the trapezoidal rule on the tick grid, starting at 0."""
+    return np.concatenate(([0.0], np.cumsum(0.5 * (values[1:] + values[:-1]) * dt)))
+
+
+__all__ = [
+    "IKError",
+    "Reference",
+    "ReferencePoint",
+    "TaskSpec",
+    "build_reference",
+    "cached_reference_count",
+    "clear_reference_cache",
+]

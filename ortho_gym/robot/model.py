@@ -1,0 +1,428 @@
+"""The rigid-body model of a robot spec (Pinocchio): H, C, g, tip kinematics, regressor.
+
+The model is built from :meth:`RobotSpec.build_urdf`, the very file the simulator loads, with
+a fixed base and gravity (0, 0, −9.81) m/s². Its equations of motion are
+
+    H(q) q̈ + C(q, q̇) q̇ + g(q) + B₀ q̇ = τ,
+
+with C in the Christoffel form (C = ½Ḣ + S, S skew, so Ḣ − 2C is skew-symmetric) and
+B₀ = diag(b) the joint viscous damping of the spec. The tool tip is the Pinocchio frame
+``ortho_tool_tip`` at the centre of the spherical tip; x(q) is its position in the world
+frame and J_x(q) = ∂x/∂q (3×n) its linear Jacobian in world-aligned axes.
+
+Parameter vector Θ (p = 11 n)
+-----------------------------
+For each movable body k = 1..n (the rigid body moved by joint k, with every link fixed to it
+merged in — the tool tip is part of the last body) the ten standard inertial parameters in
+Pinocchio's order (``Inertia.toDynamicParameters``), expressed in joint k's frame:
+
+    Θ_k = (m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz)
+
+with c the centre of mass and I = I_c + m S(c)ᵀS(c) the rotational inertia about the joint
+frame's origin (kg, kg·m, kg·m²). After the 10 n inertial entries come the n damping
+coefficients b_k (N·m·s/rad). The Slotine–Li regressor Y(q, q̇, q̇_r, q̈_r) (n × p) satisfies
+
+    Y Θ = H(q) q̈_r + C(q, q̇) q̇_r + g(q) + B₀ q̇_r.
+
+It depends on kinematics only, so it is the same for every parameter set. The 10-per-body
+parametrisation is rank-deficient (e.g. about 43 of 70 columns for the iiwa): only Y Θ is
+identifiable, not Θ itself.
+
+Performance and threads
+-----------------------
+Each :class:`RobotModel` owns its Pinocchio ``Data`` workspace, so calls allocate only their
+results; a model is therefore not safe to call from several threads at once (use one per
+thread, e.g. one per vector-env worker). Every returned array is a fresh copy.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ortho_gym.robot.spec import TOOL_LINK, RobotSpec
+from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
+
+#: Gravity (m/s²) of every model, world frame, z up.
+GRAVITY: tuple[float, float, float] = (0.0, 0.0, -9.81)
+#: Names of the ten inertial parameters of a body, in Θ's order.
+INERTIAL_PARAMETER_NAMES: tuple[str, ...] = (
+    "m",
+    "mcx",
+    "mcy",
+    "mcz",
+    "Ixx",
+    "Ixy",
+    "Iyy",
+    "Ixz",
+    "Iyz",
+    "Izz",
+)
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True)
+class TipKinematics:
+    """Tool-tip kinematics at (q, q̇), world frame.
+
+    Attributes
+    ----------
+    position: x(q) (3,), m.
+    velocity: ẋ = J_x q̇ (3,), m/s.
+    jacobian: J_x(q) (3, n), m/rad.
+    jacobian_dot: J̇_x(q, q̇) (3, n), m/(rad·s).
+    bias_acceleration: J̇_x q̇ (3,), m/s²: the tip acceleration when q̈ = 0, so that
+        ẍ = J_x q̈ + J̇_x q̇.
+    """
+
+    position: Vec3
+    velocity: Vec3
+    jacobian: Array
+    jacobian_dot: Array
+    bias_acceleration: Vec3
+
+
+@dataclass(frozen=True)
+class RigidBodyTerms:
+    """H(q) (n, n, kg·m²), C(q, q̇) (n, n, Christoffel form, kg·m²/s) and g(q) (n, N·m)."""
+
+    mass_matrix: JointMatrix
+    coriolis_matrix: JointMatrix
+    gravity: JointVector
+
+
+def _frozen(values: Array) -> Array:
+    out = np.array(values, dtype=np.float64)
+    out.flags.writeable = False
+    return out
+
+
+def _inertia_from_parameters(theta: Array, body: int) -> pin.Inertia:
+    """The spatial inertia of ten dynamic parameters (about the joint frame), unchecked.
+
+    Physically inconsistent values (negative mass, indefinite inertia) are kept as they are,
+    as an adaptive estimate may hold them; only a zero mass with a non-zero first moment
+    cannot be represented.
+    """
+    if theta[0] != 0.0:
+        return pin.Inertia.FromDynamicParameters(np.ascontiguousarray(theta))
+    if np.any(theta[1:4] != 0.0):
+        raise ValueError(
+            f"body {body}: mass 0 with first moment {theta[1:4].tolist()!r} is not a rigid "
+            "body; give a non-zero mass or a zero first moment"
+        )
+    ixx, ixy, iyy, ixz, iyz, izz = (float(v) for v in theta[4:10])
+    inertia = pin.Inertia.Zero()
+    inertia.inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    return inertia
+
+
+class RobotModel:
+    """The Pinocchio rigid-body model of a :class:`RobotSpec`, with B₀ and the tool tip.
+
+    Parameters
+    ----------
+    spec: the robot; the model loads ``spec.build_urdf()``.
+
+    Notes
+    -----
+    All inputs q, q̇, q̈, τ are float64 vectors of length ``n`` (rad, rad/s, rad/s², N·m);
+    a wrong length raises ``ValueError``. Joint order is ``joint_names`` (base outwards),
+    the same as PyBullet's movable-joint order.
+    """
+
+    def __init__(self, spec: RobotSpec) -> None:
+        urdf = spec.build_urdf()
+        model = pin.buildModelFromUrdf(str(urdf))
+        model.gravity = pin.Motion(np.array(GRAVITY), np.zeros(3))
+        names = tuple(model.names[i] for i in range(1, model.njoints))
+        expected = spec.joint_names()
+        if names != expected or model.nq != model.nv:
+            raise ValueError(
+                f"Pinocchio joints {names!r} (nq={model.nq}, nv={model.nv}) of {urdf} do not "
+                f"match the spec's movable joints {expected!r}"
+            )
+        if not model.existFrame(TOOL_LINK):
+            raise ValueError(f"{urdf} has no frame {TOOL_LINK!r}")
+        self._spec = spec
+        self._n = int(model.nv)
+        self._joint_names = names
+        self._tip = int(model.getFrameId(TOOL_LINK))
+        self._damping = _frozen(np.array(spec.damping_vector()))
+        self._home = _frozen(np.array(spec.home_vector()))
+        model.damping[:] = 0.0  # B₀ is applied by this class, never by Pinocchio
+        self._set_model(model)
+        # Kinematically identical copy without gravity: two regressor calls give Slotine–Li.
+        free = pin.Model(model)
+        free.gravity = pin.Motion.Zero()
+        self._free_model = free
+        self._free_data = free.createData()
+        self._zeros = _frozen(np.zeros(self._n))
+
+    def _set_model(self, model: pin.Model) -> None:
+        self._model = model
+        self._data = model.createData()
+
+    # ------------------------------------------------------------------ description
+
+    @property
+    def spec(self) -> RobotSpec:
+        """The robot spec (URDF, tool, home); Θ may differ, see :meth:`with_parameters`."""
+        return self._spec
+
+    @property
+    def n(self) -> int:
+        """Number of movable joints (= nq = nv)."""
+        return self._n
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Movable joint names, base outwards."""
+        return self._joint_names
+
+    @property
+    def lower(self) -> JointVector:
+        """Lower position limits (rad), shape (n,)."""
+        return self._model.lowerPositionLimit.copy()
+
+    @property
+    def upper(self) -> JointVector:
+        """Upper position limits (rad), shape (n,)."""
+        return self._model.upperPositionLimit.copy()
+
+    @property
+    def velocity_limit(self) -> JointVector:
+        """Velocity limits (rad/s) from the URDF, shape (n,)."""
+        return self._model.velocityLimit.copy()
+
+    @property
+    def effort_limit(self) -> JointVector:
+        """Torque limits (N·m) from the URDF, shape (n,)."""
+        return self._model.effortLimit.copy()
+
+    @property
+    def damping(self) -> JointVector:
+        """Joint viscous damping b (N·m·s/rad), B₀ = diag(b), shape (n,)."""
+        return self._damping.copy()
+
+    @property
+    def tool_radius(self) -> float:
+        """Radius r (m) of the spherical tool tip."""
+        return self._spec.tool_radius
+
+    @property
+    def home(self) -> JointVector:
+        """Home posture (rad), shape (n,)."""
+        return self._home.copy()
+
+    @property
+    def pinocchio_model(self) -> pin.Model:
+        """The underlying Pinocchio model (read-only by convention: never mutate it)."""
+        return self._model
+
+    @property
+    def tip_frame_id(self) -> int:
+        """Pinocchio frame index of ``ortho_tool_tip``."""
+        return self._tip
+
+    def _vec(self, value: Array, what: str) -> Array:
+        x = np.asarray(value, dtype=np.float64)
+        if x.shape != (self._n,):
+            raise ValueError(
+                f"{what} has shape {x.shape}; robot {self._spec.name!r} needs shape ({self._n},)"
+            )
+        return x
+
+    # ------------------------------------------------------------------ dynamics
+
+    def mass_matrix(self, q: JointVector) -> JointMatrix:
+        """H(q) (n, n), kg·m²: the symmetric joint-space inertia matrix (CRBA)."""
+        return pin.crba(self._model, self._data, self._vec(q, "q")).copy()
+
+    def coriolis_matrix(self, q: JointVector, dq: JointVector) -> JointMatrix:
+        """C(q, q̇) (n, n) in the Christoffel form: C q̇ are the Coriolis/centrifugal torques
+        and Ḣ − 2C is skew-symmetric (Ḣ = C + Cᵀ)."""
+        m, d = self._model, self._data
+        return pin.computeCoriolisMatrix(m, d, self._vec(q, "q"), self._vec(dq, "dq")).copy()
+
+    def gravity(self, q: JointVector) -> JointVector:
+        """g(q) = ∂U/∂q (n,), N·m: the torque that holds the arm still against gravity."""
+        return pin.computeGeneralizedGravity(self._model, self._data, self._vec(q, "q")).copy()
+
+    def dynamics(self, q: JointVector, dq: JointVector) -> RigidBodyTerms:
+        """H(q), C(q, q̇) and g(q) together (what a controller needs each tick)."""
+        m, d = self._model, self._data
+        q = self._vec(q, "q")
+        mass = pin.crba(m, d, q).copy()
+        coriolis = pin.computeCoriolisMatrix(m, d, q, self._vec(dq, "dq")).copy()
+        grav = pin.computeGeneralizedGravity(m, d, q).copy()
+        return RigidBodyTerms(mass_matrix=mass, coriolis_matrix=coriolis, gravity=grav)
+
+    def inverse_dynamics(self, q: JointVector, dq: JointVector, ddq: JointVector) -> JointVector:
+        """τ = H q̈ + C q̇ + g + B₀ q̇ (n,), N·m (RNEA plus damping)."""
+        dq = self._vec(dq, "dq")
+        tau = pin.rnea(self._model, self._data, self._vec(q, "q"), dq, self._vec(ddq, "ddq"))
+        return tau + self._damping * dq
+
+    def forward_dynamics(self, q: JointVector, dq: JointVector, tau: JointVector) -> JointVector:
+        """q̈ = H⁻¹(τ − C q̇ − g − B₀ q̇) (n,), rad/s² (ABA)."""
+        dq = self._vec(dq, "dq")
+        effective = self._vec(tau, "tau") - self._damping * dq
+        return pin.aba(self._model, self._data, self._vec(q, "q"), dq, effective).copy()
+
+    # ------------------------------------------------------------------ tool tip
+
+    def tip_position(self, q: JointVector) -> Vec3:
+        """x(q) (3,), m: the tool-tip centre in the world frame."""
+        m, d = self._model, self._data
+        pin.forwardKinematics(m, d, self._vec(q, "q"))
+        return pin.updateFramePlacement(m, d, self._tip).translation.copy()
+
+    def tip_jacobian(self, q: JointVector) -> Array:
+        """J_x(q) = ∂x/∂q (3, n), m/rad: linear velocity of the tip centre, world axes."""
+        m, d = self._model, self._data
+        return pin.computeFrameJacobian(m, d, self._vec(q, "q"), self._tip, _LWA)[:3].copy()
+
+    def tip_kinematics(self, q: JointVector, dq: JointVector) -> TipKinematics:
+        """x, ẋ, J_x, J̇_x and J̇_x q̇ from one kinematic pass.
+
+        J̇_x is the time derivative of J_x along the motion (Pinocchio's frame Jacobian time
+        variation in LOCAL_WORLD_ALIGNED axes, linear rows); J̇_x q̇ is the classical
+        acceleration of the tip centre at q̈ = 0 (not the spatial one: it includes the
+        ω × v term).
+        """
+        m, d = self._model, self._data
+        dq = self._vec(dq, "dq")
+        pin.computeJointJacobiansTimeVariation(m, d, self._vec(q, "q"), dq)
+        position = pin.updateFramePlacement(m, d, self._tip).translation.copy()
+        jac = pin.getFrameJacobian(m, d, self._tip, _LWA)[:3].copy()
+        jac_dot = pin.getFrameJacobianTimeVariation(m, d, self._tip, _LWA)[:3].copy()
+        return TipKinematics(
+            position=position,
+            velocity=jac @ dq,
+            jacobian=jac,
+            jacobian_dot=jac_dot,
+            bias_acceleration=jac_dot @ dq,
+        )
+
+    # ------------------------------------------------------------------ parameters
+
+    @property
+    def n_parameters(self) -> int:
+        """p = 11 n: the length of Θ."""
+        return 11 * self._n
+
+    def parameters(self) -> Array:
+        """Θ (11 n,): 10 inertial parameters per body, then n damping coefficients.
+
+        See the module docstring for the layout and units.
+        """
+        inertial = [self._model.inertias[k].toDynamicParameters() for k in range(1, self._n + 1)]
+        return np.concatenate([*inertial, self._damping])
+
+    def parameter_names(self) -> tuple[str, ...]:
+        """Names of Θ's entries: ``"link3.m"``, ``"link3.Ixy"``, …, ``"joint3.damping"``
+        (bodies and joints numbered 1..n from the base)."""
+        inertial = tuple(
+            f"link{k}.{name}" for k in range(1, self._n + 1) for name in INERTIAL_PARAMETER_NAMES
+        )
+        return inertial + tuple(f"joint{k}.damping" for k in range(1, self._n + 1))
+
+    def regressor(
+        self, q: JointVector, dq: JointVector, dq_r: JointVector, ddq_r: JointVector
+    ) -> Array:
+        """The Slotine–Li regressor Y(q, q̇, q̇_r, q̈_r) (n, 11 n).
+
+        Y Θ = H(q) q̈_r + C(q, q̇) q̇_r + g(q) + B₀ q̇_r for every parameter vector Θ.
+
+        With N(v) = C(q, v) v (quadratic) and the bilinear, symmetric C(q, v) w, the RNEA
+        regressor Y_g(q, v, a) Θ = H a + N(v) + g gives exactly
+
+            Y = Y_g(q, (q̇ + q̇_r)/2, q̈_r) − Y_0(q, (q̇ − q̇_r)/2, 0)   (inertial block),
+
+        where Y_0 is the regressor without gravity, since N(v + w) − N(v − w) = 4 C(q, v) w;
+        the damping block is diag(q̇_r).
+        """
+        q = self._vec(q, "q")
+        dq = self._vec(dq, "dq")
+        dq_r = self._vec(dq_r, "dq_r")
+        n = self._n
+        out = np.empty((n, 11 * n))
+        out[:, : 10 * n] = pin.computeJointTorqueRegressor(
+            self._model, self._data, q, 0.5 * (dq + dq_r), self._vec(ddq_r, "ddq_r")
+        )
+        out[:, : 10 * n] -= pin.computeJointTorqueRegressor(
+            self._free_model, self._free_data, q, 0.5 * (dq - dq_r), self._zeros
+        )
+        out[:, 10 * n :] = np.diag(dq_r)
+        return out
+
+    def with_parameters(self, theta: Array) -> RobotModel:
+        """The same robot with inertias and damping set from Θ (see :meth:`parameters`).
+
+        Used for an adaptive controller's estimate Θ̂ and for plant/model mismatch. Θ need
+        not be physically consistent (H may then be indefinite); a body with zero mass must
+        have a zero first moment.
+
+        Raises
+        ------
+        ValueError
+            If Θ does not have 11 n finite entries, or has a massless body with m c ≠ 0.
+        """
+        theta = np.asarray(theta, dtype=np.float64)
+        if theta.shape != (self.n_parameters,):
+            raise ValueError(
+                f"theta has shape {theta.shape}; robot {self._spec.name!r} needs "
+                f"({self.n_parameters},) = 11 × {self._n} joints"
+            )
+        if not np.all(np.isfinite(theta)):
+            bad = [self.parameter_names()[i] for i in np.flatnonzero(~np.isfinite(theta))]
+            raise ValueError(f"theta must be finite; non-finite entries: {bad!r}")
+        n = self._n
+        inertias = [_inertia_from_parameters(theta[10 * k : 10 * k + 10], k + 1) for k in range(n)]
+        return self._derive(inertias, theta[10 * n :])
+
+    def perturbed(self, payload_mass: float = 0.0, inertia_scale: float = 1.0) -> RobotModel:
+        """The robot with every body's inertia scaled and a point payload at the tool tip.
+
+        Every body's ten inertial parameters (mass, first moment, inertia — the tool tip
+        included) are multiplied by ``inertia_scale``, then a point mass of ``payload_mass``
+        (kg) is added at the tip centre. :meth:`parameters` of the result is that plant's
+        true Θ. In PyBullet the same plant is ``changeDynamics`` of every link with mass and
+        local inertia × ``inertia_scale``, and the tip link's mass + ``payload_mass``.
+
+        Raises
+        ------
+        ValueError
+            If ``payload_mass`` < 0 or ``inertia_scale`` ≤ 0, or either is not finite.
+        """
+        payload, scale = float(payload_mass), float(inertia_scale)
+        if not (np.isfinite(payload) and payload >= 0.0):
+            raise ValueError(f"payload_mass {payload_mass!r} must be finite and >= 0 (kg)")
+        if not (np.isfinite(scale) and scale > 0.0):
+            raise ValueError(f"inertia_scale {inertia_scale!r} must be finite and > 0")
+        theta = self.parameters()
+        theta[: 10 * self._n] *= scale
+        inertias = [
+            _inertia_from_parameters(theta[10 * k : 10 * k + 10], k + 1) for k in range(self._n)
+        ]
+        frame = self._model.frames[self._tip]
+        point = pin.Inertia(payload, frame.placement.translation.copy(), np.zeros((3, 3)))
+        inertias[frame.parentJoint - 1] = inertias[frame.parentJoint - 1] + point
+        return self._derive(inertias, theta[10 * self._n :])
+
+    def _derive(self, inertias: list[pin.Inertia], damping: Array) -> RobotModel:
+        new = copy.copy(self)
+        model = pin.Model(self._model)
+        for k, inertia in enumerate(inertias, start=1):
+            model.inertias[k] = inertia
+        new._set_model(model)
+        new._free_data = self._free_model.createData()
+        new._damping = _frozen(damping)
+        return new
+
+    def __repr__(self) -> str:
+        return f"RobotModel({self._spec.name!r}, n={self._n})"
