@@ -8,6 +8,7 @@ values raise ``ValueError`` listing what is valid.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -18,13 +19,30 @@ from .simple import FeedforwardController, NoConfig, ZeroController
 
 @dataclass(frozen=True)
 class ControllerEntry:
-    """A registered controller: its factory, config type and a one-line description."""
+    """A registered controller: its factory, config type and a one-line description.
+
+    ``factory`` and ``config_type`` may be given as ``"module:attribute"`` strings, imported
+    on first use (so the registry does not import every controller module up front).
+    ``learns_across_episodes`` marks controllers whose memory persists across ``reset()``.
+    """
 
     name: str
-    factory: Callable[[ControllerContext, object], Controller]
-    config_type: type
+    factory: Callable[[ControllerContext, object], Controller] | str
+    config_type: type | str
     family: str
     description: str
+    learns_across_episodes: bool = False
+
+    def resolve(self) -> tuple[Callable[[ControllerContext, object], Controller], type]:
+        """The factory and config type, imported if given as strings."""
+        return _load(self.factory), _load(self.config_type)  # type: ignore[return-value]
+
+
+def _load(target: object) -> object:
+    if not isinstance(target, str):
+        return target
+    module_name, _, attribute = target.partition(":")
+    return getattr(importlib.import_module(module_name), attribute)
 
 
 _REGISTRY: dict[str, ControllerEntry] = {}
@@ -53,16 +71,16 @@ def controller_entry(name: str) -> ControllerEntry:
 
 def make_config(name: str, params: Mapping[str, object] | None = None) -> object:
     """The config of controller ``name`` with ``params`` overriding its defaults."""
-    entry = controller_entry(name)
+    _, config_type = controller_entry(name).resolve()
     params = dict(params or {})
-    valid = [f.name for f in dataclasses.fields(entry.config_type)]
+    valid = [f.name for f in dataclasses.fields(config_type)]
     unknown = sorted(set(params) - set(valid))
     if unknown:
         raise ValueError(
             f"unknown parameter(s) {unknown} for controller {name!r}; "
             f"valid parameters: {valid or 'none'}"
         )
-    return entry.config_type(**params)
+    return config_type(**params)
 
 
 def make_controller(
@@ -71,17 +89,17 @@ def make_controller(
     params: Mapping[str, object] | object | None = None,
 ) -> Controller:
     """Build controller ``name`` for ``context``; ``params`` is a mapping or a config object."""
-    entry = controller_entry(name)
+    factory, config_type = controller_entry(name).resolve()
     if params is None or isinstance(params, Mapping):
         config = make_config(name, params)  # type: ignore[arg-type]
-    elif isinstance(params, entry.config_type):
+    elif isinstance(params, config_type):
         config = params
     else:
         raise ValueError(
-            f"params for {name!r} must be a mapping or a {entry.config_type.__name__}, "
+            f"params for {name!r} must be a mapping or a {config_type.__name__}, "
             f"got {type(params).__name__}"
         )
-    return entry.factory(context, config)
+    return factory(context, config)
 
 
 register_controller(
@@ -91,6 +109,52 @@ register_controller(
         HybridConfig,
         "orthogonalization",
         "modified hybrid computed torque, eq. (16), exact model",
+    )
+)
+register_controller(
+    ControllerEntry(
+        "adaptive",
+        "ortho_gym.baselines.adaptive:AdaptiveController",
+        "ortho_gym.baselines.adaptive:AdaptiveConfig",
+        "orthogonalization",
+        "adaptive hybrid control, eqs. (34)-(40), unknown inertial parameters",
+    )
+)
+register_controller(
+    ControllerEntry(
+        "ilc",
+        "ortho_gym.baselines.ilc:LearningController",
+        "ortho_gym.baselines.ilc:LearningConfig",
+        "orthogonalization",
+        "iterative learning control, eqs. (46)-(50), learns from trial to trial",
+        learns_across_episodes=True,
+    )
+)
+register_controller(
+    ControllerEntry(
+        "computed_torque",
+        "ortho_gym.baselines.computed_torque:ComputedTorqueController",
+        "ortho_gym.baselines.computed_torque:ComputedTorqueConfig",
+        "comparator",
+        "joint-space computed torque with force feedforward, no projection",
+    )
+)
+register_controller(
+    ControllerEntry(
+        "raibert_craig",
+        "ortho_gym.baselines.raibert_craig:RaibertCraigController",
+        "ortho_gym.baselines.raibert_craig:RaibertCraigConfig",
+        "comparator",
+        "task-space hybrid position/force control with a selection matrix",
+    )
+)
+register_controller(
+    ControllerEntry(
+        "impedance",
+        "ortho_gym.baselines.impedance:ImpedanceController",
+        "ortho_gym.baselines.impedance:ImpedanceConfig",
+        "comparator",
+        "Cartesian impedance control with force feedforward",
     )
 )
 register_controller(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -95,7 +96,9 @@ class ContactEnv(gym.Env):
     The arm starts at rest at q_d(0) — the tip on the surface at the start of the path, with no
     force (f_d rises smoothly from 0). With ``randomize=True`` a tangential joint offset
     Q(q_d(0))·ε, ε ~ N(0, initial_joint_noise² I) (rad), is added and the tip is put back on the
-    surface; all randomness comes from ``np_random`` (``reset(seed=...)``).
+    surface; all randomness comes from ``np_random`` (``reset(seed=...)``). ``randomize``
+    defaults to True, except with a controller that learns across episodes (``ilc``), whose
+    method assumes identical resets: there it defaults to False and turning it on warns.
 
     ## Episode end
 
@@ -110,11 +113,13 @@ class ContactEnv(gym.Env):
 
     ## Info
 
-    Every step: ``tangential_error_mm``, ``normal_offset_mm``, ``force_N``, ``force_error_N``,
-    ``in_contact``, the cost terms, ``time``, ``trial`` (episodes since the learning memory
-    was last cleared) and the base controller's diagnostics (for example ``lyapunov``, V of
-    eq. 19). ``reset(options={"reset_learning": True})`` clears the memory of a learning
-    controller.
+    Every step: ``tangential_error_mm``, ``normal_offset_mm``, ``force_N`` (measured),
+    ``force_desired_N``, ``force_error_N``, ``in_contact``, the cost terms, ``time``,
+    ``trial`` (episodes since the learning memory was last cleared), the base controller's
+    diagnostics (for example ``lyapunov``, V of eq. 19), and ``parameter_error`` = ‖Θ − Θ̂‖
+    for a controller that estimates the plant's parameters.
+    ``reset(options={"reset_learning": True})`` clears the memory of a learning controller.
+    ``env.unwrapped.tip_positions()`` gives the measured and desired tip centre.
 
     ## Arguments
 
@@ -160,7 +165,7 @@ class ContactEnv(gym.Env):
         time_step: float = 1e-3,
         policy_rate: float = 50.0,
         settle_time: float = 0.5,
-        randomize: bool = True,
+        randomize: bool | None = None,
         initial_joint_noise: float = 0.005,
         action_scale: float | Sequence[float] = 20.0,
         reward_weights: tuple[float, float, float] = (1.0, 1.0, 0.01),
@@ -237,6 +242,15 @@ class ContactEnv(gym.Env):
         self._ticks_per_step = max(1, round(1.0 / (policy_rate * self._dt)))
         self._last_tick = self.reference.n_ticks - 1
         self._settle_ticks = round(settle_time / self._dt)
+        learns = bool(getattr(controller_entry(controller), "learns_across_episodes", False))
+        if randomize is None:
+            randomize = not learns
+        elif randomize and learns:
+            warnings.warn(
+                f"controller {controller!r} learns from trial to trial and assumes identical "
+                "resets (same initial state, same task); randomize=True breaks that assumption",
+                stacklevel=2,
+            )
         self._randomize = bool(randomize)
         self._noise = float(initial_joint_noise)
         self._weights = weights
@@ -283,6 +297,9 @@ class ContactEnv(gym.Env):
             task.robot, task.surface, config, perturbations, render_mode=render_mode
         )
         self._tip_surface = task.surface.offset(self.model.tool_radius)
+        self._true_parameters = self.model.perturbed(
+            payload_mass=payload_mass, inertia_scale=inertia_scale
+        ).parameters()
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self.observation_space = spaces.Box(
@@ -437,6 +454,15 @@ class ContactEnv(gym.Env):
         return self._trial
 
     @property
+    def true_parameters(self) -> np.ndarray:
+        """Θ of the plant (payload and inertia scaling included), as ``RobotModel.parameters``."""
+        return self._true_parameters
+
+    def tip_positions(self) -> tuple[np.ndarray, np.ndarray]:
+        """(measured tip centre x, desired x_d) at the current tick, metres."""
+        return self.model.tip_position(self._q), self.reference.position[self._tick].copy()
+
+    @property
     def last_torque(self) -> np.ndarray:
         """The torque (N·m) applied at the last physics tick (base + residual)."""
         return self._last_torque.copy()
@@ -508,6 +534,7 @@ class ContactEnv(gym.Env):
             "tangential_error_mm": 1e3 * tangential,
             "normal_offset_mm": 1e3 * normal_offset,
             "force_N": float(self._force),
+            "force_desired_N": ref_force,
             "force_error_N": float(self._force - ref_force),
             "in_contact": bool(self._in_contact),
             "cost_tangential": costs[0],
@@ -517,6 +544,9 @@ class ContactEnv(gym.Env):
             "trial": self._trial,
         }
         info.update(self.controller.diagnostics())
+        estimate = getattr(self.controller, "parameter_estimate", None)
+        if estimate is not None:
+            info["parameter_error"] = float(np.linalg.norm(self.true_parameters - estimate()))
         return info
 
 
