@@ -115,7 +115,8 @@ class ContactEnv(gym.Env):
 
     Every step: ``tangential_error_mm``, ``normal_offset_mm``, ``force_N`` (measured),
     ``force_desired_N``, ``force_error_N``, ``in_contact``, the cost terms, ``time``,
-    ``trial`` (episodes since the learning memory was last cleared), the base controller's
+    ``trial`` (for a learning controller, episodes since its memory was last cleared; 0 for
+    the others, whose episodes are independent), the base controller's
     diagnostics (for example ``lyapunov``, V of eq. 19), and ``parameter_error`` = ‖Θ − Θ̂‖
     for a controller that estimates the plant's parameters.
     ``reset(options={"reset_learning": True})`` clears the memory of a learning controller.
@@ -252,6 +253,7 @@ class ContactEnv(gym.Env):
                 stacklevel=2,
             )
         self._randomize = bool(randomize)
+        self._learns = learns
         self._noise = float(initial_joint_noise)
         self._weights = weights
         self._cost_cap = float(cost_cap)
@@ -303,7 +305,7 @@ class ContactEnv(gym.Env):
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self.observation_space = spaces.Box(
-            -np.inf, np.inf, shape=(6 * n + 10,), dtype=np.float32
+            -OBS_CLIP, OBS_CLIP, shape=(6 * n + 10,), dtype=np.float32
         )
         self._trial = 0
         self._episode_started = False
@@ -334,7 +336,7 @@ class ContactEnv(gym.Env):
             if reset_learning is not None:
                 reset_learning()
             self._trial = 0
-        elif self._episode_started:
+        elif self._episode_started and self._learns:
             self._trial += 1
         self._episode_started = True
         q0 = self.reference.q[0].copy()

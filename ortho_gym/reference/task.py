@@ -21,12 +21,14 @@ turns it into a :class:`Reference`:
 
 References are cached in memory and on disk (``$ORTHO_GYM_CACHE`` or
 ``~/.cache/ortho_gym/references``, one ``.npz`` per task, written atomically), keyed by the
-task's ``repr`` and the package version; a task whose repr is not reproducible (it contains an
-object address) is cached in memory only.
+task's ``repr`` and a hash of the source code of the reference, surface and robot packages (so
+editing them never serves a stale reference); a task whose repr is not reproducible (it contains
+an object address) is cached in memory only.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import tempfile
@@ -190,13 +192,28 @@ def _cache_dir() -> Path:
     return base / "references"
 
 
-def _disk_key(task: TaskSpec) -> str | None:
-    from ortho_gym import __version__
+@functools.cache
+def _code_fingerprint() -> str:
+    """Hash of the source of every module a reference depends on.
 
+    Part of the disk-cache key, so that a change to the IK, the paths, the surfaces or the
+    robot models never serves a stale reference.
+    """
+    root = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for package in ("reference", "surfaces", "robot"):
+        for source in sorted((root / package).glob("*.py")):
+            digest.update(source.name.encode())
+            digest.update(source.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _disk_key(task: TaskSpec) -> str | None:
     text = repr(task)
     if " at 0x" in text:
         return None
-    return hashlib.sha256(f"{CACHE_FORMAT}|{__version__}|{text}".encode()).hexdigest()[:32]
+    key = f"{CACHE_FORMAT}|{_code_fingerprint()}|{text}"
+    return hashlib.sha256(key.encode()).hexdigest()[:32]
 
 
 def _load(path: Path, time_step: float) -> Reference | None:

@@ -128,7 +128,7 @@ def test_residual_split_and_orthogonality(model: RobotModel) -> None:
     dec = _decompose(model, surface, 0.4, Gains(alpha=10.0, beta=0.1))
     # s₀ ⟂ s₁ and s = s₀ + s₁ + J_φᵀ(J_φ q̇) in general (the last term vanishes on the surface).
     assert abs(dec.residual_tangent @ dec.residual_normal) < 1e-12
-    q, dq, _ = _trajectory(model, 0.4)
+    _, dq, _ = _trajectory(model, 0.4)
     np.testing.assert_allclose(
         dec.residual,
         dec.residual_tangent + dec.residual_normal + dec.normal * (dec.normal @ dq),
