@@ -283,15 +283,16 @@ def build_reference(
     return reference
 
 
-def _tip_targets(task: TaskSpec, t: Array) -> tuple[Array, Array, Array]:
-    """uv (N×2), pen (N,), tip-centre x_d (N×3) at times ``t``."""
-    s, _, _ = task.timing.evaluate(np.clip(t, 0.0, task.duration))
+def _tip_targets(task: TaskSpec, t: Array) -> tuple[Array, Array, Array, Array]:
+    """uv (N×2), pen (N,), dpen/dt (N,), tip-centre x_d (N×3) at times ``t``."""
+    s, ds_dt, _ = task.timing.evaluate(np.clip(t, 0.0, task.duration))
     sample = task.path.evaluate(np.clip(s, 0.0, 1.0))
     uv = np.asarray(sample.uv, dtype=float)
     radius = float(task.robot.tool_radius)  # type: ignore[attr-defined]
     surface = task.surface.offset(radius)
     x = np.array([surface.chart(float(u), float(v)) for u, v in uv])
-    return uv, np.asarray(sample.pen, dtype=float), x
+    pen_rate = np.asarray(getattr(sample, "dpen_ds", np.zeros_like(sample.pen))) * ds_dt
+    return uv, np.asarray(sample.pen, dtype=float), pen_rate, x
 
 
 def _compute(task: TaskSpec, model: object | None) -> Reference:
@@ -301,10 +302,10 @@ def _compute(task: TaskSpec, model: object | None) -> Reference:
         model = RobotModel(task.robot)  # type: ignore[arg-type]
     dt = task.time_step
     t = np.arange(task.n_ticks) * dt
-    uv, pen, x = _tip_targets(task, t)
+    uv, pen, pen_rate, x = _tip_targets(task, t)
     h1 = 1e-5
-    _, _, x_plus = _tip_targets(task, t + h1)
-    _, _, x_minus = _tip_targets(task, t - h1)
+    x_plus = _tip_targets(task, t + h1)[3]
+    x_minus = _tip_targets(task, t - h1)[3]
     velocity = (x_plus - x_minus) / (2 * h1)
     # Clamping at the ends makes the one-sided difference exact to O(h) there; the time
     # scaling has zero velocity at both ends, so no correction is needed.
@@ -327,7 +328,6 @@ def _compute(task: TaskSpec, model: object | None) -> Reference:
     surface_r = task.surface.offset(float(task.robot.tool_radius))  # type: ignore[attr-defined]
     normal = np.array([surface_r.grad(xk) for xk in x])
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    pen_rate = np.gradient(pen, dt) if pen.size > 1 else np.zeros_like(pen)
     force, force_rate = task.force.evaluate(t, pen, pen_rate)
     force = np.asarray(force, dtype=float)
     impulse = _cumulative_trapezoid(force, dt)
