@@ -1,0 +1,709 @@
+"""The simulated world: one PyBullet client with one robot and one (true) surface.
+
+:class:`World` is the only object in ortho-gym that talks to PyBullet. It loads the robot
+from the URDF its :class:`~ortho_gym.robot.spec.RobotSpec` generates (the same file the
+Pinocchio model loads) and the *true* surface body once, then is reset by state and stepped
+one physics tick at a time with joint torques.
+
+Plant and model
+---------------
+The plant is made to obey exactly the model the controllers use,
+
+    H(q) q̈ + C(q, q̇) q̇ + g(q) + B₀ q̇ = τ + J_xᵀ f_contact,
+
+with B₀ the joint damping written into the URDF:
+
+* inertias come from the URDF (``URDF_USE_INERTIA_FROM_FILE``);
+* PyBullet's default link damping (0.04, a velocity-proportional drag on every link that
+  ``calculateInverseDynamics`` ignores) is set to zero;
+* the URDF joint damping is applied by PyBullet itself, explicitly, as the joint torque
+  −B₀ q̇ of the current velocity (verified to 1e-13 rad/s² against
+  ``calculateMassMatrix``/``calculateInverseDynamics``), so the world adds nothing;
+  :attr:`World.joint_damping` reports the values PyBullet read;
+* the default velocity motors are disabled, and torques are sent with ``TORQUE_CONTROL``
+  on every tick (a torque command lasts one tick);
+* sleeping (deactivation) of the robot is disabled so that a slow arm keeps simulating.
+
+The joint position limits of the URDF remain active in the plant (PyBullet enforces them as
+constraints); controllers must keep away from them.
+
+Contact
+-------
+Only the tool tip touches the surface: collisions between the contact body and every other
+robot link are disabled. The contact is compliant with stiffness k and damping c from
+:class:`~ortho_gym.sim.config.WorldConfig` (static penetration f/k, PyBullet's contact slop
+set to 0), frictionless by default, with rolling and spinning friction zero. The contact
+body is either the surface's own body or, for cylinders and meshes, a box re-placed every
+tick on the tangent plane of the true surface at the point closest to the tip (see
+:attr:`WorldConfig.contact_geometry`); then the surface body is visual only.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet
+from numpy.typing import NDArray
+from pybullet_utils.bullet_client import BulletClient
+
+from ortho_gym.robot.spec import TOOL_LINK, RobotSpec
+from ortho_gym.sim.collision import create_body
+from ortho_gym.sim.config import RENDER_MODES, Perturbations, WorldConfig
+from ortho_gym.surfaces.base import CollisionSpec, Pose, Surface
+from ortho_gym.type_aliases import JointVector, Vec3
+
+_DEFAULT_CONFIG = WorldConfig()
+_NO_PERTURBATIONS = Perturbations()
+#: Distance (m) the contact body is moved away on reset to drop stale contact points.
+_FAR_AWAY = 1.0e3
+#: Body kinds whose PyBullet contact is exact; others use the tangent-plane proxy on "auto".
+_EXACT_KINDS = ("box", "sphere")
+
+
+def _tangent_quaternion(n: Vec3) -> list[float]:
+    """Shortest-arc quaternion (x, y, z, w) turning the local z axis onto the unit vector n."""
+    x, y, z = float(n[0]), float(n[1]), float(n[2])
+    if z < -1.0 + 1e-12:
+        return [1.0, 0.0, 0.0, 0.0]
+    w = 1.0 + z
+    norm = math.sqrt(y * y + x * x + w * w)
+    return [-y / norm, x / norm, 0.0, w / norm]
+
+
+@dataclass(frozen=True)
+class ContactReading:
+    """The tip–surface contact after the last physics tick.
+
+    The arrays are read-only (the reading is cached for the tick).
+
+    Attributes
+    ----------
+    force : float
+        Normal contact force on the tip, N (>= 0): the sum of PyBullet's normal forces of
+        the tip–surface contact points (the magnitude of their resultant Σ fᵢnᵢ when there
+        are several points with different normals).
+    in_contact : bool
+        Whether the surface pushed on the tip in the last tick (``force > 0``).
+    normal : ndarray, shape (3,)
+        World unit normal pointing from the surface to the tip: the force-weighted mean of
+        the contact normals, or the normal of the closest point when no force acts; zeros
+        when PyBullet reports no tip–surface point at all.
+    point : ndarray, shape (3,)
+        Contact point on the surface (world, m), weighted like ``normal``; zeros when
+        there is no point.
+    distance : float
+        Signed tip–surface distance of the closest point, m (negative: penetration);
+        ``inf`` when there is no point within PyBullet's contact-breaking threshold.
+    """
+
+    force: float
+    in_contact: bool
+    normal: Vec3
+    point: Vec3
+    distance: float
+
+
+_NO_CONTACT = ContactReading(
+    force=0.0, in_contact=False, normal=np.zeros(3), point=np.zeros(3), distance=math.inf
+)
+_NO_CONTACT.normal.setflags(write=False)
+_NO_CONTACT.point.setflags(write=False)
+
+
+def _read_contact(points: tuple) -> ContactReading:
+    """Summarise the tuples of ``getContactPoints(robot, surface, tool_link)``.
+
+    Fields used: 6 positionOnB, 7 contactNormalOnB (from B, the surface, to A, the tip),
+    8 contactDistance, 9 normalForce. The force is the magnitude of the resultant
+    Σ fᵢ nᵢ, which equals Σ fᵢ when the normals agree (always, with one point).
+    """
+    if not points:
+        return _NO_CONTACT
+    if len(points) == 1:
+        pt = points[0]
+        f = float(pt[9])
+        normal, point = np.array(pt[7]), np.array(pt[6])
+        normal.setflags(write=False)
+        point.setflags(write=False)
+        return ContactReading(
+            force=f, in_contact=f > 0.0, normal=normal, point=point, distance=float(pt[8])
+        )
+    forces = np.array([pt[9] for pt in points])
+    normals = np.array([pt[7] for pt in points])
+    on_surface = np.array([pt[6] for pt in points])
+    distances = np.array([pt[8] for pt in points])
+    total = float(forces.sum())
+    if total > 0.0:
+        resultant = forces @ normals
+        magnitude = float(np.linalg.norm(resultant))
+        normal = resultant / magnitude if magnitude > 0.0 else normals[int(np.argmax(forces))]
+        point = (forces / total) @ on_surface
+        force = magnitude
+    else:
+        i = int(np.argmin(distances))
+        normal, point, force = normals[i], on_surface[i], 0.0
+    normal.setflags(write=False)
+    point.setflags(write=False)
+    return ContactReading(
+        force=force,
+        in_contact=force > 0.0,
+        normal=normal,
+        point=point,
+        distance=float(distances.min()),
+    )
+
+
+class World:
+    """One PyBullet client holding one robot arm and one constraint surface.
+
+    Parameters
+    ----------
+    robot : RobotSpec
+        The arm; its generated URDF must contain the link :data:`TOOL_LINK`.
+    surface : Surface
+        The nominal surface (the one the controllers know); the simulated body is
+        ``perturbations.true_surface(surface)``.
+    config : WorldConfig
+        Physics settings.
+    perturbations : Perturbations
+        Plant-only differences (payload, inertia scale, surface pose error, friction,
+        sensor noise, torque limits, delay).
+    render_mode : {None, "rgb_array", "human"}
+        ``"human"`` opens the PyBullet GUI (one per process); otherwise the client is
+        headless (DIRECT) and :meth:`render` uses the software renderer.
+
+    Notes
+    -----
+    The world resets itself to ``robot.home_vector()`` on construction. Every reading method
+    (:meth:`joint_state`, :meth:`contact`, :meth:`tip_position`, :meth:`tip_velocity`)
+    queries PyBullet at most once per tick and caches the answer until the next
+    :meth:`step` or :meth:`reset`; the arrays returned are read-only.
+    """
+
+    def __init__(
+        self,
+        robot: RobotSpec,
+        surface: Surface,
+        config: WorldConfig = _DEFAULT_CONFIG,
+        perturbations: Perturbations = _NO_PERTURBATIONS,
+        render_mode: str | None = None,
+    ) -> None:
+        self._closed = True  # until connected, so that __del__/close are safe
+        if render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode={render_mode!r} is not one of {RENDER_MODES}")
+        if not isinstance(config, WorldConfig):
+            raise ValueError(f"config={config!r} must be a WorldConfig")
+        if not isinstance(perturbations, Perturbations):
+            raise ValueError(f"perturbations={perturbations!r} must be a Perturbations")
+        self._robot_spec = robot
+        self._nominal_surface = surface
+        self._true_surface = perturbations.true_surface(surface)
+        self._config = config
+        self._perturbations = perturbations
+        self._render_mode = render_mode
+        self._pid = os.getpid()
+        mode = pybullet.GUI if render_mode == "human" else pybullet.DIRECT
+        self._client = BulletClient(connection_mode=mode)
+        # The numeric id of the connection (BulletClient keeps it privately).
+        self._cid: int = int(self._client._client)
+        if self._cid < 0:
+            raise RuntimeError(f"could not connect to PyBullet (mode {mode})")
+        self._closed = False
+        try:
+            self._build()
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------------ construction
+
+    def _build(self) -> None:
+        c = self._client
+        cfg = self._config
+        pert = self._perturbations
+        c.setPhysicsEngineParameter(
+            fixedTimeStep=cfg.time_step,
+            numSubSteps=0,
+            numSolverIterations=cfg.solver_iterations,
+            deterministicOverlappingPairs=1,
+            contactSlop=0.0,  # PyBullet's default 1e-5 m would add 10 µm to every penetration
+        )
+        c.setGravity(*cfg.gravity)
+        if self._render_mode == "human":
+            c.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
+
+        urdf = self._robot_spec.build_urdf()
+        self._robot = int(
+            c.loadURDF(
+                str(urdf),
+                basePosition=[0.0, 0.0, 0.0],
+                baseOrientation=[0.0, 0.0, 0.0, 1.0],
+                useFixedBase=True,
+                flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+            )
+        )
+        joints: list[int] = []
+        names: list[str] = []
+        damping: list[float] = []
+        tool = -2
+        n_links = c.getNumJoints(self._robot)
+        for j in range(n_links):
+            info = c.getJointInfo(self._robot, j)
+            if info[12].decode() == TOOL_LINK:
+                tool = j
+            if info[2] != pybullet.JOINT_FIXED:
+                joints.append(j)
+                names.append(info[1].decode())
+                damping.append(float(info[6]))
+        if tool == -2:
+            raise ValueError(f"URDF {urdf} has no link named {TOOL_LINK!r}")
+        expected = tuple(self._robot_spec.joint_names())
+        if tuple(names) != expected:
+            raise ValueError(
+                f"movable joints of {urdf} in PyBullet {tuple(names)} differ from "
+                f"robot.joint_names() {expected}"
+            )
+        self._joints = joints
+        self._n = len(joints)
+        self._joint_names = tuple(names)
+        self._tool = tool
+        self._joint_damping = np.array(damping)
+        self._joint_damping.setflags(write=False)
+
+        limit = pert.torque_limit
+        if limit is not None and len(limit) != self._n:
+            raise ValueError(
+                f"torque_limit has {len(limit)} entries; the robot has {self._n} joints"
+            )
+        self._limit = None if limit is None else np.array(limit, dtype=float)
+
+        # Plant == model: no link damping, no velocity motors, no sleeping.
+        for link in range(-1, n_links):
+            c.changeDynamics(self._robot, link, linearDamping=0.0, angularDamping=0.0)
+        c.changeDynamics(
+            self._robot, -1, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING
+        )
+        c.setJointMotorControlArray(
+            self._robot, joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * self._n
+        )
+
+        # Plant-only perturbations of the inertial parameters.
+        if pert.inertia_scale != 1.0:
+            for link in range(-1, n_links):
+                info = c.getDynamicsInfo(self._robot, link)
+                mass, inertia = float(info[0]), [float(v) for v in info[2]]
+                if mass > 0.0:
+                    c.changeDynamics(
+                        self._robot,
+                        link,
+                        mass=mass * pert.inertia_scale,
+                        localInertiaDiagonal=[v * pert.inertia_scale for v in inertia],
+                    )
+        if pert.payload_mass > 0.0:
+            # A point mass at the tip centre (the tool link's centre of mass): the inertia is
+            # passed explicitly, or PyBullet recomputes it from the collision sphere.
+            info = c.getDynamicsInfo(self._robot, tool)
+            c.changeDynamics(
+                self._robot,
+                tool,
+                mass=float(info[0]) + pert.payload_mass,
+                localInertiaDiagonal=[float(v) for v in info[2]],
+            )
+
+        # The true surface and the contact parameters. PyBullet combines the two bodies'
+        # values as k = 1/(1/k_a + 1/k_b), c = c_a + c_b, mu = mu_a * mu_b.
+        body_spec = self._true_surface.collision()
+        geometry = cfg.contact_geometry
+        if geometry == "auto":
+            geometry = "body" if body_spec.kind in _EXACT_KINDS else "tangent_plane"
+        self._contact_geometry = geometry
+        self._proxy = geometry == "tangent_plane"
+        if self._proxy:
+            self._surface = create_body(c, body_spec, collision=False)
+            size = max(0.05, 5.0 * self._robot_spec.tool_radius)
+            self._proxy_depth = 0.5 * size
+            proxy = CollisionSpec(
+                "box", Pose((0.0, 0.0, -_FAR_AWAY)), half_extents=(size, size, self._proxy_depth)
+            )
+            self._contact_body = create_body(c, proxy, visual=False)
+        else:
+            self._surface = create_body(c, body_spec)
+            self._contact_body = self._surface
+        self._body_pose = body_spec.pose
+        k2, c2 = 2.0 * cfg.contact_stiffness, 0.5 * cfg.contact_damping
+        for body, link, mu in (
+            (self._robot, tool, cfg.lateral_friction),
+            (self._contact_body, -1, 1.0),
+        ):
+            c.changeDynamics(
+                body,
+                link,
+                contactStiffness=k2,
+                contactDamping=c2,
+                lateralFriction=mu,
+                rollingFriction=0.0,
+                spinningFriction=0.0,
+                restitution=0.0,
+            )
+        for link in range(-1, n_links):
+            if link != tool:
+                c.setCollisionFilterPair(self._robot, self._contact_body, link, -1, 0)
+
+        # Hot-path callables, bound to this client once.
+        self._p_motor = c.setJointMotorControlArray
+        self._p_step = c.stepSimulation
+        self._p_joint_states = c.getJointStates
+        self._p_contacts = c.getContactPoints
+        self._p_link_state = c.getLinkState
+        self._p_force = c.applyExternalForce
+        self._p_place = c.resetBasePositionAndOrientation
+        self._project = self._true_surface.project
+        self._grad = self._true_surface.grad
+
+        self._xi = pert.viscous_tip_friction
+        self._delay = pert.actuation_delay
+        self._queue: deque[JointVector] = deque()
+        self._applied = np.zeros(self._n)
+        self._tick = 0
+        self._clear_cache()
+        self.reset(np.array(self._robot_spec.home_vector(), dtype=float))
+
+    def _clear_cache(self) -> None:
+        self._js: tuple[JointVector, JointVector] | None = None
+        self._contact: ContactReading | None = None
+        self._link: tuple | None = None
+
+    def _require_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("the World is closed")
+
+    def _joint_vector(self, name: str, value: JointVector) -> JointVector:
+        v = np.asarray(value, dtype=float)
+        if v.shape != (self._n,):
+            raise ValueError(f"{name} of shape {v.shape} must have shape ({self._n},)")
+        if not np.isfinite(v).all():
+            raise ValueError(f"{name}={v!r} must be finite")
+        return v
+
+    # ------------------------------------------------------------------ state
+
+    def reset(self, q: JointVector, dq: JointVector | None = None) -> None:
+        """Set the joint state (rad, rad/s) and restart the clock; nothing is reloaded.
+
+        Parameters
+        ----------
+        q : array_like, shape (n,)
+            Joint positions, rad.
+        dq : array_like, shape (n,), optional
+            Joint velocities, rad/s (zeros by default).
+
+        Notes
+        -----
+        The delay queue is refilled with zeros, and the contact points of the previous
+        episode are dropped (the surface is moved away for one collision pass), so a reset
+        world behaves bit for bit like a freshly built one.
+        """
+        self._require_open()
+        q = self._joint_vector("q", q)
+        dq = np.zeros(self._n) if dq is None else self._joint_vector("dq", dq)
+        c = self._client
+        for j, qj, dqj in zip(self._joints, q.tolist(), dq.tolist(), strict=True):
+            c.resetJointState(self._robot, j, qj, dqj)
+        self._clear_cache()
+        body = self._contact_body
+        c.resetBasePositionAndOrientation(body, [0.0, 0.0, _FAR_AWAY], [0.0, 0.0, 0.0, 1.0])
+        c.performCollisionDetection()
+        if self._proxy:
+            self._place_proxy()
+        else:
+            c.resetBasePositionAndOrientation(
+                body, list(self._body_pose.position), list(self._body_pose.orientation)
+            )
+        c.performCollisionDetection()
+        self._queue = deque(np.zeros(self._n) for _ in range(self._delay))
+        self._applied = np.zeros(self._n)
+        self._tick = 0
+        self._clear_cache()
+
+    def _place_proxy(self) -> None:
+        """Put the proxy box's top face on the tangent plane at the point closest to the tip."""
+        x = self.tip_position()
+        try:
+            p = np.asarray(self._project(x), dtype=float)
+            n = np.asarray(self._grad(x), dtype=float)
+        except (RuntimeError, ValueError, FloatingPointError):
+            p = n = np.zeros(3)  # e.g. no closest point found: no contact this tick
+        norm = float(np.linalg.norm(n))
+        if not (norm > 0.0 and np.isfinite(p).all()):
+            self._p_place(self._contact_body, [0.0, 0.0, -_FAR_AWAY], [0.0, 0.0, 0.0, 1.0])
+            return
+        n = n / norm
+        centre = p - self._proxy_depth * n
+        self._p_place(self._contact_body, centre.tolist(), _tangent_quaternion(n))
+
+    def step(self, tau: JointVector) -> None:
+        """Advance one physics tick with joint torques ``tau`` (N·m, shape (n,)).
+
+        In order: clip to the torque limits, pass through the delay line, apply the
+        viscous tip friction −ξẋ if the tip was in contact after the previous tick, step.
+        Raises ``ValueError`` for a wrong shape or a non-finite torque.
+        """
+        if self._closed:
+            raise RuntimeError("the World is closed")
+        tau = np.array(tau, dtype=float)  # a copy: the delay line keeps it
+        if tau.shape != (self._n,) or not np.isfinite(tau).all():
+            self._joint_vector("tau", tau)  # raises with the reason
+        if self._limit is not None:
+            tau = np.clip(tau, -self._limit, self._limit)
+        if self._delay:
+            self._queue.append(tau)
+            tau = self._queue.popleft()
+        self._applied = tau
+        self._p_motor(self._robot, self._joints, pybullet.TORQUE_CONTROL, forces=tau.tolist())
+        if self._xi > 0.0 and self.contact().in_contact:
+            self._apply_tip_force(-self._xi * self.tip_velocity())
+        if self._proxy:
+            self._place_proxy()
+        self._p_step()
+        self._tick += 1
+        self._js = None
+        self._contact = None
+        self._link = None
+
+    def _apply_tip_force(self, force: Vec3) -> None:
+        """Apply a world-frame force (N) at the tip centre for the coming tick.
+
+        It is applied in the tool link's frame at its origin: with ``WORLD_FRAME``,
+        PyBullet's lever arm for a multibody link differs from J_xᵀ f by ~1e-7 relative.
+        """
+        rot = self._link_state()[5]
+        r = np.array(pybullet.getMatrixFromQuaternion(rot)).reshape(3, 3)
+        self._p_force(
+            self._robot, self._tool, (r.T @ force).tolist(), [0.0, 0.0, 0.0], pybullet.LINK_FRAME
+        )
+
+    def joint_state(self) -> tuple[JointVector, JointVector]:
+        """Joint positions q (rad) and velocities q̇ (rad/s), each shape (n,), read-only."""
+        if self._js is None:
+            self._require_open()
+            states = self._p_joint_states(self._robot, self._joints)
+            q = np.array([s[0] for s in states])
+            dq = np.array([s[1] for s in states])
+            q.setflags(write=False)
+            dq.setflags(write=False)
+            self._js = (q, dq)
+        return self._js
+
+    def contact(self) -> ContactReading:
+        """The tip–surface contact resulting from the last tick (see :class:`ContactReading`)."""
+        if self._contact is None:
+            self._require_open()
+            points = self._p_contacts(self._robot, self._contact_body, self._tool, -1)
+            self._contact = _read_contact(points)
+        return self._contact
+
+    def measured_force(self, rng: np.random.Generator) -> float:
+        """The force sensor: normal contact force + bias + N(0, σ²) noise, N.
+
+        ``rng`` is drawn from (one standard normal) only when the noise σ is non-zero.
+        The reading is not clipped at zero.
+        """
+        f = self.contact().force + self._perturbations.force_bias
+        std = self._perturbations.force_noise_std
+        if std > 0.0:
+            f += std * float(rng.standard_normal())
+        return f
+
+    def _link_state(self) -> tuple:
+        if self._link is None:
+            self._require_open()
+            self._link = self._p_link_state(
+                self._robot, self._tool, computeLinkVelocity=1, computeForwardKinematics=1
+            )
+        return self._link
+
+    def tip_position(self) -> Vec3:
+        """Tool-tip centre x (world frame, m), shape (3,): the tool link's frame origin."""
+        return np.array(self._link_state()[4])
+
+    def tip_velocity(self) -> Vec3:
+        """Tool-tip centre velocity ẋ (world frame, m/s), shape (3,)."""
+        s = self._link_state()
+        (vx, vy, vz), (wx, wy, wz) = s[6], s[7]
+        # v_frame = v_com + ω × (p_frame − p_com); zero lever arm for the generated tool link.
+        rx, ry, rz = (a - b for a, b in zip(s[4], s[0], strict=True))
+        return np.array([vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx])
+
+    # ------------------------------------------------------------------ rendering
+
+    def render(self, width: int = 640, height: int = 480) -> NDArray[np.uint8]:
+        """An RGB image (height, width, 3) uint8 from a camera looking at the surface.
+
+        Uses PyBullet's software renderer (``ER_TINY_RENDERER``), so it works headless.
+        """
+        self._require_open()
+        if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
+            raise ValueError(f"width={width!r}, height={height!r} must be positive ints")
+        c = self._client
+        surface_origin = np.asarray(self._true_surface.pose.position, dtype=float)
+        target = 0.5 * (surface_origin + self.tip_position()) + np.array([0.0, 0.0, 0.15])
+        distance = max(1.1, 1.6 * float(np.linalg.norm(target)))
+        view = c.computeViewMatrixFromYawPitchRoll(
+            cameraTargetPosition=target.tolist(),
+            distance=distance,
+            yaw=50.0,
+            pitch=-25.0,
+            roll=0.0,
+            upAxisIndex=2,
+        )
+        proj = c.computeProjectionMatrixFOV(
+            fov=50.0, aspect=width / height, nearVal=0.02, farVal=20.0
+        )
+        _, _, rgba, _, _ = c.getCameraImage(
+            width,
+            height,
+            viewMatrix=view,
+            projectionMatrix=proj,
+            renderer=pybullet.ER_TINY_RENDERER,
+        )
+        image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
+        return np.ascontiguousarray(image[:, :, :3])
+
+    # ------------------------------------------------------------------ lifetime
+
+    def close(self) -> None:
+        """Disconnect the physics client; safe to call more than once."""
+        if self._closed:
+            return
+        self._closed = True
+        client = getattr(self, "_client", None)
+        if client is not None and os.getpid() == self._pid:
+            try:
+                client.disconnect()  # BulletClient forgets its id, so its __del__ is a no-op
+            except pybullet.error:
+                pass
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown: modules may already be gone
+            pass
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the last reset, s."""
+        return self._tick * self._config.time_step
+
+    @property
+    def ticks(self) -> int:
+        """Physics ticks since the last reset."""
+        return self._tick
+
+    @property
+    def n_joints(self) -> int:
+        """Number of movable joints n."""
+        return self._n
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of the movable joints, in the order of every joint vector."""
+        return self._joint_names
+
+    @property
+    def joint_damping(self) -> JointVector:
+        """B₀ as PyBullet read it from the URDF, N·m·s/rad per joint (read-only)."""
+        return self._joint_damping
+
+    @property
+    def applied_torque(self) -> JointVector:
+        """The torque PyBullet applied in the last tick (after clipping and delay), N·m."""
+        return self._applied
+
+    @property
+    def is_connected(self) -> bool:
+        """Whether the physics client is still connected."""
+        if self._closed:
+            return False
+        return bool(self._client.getConnectionInfo()["isConnected"])
+
+    @property
+    def client(self) -> BulletClient:
+        """The PyBullet client (for inspection; do not change the scene through it)."""
+        return self._client
+
+    @property
+    def client_id(self) -> int:
+        """The numeric PyBullet physics-client id (stale after :meth:`close`)."""
+        return self._cid
+
+    @property
+    def robot_id(self) -> int:
+        """PyBullet body id of the robot."""
+        return self._robot
+
+    @property
+    def surface_id(self) -> int:
+        """PyBullet body id of the true surface (visual only in tangent-plane mode)."""
+        return self._surface
+
+    @property
+    def contact_body_id(self) -> int:
+        """PyBullet body id the tip collides with (the surface body or the proxy box)."""
+        return self._contact_body
+
+    @property
+    def contact_geometry(self) -> str:
+        """``"body"`` or ``"tangent_plane"`` (``"auto"`` resolved)."""
+        return self._contact_geometry
+
+    @property
+    def tool_link(self) -> int:
+        """PyBullet link index of the tool tip."""
+        return self._tool
+
+    @property
+    def joint_indices(self) -> tuple[int, ...]:
+        """PyBullet joint indices of the movable joints."""
+        return tuple(self._joints)
+
+    @property
+    def nominal_surface(self) -> Surface:
+        """The surface the controllers know."""
+        return self._nominal_surface
+
+    @property
+    def true_surface(self) -> Surface:
+        """The simulated surface (the nominal one moved by the surface pose error)."""
+        return self._true_surface
+
+    @property
+    def robot(self) -> RobotSpec:
+        """The robot spec."""
+        return self._robot_spec
+
+    @property
+    def config(self) -> WorldConfig:
+        """The physics settings."""
+        return self._config
+
+    @property
+    def perturbations(self) -> Perturbations:
+        """The plant perturbations."""
+        return self._perturbations
+
+    @property
+    def render_mode(self) -> str | None:
+        """The render mode given at construction."""
+        return self._render_mode
