@@ -54,8 +54,9 @@ def _check_derivatives(path: Path2D) -> None:
     scale1 = np.abs(mid.duv_ds).max()
     scale2 = np.abs(mid.d2uv_ds2).max()
     np.testing.assert_allclose(mid.duv_ds, d1_fd, atol=1e-6 * scale1 + 1e-9 * path.length)
-    # the last term is the round-off of differencing duv/ds (relative error ~1e-14 over 2·ds)
-    roundoff = 1e-14 * scale1 / ds
+    # the last term is the round-off of differencing duv/ds (spline evaluation carries a
+    # relative error up to ~1e-13; differenced over 2·ds it becomes ~1e-13·|duv/ds|/ds)
+    roundoff = 1e-12 * scale1 / ds
     np.testing.assert_allclose(
         mid.d2uv_ds2, d2_fd, atol=1e-4 * scale2 + 1e-6 * path.length**2 + roundoff
     )
