@@ -96,7 +96,10 @@ class ContactEnv(gym.Env):
     The arm starts at rest at q_d(0) — the tip on the surface at the start of the path, with no
     force (f_d rises smoothly from 0). With ``randomize=True`` a tangential joint offset
     Q(q_d(0))·ε, ε ~ N(0, initial_joint_noise² I) (rad), is added and the tip is put back on the
-    surface; all randomness comes from ``np_random`` (``reset(seed=...)``). ``randomize``
+    surface; all randomness comes from ``np_random`` (``reset(seed=...)``). When the plant's
+    surface is shifted or tilted (``surface_offset``, ``surface_tilt``), the start is moved
+    along the joint-space normal until the tip touches the *true* surface, as after an
+    approach move. ``randomize``
     defaults to True, except with a controller that learns across episodes (``ilc``), whose
     method assumes identical resets: there it defaults to False and turning it on warns.
 
@@ -299,6 +302,12 @@ class ContactEnv(gym.Env):
             task.robot, task.surface, config, perturbations, render_mode=render_mode
         )
         self._tip_surface = task.surface.offset(self.model.tool_radius)
+        true_surface = self.world.true_surface
+        self._true_tip_surface = (
+            self._tip_surface
+            if true_surface is task.surface
+            else true_surface.offset(self.model.tool_radius)
+        )
         self._true_parameters = self.model.perturbed(
             payload_mass=payload_mass, inertia_scale=inertia_scale
         ).parameters()
@@ -342,6 +351,10 @@ class ContactEnv(gym.Env):
         q0 = self.reference.q[0].copy()
         if self._randomize and self._noise > 0:
             q0 = self._initial_offset(q0)
+        if self._true_tip_surface is not self._tip_surface:
+            # The task starts with the tool touching the workpiece: the true one, when the
+            # plant's surface is shifted or tilted against the one the controllers know.
+            q0 = self._onto(self._true_tip_surface, q0)
         self.world.reset(q0, np.zeros(self.n_joints))
         self.controller.reset()
         self._tick = 0
@@ -470,19 +483,22 @@ class ContactEnv(gym.Env):
         return self._last_torque.copy()
 
     def _initial_offset(self, q0: np.ndarray) -> np.ndarray:
-        """q_d(0) + Q ε, then moved along J_φᵀ until the tip is back on the surface."""
+        """q_d(0) + Q ε (ε ~ N(0, σ² I)), with the tip put back on the nominal surface."""
         from ortho_gym.constraint import normal_row, tangent_projector
 
         jac = self.model.tip_jacobian(q0)
         normal, _ = normal_row(self._tip_surface.grad(self.model.tip_position(q0)), jac)
         eps = self.np_random.normal(0.0, self._noise, size=self.n_joints)
-        q = q0 + tangent_projector(normal) @ eps
+        return self._onto(self._tip_surface, q0 + tangent_projector(normal) @ eps)
+
+    def _onto(self, tip_surface: object, q: np.ndarray) -> np.ndarray:
+        """q moved along the joint-space normal until φ_r(x(q)) = 0 (Newton, ≤ 20 steps)."""
         for _ in range(20):
             x = self.model.tip_position(q)
-            phi = self._tip_surface.phi(x)
+            phi = tip_surface.phi(x)  # type: ignore[attr-defined]
             if abs(phi) < 1e-10:
                 break
-            a = self.model.tip_jacobian(q).T @ self._tip_surface.grad(x)
+            a = self.model.tip_jacobian(q).T @ tip_surface.grad(x)  # type: ignore[attr-defined]
             q = q - a * (phi / float(a @ a))
         return np.clip(q, self.model.lower, self.model.upper)
 
