@@ -20,6 +20,7 @@ from ortho_gym.sim.world import World
 from ortho_gym.surfaces.base import Pose
 
 from .metrics import EpisodeAccumulator, split_error
+from .scenarios import Scenario, get_scenario
 from .tasks import Placement, TaskChoice, resolve_task
 
 #: Scale of the force terms of the observation (N).
@@ -141,11 +142,12 @@ class ContactEnv(gym.Env):
     randomize, initial_joint_noise: per-episode initial offset.
     action_scale, reward_weights, cost_cap: see above.
     max_force (N, default max(50, 5·max f_d)), contact_loss_time (s), max_tracking_error (m).
-    contact_stiffness (N/m), contact_damping (N·s/m), lateral_friction (Coulomb μ),
-    tip_friction (viscous ξ, N·s/m, known to the controllers), and the plant perturbations the
-    controllers are not told: payload_mass (kg), inertia_scale, surface_offset (m),
-    surface_tilt (rad, rad), force_noise_std (N), force_bias (N), torque_limit (N·m),
-    actuation_delay (ticks).
+    contact_stiffness (N/m), contact_damping (N·s/m), tip_friction (viscous ξ, N·s/m, known
+    to the controllers), and the plant perturbations the controllers are not told:
+    ``scenario`` (a name from :data:`ortho_gym.envs.scenarios.SCENARIO_NAMES`, default
+    ``"nominal"``) and, overriding its values, lateral_friction (Coulomb μ), payload_mass (kg),
+    inertia_scale, surface_offset (m), surface_tilt (rad, rad), force_noise_std (N),
+    force_bias (N), torque_limit (N·m, one value or one per joint), actuation_delay (ticks).
     render_mode: ``None``, ``"rgb_array"`` or ``"human"`` (PyBullet GUI).
 
     ## Version history
@@ -179,16 +181,17 @@ class ContactEnv(gym.Env):
         max_tracking_error: float = 0.05,
         contact_stiffness: float = 1e5,
         contact_damping: float | None = None,
-        lateral_friction: float = 0.0,
         tip_friction: float = 0.0,
-        payload_mass: float = 0.0,
-        inertia_scale: float = 1.0,
-        surface_offset: float = 0.0,
-        surface_tilt: tuple[float, float] = (0.0, 0.0),
-        force_noise_std: float = 0.0,
-        force_bias: float = 0.0,
+        scenario: str = "nominal",
+        lateral_friction: float | None = None,
+        payload_mass: float | None = None,
+        inertia_scale: float | None = None,
+        surface_offset: float | None = None,
+        surface_tilt: tuple[float, float] | None = None,
+        force_noise_std: float | None = None,
+        force_bias: float | None = None,
         torque_limit: float | Sequence[float] | None = None,
-        actuation_delay: int = 0,
+        actuation_delay: int | None = None,
         render_mode: str | None = None,
     ) -> None:
         super().__init__()
@@ -198,6 +201,23 @@ class ContactEnv(gym.Env):
                 + ", ".join(repr(m) for m in self.metadata["render_modes"])
             )
         controller_entry(controller)  # fail fast on an unknown name, before any heavy work
+        chosen = get_scenario(scenario)
+
+        def pick(name: str, given: Any, nominal: Any) -> Any:
+            if given is not None:
+                return given
+            value = chosen.value(name)
+            return nominal if value is None else value
+
+        lateral_friction = float(pick("lateral_friction", lateral_friction, 0.0))
+        payload_mass = float(pick("payload_mass", payload_mass, 0.0))
+        inertia_scale = float(pick("inertia_scale", inertia_scale, 1.0))
+        surface_offset = float(pick("surface_offset", surface_offset, 0.0))
+        surface_tilt = tuple(pick("surface_tilt", surface_tilt, (0.0, 0.0)))
+        force_noise_std = float(pick("force_noise_std", force_noise_std, 0.0))
+        force_bias = float(pick("force_bias", force_bias, 0.0))
+        actuation_delay = int(pick("actuation_delay", actuation_delay, 0))
+        self.scenario = chosen
         _check("policy_rate", policy_rate, np.isfinite(policy_rate) and policy_rate > 0, "> 0")
         _check("settle_time", settle_time, np.isfinite(settle_time) and settle_time >= 0, "≥ 0")
         _check(
@@ -282,7 +302,7 @@ class ContactEnv(gym.Env):
             viscous_tip_friction=tip_friction,
             force_noise_std=force_noise_std,
             force_bias=force_bias,
-            torque_limit=None if torque_limit is None else _torque_limits(torque_limit, n),
+            torque_limit=_torque_limits(torque_limit, chosen, self.model),
             actuation_delay=actuation_delay,
         )
         self.controller_name = controller
@@ -596,8 +616,19 @@ def _action_scale(
     return scale
 
 
-def _torque_limits(value: float | Sequence[float], n: int) -> tuple[float, ...]:
-    limits = np.broadcast_to(np.asarray(value, dtype=float), (n,))
+def _torque_limits(
+    value: float | Sequence[float] | None, scenario: Scenario, model: RobotModel
+) -> tuple[float, ...] | None:
+    """Per-joint torque limits (N·m): the explicit ``value``, else the scenario's, else none."""
+    n = model.n
+    if value is None:
+        if scenario.torque_limit_fraction is None:
+            return None
+        value = scenario.torque_limit_fraction * np.asarray(model.effort_limit, dtype=float)
+    try:
+        limits = np.broadcast_to(np.asarray(value, dtype=float), (n,))
+    except ValueError:
+        raise ValueError(f"torque_limit must be one value or {n}, got {value!r}") from None
     if not np.all(np.isfinite(limits)) or np.any(limits <= 0):
         raise ValueError(f"torque_limit must be > 0 (one value or {n}), got {value!r}")
     return tuple(float(v) for v in limits)

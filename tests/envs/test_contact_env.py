@@ -209,3 +209,27 @@ def test_close_twice_is_safe() -> None:
     env = gym.make("OrthoGym/PlanarCircle-v0", duration=0.3)
     env.close()
     env.close()
+
+
+def test_scenarios_set_plant_perturbations_and_explicit_arguments_win() -> None:
+    from ortho_gym.envs.scenarios import SCENARIO_NAMES
+
+    assert "nominal" in SCENARIO_NAMES and "coulomb_friction" in SCENARIO_NAMES
+    env = gym.make("OrthoGym/PlanarCircle-v0", duration=0.3, scenario="payload")
+    try:
+        assert env.unwrapped.world.perturbations.payload_mass == 1.5
+    finally:
+        env.close()
+    env = gym.make("OrthoGym/PlanarCircle-v0", duration=0.3, scenario="payload", payload_mass=0.2)
+    try:
+        assert env.unwrapped.world.perturbations.payload_mass == 0.2
+    finally:
+        env.close()
+    env = gym.make("OrthoGym/PlanarCircle-v0", duration=0.3, scenario="torque_limits")
+    try:
+        limits = env.unwrapped.world.perturbations.torque_limit
+        np.testing.assert_allclose(limits, 0.15 * env.unwrapped.model.effort_limit)
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="valid scenarios: nominal"):
+        gym.make("OrthoGym/PlanarCircle-v0", scenario="earthquake")
