@@ -29,6 +29,10 @@ FORCE_SCALE = 10.0
 OBS_CLIP = 1e4
 #: Force below which the tip counts as out of contact (N).
 CONTACT_THRESHOLD = 1e-3
+#: Contact loss counts towards termination only while f_d is at least this fraction of its
+#: peak: not while the force is still rising from zero at the start, when the tip is barely
+#: pressed and may lift off for a few ticks while the initial error converges.
+CONTACT_WANTED_FRACTION = 0.2
 
 
 def _check(name: str, value: float, ok: bool, expected: str) -> None:
@@ -108,7 +112,7 @@ class ContactEnv(gym.Env):
 
     Truncation when the task's time is over (``duration`` seconds). Termination, with
     ``info["metrics"]["failure"]`` set, on: contact lost for longer than ``contact_loss_time``
-    (``"contact_lost"``), a force above ``max_force`` (``"force_limit"``), a joint outside its
+    while f_d is at least 20% of its peak (``"contact_lost"``), a force above ``max_force`` (``"force_limit"``), a joint outside its
     limits (``"joint_limit"``), a tangential error above ``max_tracking_error``
     (``"tracking_lost"``), or a non-finite state or torque (``"unstable"``). The episode's
     figures are in ``info["metrics"]`` on its last step (keys in
@@ -284,6 +288,7 @@ class ContactEnv(gym.Env):
         self._max_force = float(max_force) if max_force is not None else max(50.0, 5.0 * peak)
         _check("max_force", self._max_force, self._max_force > peak, f"> max f_d = {peak:.3g} N")
         self._contact_loss_ticks = round(contact_loss_time / self._dt)
+        self._contact_wanted = CONTACT_WANTED_FRACTION * peak
         self._max_tracking_error = float(max_tracking_error)
 
         self._action_scale = _action_scale(self.model, action_scale, controller == "none")
@@ -531,7 +536,7 @@ class ContactEnv(gym.Env):
             return "tracking_lost"
         if self._in_contact:
             self._no_contact_ticks = 0
-        elif self.reference.force[self._tick] > CONTACT_THRESHOLD:
+        elif self.reference.force[self._tick] >= self._contact_wanted:
             self._no_contact_ticks += 1
             if self._no_contact_ticks > self._contact_loss_ticks:
                 return "contact_lost"

@@ -40,9 +40,12 @@ tick on the tangent plane of the true surface at the point closest to the tip (s
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import sys
 from collections import deque
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,6 +76,25 @@ def _tangent_quaternion(n: Vec3) -> list[float]:
     norm = math.sqrt(y * y + x * x + w * w)
     return [-y / norm, x / norm, 0.0, w / norm]
 
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence the C-level stdout while connecting (PyBullet prints ``argv[0]=`` there)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield  # stdout is not a real file (captured by a test runner, a notebook): leave it
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "wb") as devnull:
+            os.dup2(devnull.fileno(), fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
 
 @dataclass(frozen=True)
 class ContactReading:
@@ -207,7 +229,8 @@ class World:
         self._render_mode = render_mode
         self._pid = os.getpid()
         mode = pybullet.GUI if render_mode == "human" else pybullet.DIRECT
-        self._client = BulletClient(connection_mode=mode)
+        with _quiet_stdout():
+            self._client = BulletClient(connection_mode=mode)
         # The numeric id of the connection (BulletClient keeps it privately).
         self._cid: int = int(self._client._client)
         if self._cid < 0:
