@@ -112,11 +112,11 @@ class ContactEnv(gym.Env):
 
     Truncation when the task's time is over (``duration`` seconds). Termination, with
     ``info["metrics"]["failure"]`` set, on: contact lost for longer than ``contact_loss_time``
-    while f_d is at least 20% of its peak (``"contact_lost"``), a force above ``max_force`` (``"force_limit"``), a joint outside its
-    limits (``"joint_limit"``), a tangential error above ``max_tracking_error``
-    (``"tracking_lost"``), or a non-finite state or torque (``"unstable"``). The episode's
-    figures are in ``info["metrics"]`` on its last step (keys in
-    :data:`ortho_gym.envs.metrics.METRIC_KEYS`), taken over every physics tick after
+    while f_d is at least 20% of its peak (``"contact_lost"``), a force above ``max_force``
+    (``"force_limit"``), a joint outside its limits (``"joint_limit"``), a tangential error
+    above ``max_tracking_error`` (``"tracking_lost"``), or a non-finite state or torque
+    (``"unstable"``). The episode's figures are in ``info["metrics"]`` on its last step (keys
+    in :data:`ortho_gym.envs.metrics.METRIC_KEYS`), taken over every physics tick after
     ``settle_time``.
 
     ## Info
