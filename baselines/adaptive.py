@@ -1,0 +1,419 @@
+"""Adaptive hybrid control, eqs. (34)–(40), with inertia-shaped damping and a bounded estimate.
+
+Control law (eq. 35 with the sign of erratum 3, the analytic q̈_r of
+:mod:`ortho_gym.constraint` and joint-space forces f_φ = ν(q) f_tip of
+:mod:`ortho_gym.baselines.orthogonal`)::
+
+    u = Y(q, q̇, q̇_r, q̈_r) Θ̂ − J_φᵀ (f_φ,d − γ ΔF_φ) − λ H₀(q) s + ξ J_xᵀJ_x q̇_r      (N·m)
+
+    dΘ̂/dt = −Γ⁻¹ Yᵀ(q, q̇, q̇_r, q̈_r) s,      Θ̂(0) = Θ₀                                   (39)
+
+Y is the Slotine–Li regressor of :meth:`RobotModel.regressor` (eq. 34, erratum 2):
+Y Θ = H q̈_r + {B₀ + C} q̇_r + g, with Θ the 11 n vector of ten inertial parameters per body
+followed by the n joint-damping coefficients (so B₀ is adapted too). Θ₀ is the nominal
+model's :meth:`~RobotModel.parameters`. The tip-friction term ξ J_xᵀJ_x q̇_r uses the known ξ of
+the context, as in :mod:`ortho_gym.baselines.hybrid`.
+
+Closed loop and Lyapunov function
+---------------------------------
+With ΔΘ = Θ − Θ̂, substituting u in eq. (1) gives (eq. 36, erratum 4)::
+
+    H ṡ + {B₀ + C + ξ J_xᵀJ_x + λ H₀} s = −Y ΔΘ + J_φᵀ (Δf_φ + γ ΔF_φ)
+
+and along it, with the update law (39), the function of eq. (43)::
+
+    V = ½ (sᵀ H s + ΔΘᵀ Γ ΔΘ + β ΔF_φ²)
+
+obeys dV/dt = −sᵀ(B₀ + ξ J_xᵀJ_x)s − λ sᵀH₀s − βγ ΔF_φ² ≤ 0 (the −sᵀYΔΘ of the closed loop
+cancels the +ΔΘᵀYᵀs of the update). V is bounded, so Θ̂ is; s → 0 and ΔF_φ → 0 (Barbalat).
+
+Design choices
+--------------
+**Damping −λ H₀(q) s.** The controller does not know H. It uses the *nominal* inertia
+H₀(q) = H(q; Θ₀), which is positive definite whatever Θ̂ is (H(q; Θ̂) need not be), so the
+Lyapunov argument above holds for any plant: −λ sᵀH₀s ≤ −λ μ sᵀHs with μ = λ_min(H⁻¹H₀) > 0.
+Being shaped by an inertia it gives the same effective discrete gain λ·Δt·(H⁻¹H₀) ≈ λ·Δt on
+every joint, so it is stable at 1 kHz on the iiwa's wrist (H₇₇ ≈ 1e-3 kg·m²) exactly as the
+hybrid controller's −λ H s is, as long as the plant is not many times lighter than the model.
+
+**Adaptation gain Γ⁻¹ = ρ diag(θ_c²).** The entries of Θ span five orders of magnitude (masses
+~1 kg, first moments ~0.1 kg·m, inertias ~1e-2 kg·m², damping ~0.5 N·m·s/rad). Units force the
+form: Y_j has units N·m/[θ_j], so Γ⁻¹_jj has units [θ_j]²/J. Each entry gets the square of the
+typical magnitude θ_c of its class c ∈ {mass, first moment, inertia, damping} (by default the
+RMS of that class's entries in Θ₀), and one overall rate ρ (1/J) sets the speed. Then
+ΔΘᵀΓΔΘ = (1/ρ) Σ_j (ΔΘ_j/θ_c(j))²: every class moves at the same *relative* speed. The
+typical magnitudes are class-wide (not per link) on purpose: an unknown payload changes the
+light last link's mass and first moment by several times their nominal values, which per-link
+scaling would make the slowest entries to adapt.
+
+**Rank deficiency.** Only YΘ is identifiable: Y(·)N = 0 at every state for the vectors N of
+the structural null space (27 of 70 inertial directions on the iiwa). Since Γ dΘ̂/dt = −Yᵀs
+lies in the row space of Y, NᵀΓ(Θ̂ − Θ₀) = 0 for ever: in the Γ-metric the estimate never
+moves along the null space (in plain coordinates it moves along Γ⁻¹·row(Y), which has
+Euclidean null-space components that change no torque). Along one task only the directions
+the trajectory excites move; weakly excited ones can creep under the effects the proof
+ignores (compliant contact, zero-order hold, sensor noise). To keep Θ̂ bounded on any run the
+update is followed by a projection onto the Γ-ball
+{Θ̂ : Σ_j ((Θ̂_j − Θ₀_j)/θ_c(j))² ≤ R²}, R = ``max_deviation``. Projection in the Γ-metric onto
+a convex set is radial scaling toward Θ₀, it stays in the same subspace, and it never
+increases ΔΘᵀΓΔΘ when the true Θ (or any Θ with the same YΘ) is inside the ball, so the
+Lyapunov property survives it, also in discrete time.
+
+**Rate and warm-up.** ρ = 50 1/J by default. On the iiwa at 1 kHz the loop was measured to
+go unstable between ρ = 200 and 400 (the adaptation loop H s̈ ≈ −Y Γ⁻¹ Yᵀ s gets too fast for
+the tick), so the default keeps a factor 4–8. Within each episode the rate ramps up as
+ρ(t) = ρ·min(1, t/T_w) (``warmup_time`` T_w = 1 s): the arm is released at rest with f_d ≈ 0
+and a wrong Θ̂, falls into or lifts off the surface, and the full rate would integrate that
+transient into Θ̂ and bounce the tip off the surface (contact lost at ρ = 15–30 without it).
+Γ(t) = Γ/w(t) only decreases, so ½ΔΘᵀΓ̇ΔΘ ≤ 0 joins dV/dt and the Lyapunov argument holds.
+
+**What adapts fast, what slowly.** A direction of Θ whose torque shows in the tangent plane
+is corrected through s₀ ≈ (λH)⁻¹YΔΘ at a rate ~ρσ²/(λH), σ its torque per typical magnitude
+along the task. A direction that only changes the *normal* torque (e.g. the weight of a
+payload on top of a dome) is seen only through s₁ = −βJ_φᵀΔF_φ with ΔF_φ ≈ J_φYΔΘ/γ, at a rate
+~ρσ²β/γ, a factor βλH/γ ≈ 0.005 slower. The force loop absorbs it meanwhile (ΔF_φ ≠ 0, a
+small force error that follows the path). A larger β speeds it up but makes the release
+transient lose contact (see ``docs/adaptive.md``); β = 0.01 is the hybrid controller's.
+
+**Discretisation.** Θ̂ is integrated by explicit Euler on the tick grid:
+Θ̂_{k+1} = Π(Θ̂_k − Δt Γ_k⁻¹ Y_kᵀ s_k); u_k uses Θ̂_k.
+
+**Across episodes.** By default (``keep_estimate=False``) every episode starts from Θ̂ = Θ₀,
+so episodes are independent and evaluation statistics are over i.i.d. episodes whatever the
+order or the worker that runs them. With ``keep_estimate=True`` Θ̂ persists across
+:meth:`reset` (the same arm, next episode); :meth:`reset_learning` (called by
+``env.reset(options={"reset_learning": True})``) restores Θ̂ = Θ₀.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ortho_gym.constraint import Gains
+from ortho_gym.reference.task import ReferencePoint
+from ortho_gym.type_aliases import Array, JointVector
+
+from .base import ControllerContext, ControlState, check_finite_gain
+from .orthogonal import OrthogonalTerms
+
+#: The parameter classes of Θ, in the order of :attr:`AdaptiveConfig.typical_magnitudes`.
+PARAMETER_CLASSES: tuple[str, ...] = ("mass", "first_moment", "inertia", "damping")
+#: Units of the classes' typical magnitudes.
+PARAMETER_CLASS_UNITS: tuple[str, ...] = ("kg", "kg·m", "kg·m²", "N·m·s/rad")
+#: Class index of the ten inertial parameters of a body (m, m c, I).
+_BODY_CLASSES = (0, 1, 1, 1, 2, 2, 2, 2, 2, 2)
+_CLASS_LIST = ", ".join(
+    f"{c} in {u}" for c, u in zip(PARAMETER_CLASSES, PARAMETER_CLASS_UNITS, strict=True)
+)
+
+
+def parameter_classes(n: int) -> np.ndarray:
+    """Class index (0 mass, 1 first moment, 2 inertia, 3 damping) of each entry of Θ (11 n,)."""
+    return np.array(list(_BODY_CLASSES) * n + [3] * n, dtype=np.int64)
+
+
+def default_typical_magnitudes(theta: Array, n: int) -> tuple[float, float, float, float]:
+    """RMS of each class's entries of Θ: (kg, kg·m, kg·m², N·m·s/rad).
+
+    Raises
+    ------
+    ValueError
+        If a class is identically zero (e.g. a model without joint damping): give
+        :attr:`AdaptiveConfig.typical_magnitudes` explicitly then.
+    """
+    classes = parameter_classes(n)
+    theta = np.asarray(theta, dtype=np.float64)
+    out = []
+    for c, name in enumerate(PARAMETER_CLASSES):
+        rms = float(np.sqrt(np.mean(theta[classes == c] ** 2)))
+        if not (np.isfinite(rms) and rms > 0):
+            raise ValueError(
+                f"the nominal model's {name} parameters are all zero, so no typical magnitude "
+                f"can be derived; pass typical_magnitudes=(mass, first_moment, inertia, "
+                f"damping) in {', '.join(PARAMETER_CLASS_UNITS)}"
+            )
+        out.append(rms)
+    return (out[0], out[1], out[2], out[3])
+
+
+@dataclass(frozen=True)
+class AdaptiveConfig:
+    """Gains of the adaptive hybrid controller.
+
+    alpha: α (1/s) of the nominal reference, eq. (9).
+    beta: β (rad/(N·s²)) of the nominal reference, eq. (9).
+    gamma: γ (1/s), impulse-error gain of the force term, eq. (35).
+    damping: λ (1/s) of the inertia-shaped damping −λ H₀(q) s, H₀ the nominal inertia
+        (0 = the paper exactly).
+    adaptation_rate: ρ (1/J), overall rate of the update law: Γ⁻¹ = ρ diag(θ_c²).
+    typical_magnitudes: θ_c of the classes (mass kg, first moment kg·m, inertia kg·m²,
+        damping N·m·s/rad); ``None`` takes the RMS of each class in the nominal Θ₀.
+    max_deviation: R (dimensionless), radius of the ball around Θ₀ that Θ̂ is projected on,
+        in typical magnitudes: Σ_j ((Θ̂_j − Θ₀_j)/θ_c(j))² ≤ R². ``math.inf`` turns the
+        projection off.
+    adapt_damping: whether the n joint-damping coefficients join the adapted Θ (otherwise
+        they stay at the nominal B₀).
+    keep_estimate: keep Θ̂ across :meth:`AdaptiveController.reset` (same arm, next episode);
+        off by default so that episodes are independent.
+    compensate_friction: use the tip-friction coefficient ξ of the context.
+    """
+
+    alpha: float = 20.0
+    beta: float = 0.01
+    gamma: float = 20.0
+    damping: float = 20.0
+    adaptation_rate: float = 50.0
+    typical_magnitudes: tuple[float, float, float, float] | None = None
+    max_deviation: float = 10.0
+    warmup_time: float = 1.0
+    adapt_damping: bool = True
+    keep_estimate: bool = False
+    compensate_friction: bool = True
+
+    def __post_init__(self) -> None:
+        check_finite_gain("alpha", self.alpha, positive=True)
+        check_finite_gain("beta", self.beta)
+        check_finite_gain("gamma", self.gamma, positive=True)
+        check_finite_gain("damping", self.damping)
+        check_finite_gain("adaptation_rate", self.adaptation_rate)
+        check_finite_gain("warmup_time", self.warmup_time)
+        if self.typical_magnitudes is not None:
+            values = tuple(self.typical_magnitudes)
+            if len(values) != len(PARAMETER_CLASSES):
+                raise ValueError(
+                    f"typical_magnitudes must have {len(PARAMETER_CLASSES)} entries "
+                    f"({_CLASS_LIST}), got {self.typical_magnitudes!r}"
+                )
+            for name, value in zip(PARAMETER_CLASSES, values, strict=True):
+                check_finite_gain(f"typical_magnitudes[{name}]", value, positive=True)
+        if math.isnan(self.max_deviation) or not self.max_deviation > 0:
+            raise ValueError(
+                f"max_deviation must be > 0 (math.inf disables the projection), "
+                f"got {self.max_deviation!r}"
+            )
+        for flag in ("adapt_damping", "keep_estimate", "compensate_friction"):
+            if not isinstance(getattr(self, flag), bool):
+                raise ValueError(f"{flag} must be True or False, got {getattr(self, flag)!r}")
+
+    @property
+    def gains(self) -> Gains:
+        return Gains(alpha=self.alpha, beta=self.beta)
+
+
+class AdaptiveController:
+    """Eqs. (34)–(40): adaptive hybrid control with an unknown Θ (see the module docstring).
+
+    Parameters
+    ----------
+    context:
+        ``context.model`` is the nominal model; Θ̂ starts from its parameters and H₀(q) of the
+        damping term comes from it.
+    config:
+        The gains (defaults: :class:`AdaptiveConfig`).
+    """
+
+    name = "adaptive"
+
+    def __init__(self, context: ControllerContext, config: AdaptiveConfig | None = None) -> None:
+        self.context = context
+        self.config = config or AdaptiveConfig()
+        cfg = self.config
+        model = context.model
+        self._model = model
+        self._n = int(model.n)  # type: ignore[attr-defined]
+        self._pin_model = model.pinocchio_model  # type: ignore[attr-defined]
+        self._pin_data = self._pin_model.createData()  # own workspace (kinetic energy)
+        self._dt = float(context.time_step)
+        self._terms = OrthogonalTerms(model, context.tip_surface, self._dt, cfg.gains)
+        self._xi = context.tip_friction if cfg.compensate_friction else 0.0
+
+        theta0 = np.asarray(model.parameters(), dtype=np.float64)  # type: ignore[attr-defined]
+        theta0.flags.writeable = False
+        self._theta0 = theta0
+        magnitudes = cfg.typical_magnitudes or default_typical_magnitudes(theta0, self._n)
+        self._magnitudes = tuple(float(v) for v in magnitudes)
+        scale = np.asarray(self._magnitudes)[parameter_classes(self._n)]
+        adapted = np.ones(theta0.shape, dtype=bool)
+        if not cfg.adapt_damping:
+            adapted[10 * self._n :] = False
+        self._adapted = adapted
+        self._scale = scale  # θ_c(j)
+        gain_inv = np.where(adapted, cfg.adaptation_rate * scale**2, 0.0)
+        gain_inv.flags.writeable = False
+        self._gain_inv = gain_inv  # Γ⁻¹ at the full rate
+        self._warmup = self._warmup_factor(0)
+        self._theta_hat = theta0.copy()
+        self._pending: Array | None = None  # Γ⁻¹Yᵀs of the last tick, applied at the next
+        self._pending_tick = -1
+        self._projections = 0
+        self._residual = np.zeros(self._n)
+        self._diagnostics: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ read-only views
+
+    @property
+    def nominal_parameters(self) -> Array:
+        """Θ₀ (11 n,): the nominal model's parameters, where Θ̂ starts."""
+        return self._theta0.copy()
+
+    @property
+    def typical_magnitudes(self) -> tuple[float, float, float, float]:
+        """θ_c of the classes (mass kg, first moment kg·m, inertia kg·m², damping N·m·s/rad)."""
+        return self._magnitudes  # type: ignore[return-value]
+
+    @property
+    def warmup(self) -> float:
+        """w = min(1, t/T_w) of the last :meth:`compute` (Γ⁻¹ = w ρ diag(θ_c²))."""
+        return self._warmup
+
+    @property
+    def adaptation_gain_inverse(self) -> Array:
+        """Diagonal of Γ⁻¹ (11 n,) of the last :meth:`compute`, units [θ_j]²/J.
+
+        0 for entries that are not adapted. Within the warm-up it is w times its full value.
+        """
+        return self._warmup * self._gain_inv
+
+    @property
+    def adaptation_gain(self) -> Array:
+        """Diagonal of Γ (11 n,) of the last :meth:`compute`, units J/[θ_j]².
+
+        ``inf`` for entries that are not adapted.
+        """
+        gain_inv = self.adaptation_gain_inverse
+        gain = np.full(gain_inv.shape, np.inf)
+        free = gain_inv > 0
+        gain[free] = 1.0 / gain_inv[free]
+        return gain
+
+    @property
+    def residual(self) -> JointVector:
+        """s = q̇ − q̇_r (rad/s) of the last :meth:`compute`."""
+        return self._residual.copy()
+
+    def parameter_estimate(self) -> Array:
+        """Θ̂ (11 n,) used by the last :meth:`compute` (the layout of ``RobotModel.parameters``)."""
+        return self._theta_hat.copy()
+
+    def parameter_lyapunov(self, theta: Array) -> float:
+        """½ ΔΘᵀΓΔΘ (J) with ΔΘ = ``theta`` − Θ̂: the parameter term of V, eq. (43).
+
+        Entries that are not adapted contribute 0 if they are exact and ``inf`` otherwise.
+        """
+        delta = np.asarray(theta, dtype=np.float64) - self._theta_hat
+        if delta.shape != self._theta0.shape:
+            raise ValueError(f"theta must have shape {self._theta0.shape}, got {delta.shape}")
+        gain_inv = self.adaptation_gain_inverse
+        free = gain_inv > 0
+        if np.any(delta[~free] != 0.0):
+            return math.inf
+        d = delta[free]
+        return 0.5 * float(np.sum(d * d / gain_inv[free]))
+
+    def deviation(self) -> float:
+        """‖Θ̂ − Θ₀‖ in typical magnitudes, √Σ_j((Θ̂_j − Θ₀_j)/θ_c(j))² (dimensionless, ≤ R)."""
+        d = (self._theta_hat - self._theta0)[self._adapted] / self._scale[self._adapted]
+        return float(np.sqrt(d @ d))
+
+    # ------------------------------------------------------------------ episode protocol
+
+    def reset(self) -> None:
+        """Start of an episode: Θ̂ is kept (``keep_estimate``) or set back to Θ₀."""
+        if self.config.keep_estimate:
+            self._apply_pending(1)
+        else:
+            self._theta_hat = self._theta0.copy()
+        self._pending = None
+        self._pending_tick = -1
+        self._warmup = self._warmup_factor(0)
+        self._terms.reset()
+        self._residual = np.zeros(self._n)
+        self._diagnostics = {}
+
+    def reset_learning(self) -> None:
+        """Forget what was learnt: Θ̂ = Θ₀ (``env.reset(options={"reset_learning": True})``)."""
+        self._theta_hat = self._theta0.copy()
+        self._pending = None
+        self._pending_tick = -1
+        self._projections = 0
+
+    def end_episode(self) -> None:
+        return None
+
+    def diagnostics(self) -> dict[str, float]:
+        """Scalars of the last :meth:`compute`.
+
+        lyapunov_s: ½(sᵀĤs + βΔF_φ²) (J), Ĥ = H(q; Θ̂): V of eq. (43) without the ΔΘ term,
+            which needs the true Θ (see :meth:`parameter_lyapunov`).
+        residual_norm, tangent_residual_norm: ‖s‖, ‖s₀‖ (rad/s).
+        delta_impulse: ΔF_φ (N·m·s).
+        parameter_deviation: :meth:`deviation` (dimensionless).
+        projections: number of ticks so far on which the projection was active.
+        """
+        return dict(self._diagnostics)
+
+    # ------------------------------------------------------------------ control
+
+    def _warmup_factor(self, tick: int) -> float:
+        """w_k = min(1, (k + 1)Δt / T_w): positive from the first tick, non-decreasing."""
+        warmup = self.config.warmup_time
+        return 1.0 if warmup <= 0 else min(1.0, (tick + 1) * self._dt / warmup)
+
+    def _apply_pending(self, ticks: int) -> None:
+        """Θ̂ ← Π(Θ̂ − ticks·Δt·Γ⁻¹Yᵀs), eq. (39) by explicit Euler, then the projection."""
+        if self._pending is None or ticks <= 0:
+            return
+        theta = self._theta_hat - (ticks * self._dt) * self._pending
+        radius = self.config.max_deviation
+        if math.isfinite(radius):
+            d = theta - self._theta0
+            r = float(np.sqrt(np.sum((d[self._adapted] / self._scale[self._adapted]) ** 2)))
+            if r > radius:
+                theta = self._theta0 + d * (radius / r)
+                self._projections += 1
+        self._theta_hat = theta
+        self._pending = None
+
+    def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
+        """u = YΘ̂ − J_φᵀ(f_φ,d − γΔF_φ) − λH₀s + ξJ_xᵀJ_x q̇_r (N·m), and the update of Θ̂."""
+        if self._pending is not None:
+            if state.tick > self._pending_tick:
+                self._apply_pending(state.tick - self._pending_tick)
+            elif state.tick < self._pending_tick:  # a new episode without reset()
+                self._apply_pending(1)
+        cfg = self.config
+        dec, kin = self._terms.evaluate(state, reference)
+        q, dq = state.q, state.dq
+        dq_r = dec.nominal_velocity
+        s = dec.residual
+        y = self._model.regressor(q, dq, dq_r, dec.nominal_acceleration)  # type: ignore[attr-defined]
+        h0 = self._model.mass_matrix(q)  # type: ignore[attr-defined]
+        u = (
+            y @ self._theta_hat
+            - dec.normal * (reference.joint_force - cfg.gamma * dec.delta_impulse)
+            - cfg.damping * (h0 @ s)
+        )
+        if self._xi:
+            jac = kin.jacobian
+            u = u + self._xi * (jac.T @ (jac @ dq_r))
+        self._warmup = self._warmup_factor(state.tick)
+        pending = (self._warmup * self._gain_inv) * (y.T @ s)
+        # a non-finite state must not poison an estimate that outlives the episode
+        self._pending = pending if np.all(np.isfinite(pending)) else None
+        self._pending_tick = state.tick
+        self._residual = s.copy()
+        kinetic = pin.computeKineticEnergyRegressor(self._pin_model, self._pin_data, q, s)
+        s_h_s = 2.0 * float(np.ravel(kinetic) @ self._theta_hat[: 10 * self._n])
+        self._diagnostics = {
+            "lyapunov_s": 0.5 * (s_h_s + cfg.beta * dec.delta_impulse**2),
+            "residual_norm": float(np.linalg.norm(s)),
+            "tangent_residual_norm": float(np.linalg.norm(dec.residual_tangent)),
+            "delta_impulse": dec.delta_impulse,
+            "parameter_deviation": self.deviation(),
+            "projections": float(self._projections),
+        }
+        return u
