@@ -22,6 +22,7 @@ from ortho_gym.surfaces.base import Pose
 from .metrics import EpisodeAccumulator, split_error
 from .scenarios import Scenario, get_scenario
 from .tasks import Placement, TaskChoice, resolve_task
+from .variation import peak_force_factor, task_variant
 
 #: Scale of the force terms of the observation (N).
 FORCE_SCALE = 10.0
@@ -144,6 +145,9 @@ class ContactEnv(gym.Env):
     time_step: physics tick (s); ``policy_rate``: policy steps per second.
     settle_time: seconds excluded from the metrics at the start.
     randomize, initial_joint_noise: per-episode initial offset.
+    task_variants: K ≥ 1 variants of the task (:mod:`ortho_gym.envs.variation`: the path run
+        backwards, the force profile scaled within [0.8, 1.2]); with ``randomize`` each episode
+        draws one from ``np_random``, its index is ``info["variant"]``.
     action_scale, reward_weights, cost_cap: see above.
     max_force (N, default max(50, 5·max f_d)), contact_loss_time (s), max_tracking_error (m).
     contact_stiffness (N/m), contact_damping (N·s/m), tip_friction (viscous ξ, N·s/m, known
@@ -177,6 +181,7 @@ class ContactEnv(gym.Env):
         settle_time: float = 0.5,
         randomize: bool | None = None,
         initial_joint_noise: float = 0.005,
+        task_variants: int = 1,
         action_scale: float | Sequence[float] = 20.0,
         reward_weights: tuple[float, float, float] = (1.0, 1.0, 0.01),
         cost_cap: float = 10.0,
@@ -263,7 +268,14 @@ class ContactEnv(gym.Env):
         )
         self.task = task
         self.model = RobotModel(task.robot)
-        self.reference: Reference = build_reference(task, self.model)
+        if isinstance(task_variants, bool) or not (
+            isinstance(task_variants, int) and task_variants >= 1
+        ):
+            raise ValueError(f"task_variants must be an integer ≥ 1, got {task_variants!r}")
+        self._variants = task_variants
+        self._variant = 0
+        self._references: dict[int, Reference] = {0: build_reference(task, self.model)}
+        self.reference: Reference = self._references[0]
         n = self.model.n
         self.n_joints = n
         self._dt = task.time_step
@@ -284,7 +296,7 @@ class ContactEnv(gym.Env):
         self._noise = float(initial_joint_noise)
         self._weights = weights
         self._cost_cap = float(cost_cap)
-        peak = float(np.max(self.reference.force))
+        peak = float(np.max(self.reference.force)) * peak_force_factor(task_variants)
         self._max_force = float(max_force) if max_force is not None else max(50.0, 5.0 * peak)
         _check("max_force", self._max_force, self._max_force > peak, f"> max f_d = {peak:.3g} N")
         self._contact_loss_ticks = round(contact_loss_time / self._dt)
@@ -373,6 +385,10 @@ class ContactEnv(gym.Env):
         elif self._episode_started and self._learns:
             self._trial += 1
         self._episode_started = True
+        if self._randomize and self._variants > 1:
+            self._select_variant(int(self.np_random.integers(self._variants)))
+        else:
+            self._select_variant(0)
         q0 = self.reference.q[0].copy()
         if self._randomize and self._noise > 0:
             q0 = self._initial_offset(q0)
@@ -527,6 +543,19 @@ class ContactEnv(gym.Env):
             q = q - a * (phi / float(a @ a))
         return np.clip(q, self.model.lower, self.model.upper)
 
+    @property
+    def variant(self) -> int:
+        """Index of the task variant of the current episode (0 = the task itself)."""
+        return self._variant
+
+    def _select_variant(self, k: int) -> None:
+        if k not in self._references:
+            self._references[k] = build_reference(
+                task_variant(self.task, k, self._variants), self.model
+            )
+        self._variant = k
+        self.reference = self._references[k]
+
     def _check_failure(self, q: np.ndarray, force: float, tangential: float) -> str | None:
         if force > self._max_force:
             return "force_limit"
@@ -585,6 +614,7 @@ class ContactEnv(gym.Env):
             "cost_action": costs[2],
             "time": self._tick * self._dt,
             "trial": self._trial,
+            "variant": self._variant,
         }
         info.update(self.controller.diagnostics())
         estimate = getattr(self.controller, "parameter_estimate", None)

@@ -233,3 +233,28 @@ def test_scenarios_set_plant_perturbations_and_explicit_arguments_win() -> None:
         env.close()
     with pytest.raises(ValueError, match="valid scenarios: nominal"):
         gym.make("OrthoGym/PlanarCircle-v0", scenario="earthquake")
+
+
+def test_task_variants_are_drawn_per_episode() -> None:
+    env = gym.make("OrthoGym/PlanarCircle-v0", duration=0.4, task_variants=4)
+    try:
+        seen = set()
+        for seed in range(12):
+            _, info = env.reset(seed=seed)
+            seen.add(info["variant"])
+        assert seen == {0, 1, 2, 3}
+        base = env.unwrapped
+        base._select_variant(1)
+        np.testing.assert_allclose(base.reference.position[0], base._references[0].position[-1])
+        base._select_variant(3)
+        peak = np.max(base._references[0].force)
+        assert np.max(base.reference.force) == pytest.approx(1.2 * peak)
+    finally:
+        env.close()
+    fixed = gym.make("OrthoGym/PlanarCircle-v0", duration=0.4, task_variants=4, randomize=False)
+    try:
+        assert {fixed.reset(seed=s)[1]["variant"] for s in range(5)} == {0}
+    finally:
+        fixed.close()
+    with pytest.raises(ValueError, match="task_variants"):
+        gym.make("OrthoGym/PlanarCircle-v0", task_variants=0)
