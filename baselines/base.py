@@ -86,6 +86,31 @@ class Controller(Protocol):
         ...
 
 
+class ControllerBase:
+    """Defaults for the parts of the :class:`Controller` protocol most controllers share.
+
+    Subclasses set ``name`` and implement :meth:`compute`, storing the scalars they want to
+    report in ``self._diagnostics``; episode-level state is cleared in :meth:`reset`.
+    """
+
+    name: str = ""
+
+    def __init__(self) -> None:
+        self._diagnostics: dict[str, float] = {}
+
+    def reset(self) -> None:
+        """Start of an episode: forget the last diagnostics."""
+        self._diagnostics = {}
+
+    def end_episode(self) -> None:
+        """End of an episode: nothing to learn for a controller without memory."""
+        return None
+
+    def diagnostics(self) -> dict[str, float]:
+        """Scalars of the last :meth:`compute`."""
+        return dict(self._diagnostics)
+
+
 def check_finite_gain(name: str, value: float, *, positive: bool = False) -> None:
     """ValueError naming the gain when it is not finite (or not > 0 / ≥ 0)."""
     if not np.isfinite(value):

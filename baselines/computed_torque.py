@@ -45,7 +45,7 @@ from ortho_gym.constraint import normal_row
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import JointVector
 
-from .base import ControllerContext, ControlState, check_finite_gain
+from .base import ControllerBase, ControllerContext, ControlState, check_finite_gain
 
 
 @dataclass(frozen=True)
@@ -87,7 +87,7 @@ class ComputedTorqueConfig:
         return 2.0 * self.zeta * self.omega
 
 
-class ComputedTorqueController:
+class ComputedTorqueController(ControllerBase):
     """Joint-space computed torque with force feedforward (Craig; Siciliano), no projection."""
 
     name = "computed_torque"
@@ -95,20 +95,11 @@ class ComputedTorqueController:
     def __init__(
         self, context: ControllerContext, config: ComputedTorqueConfig | None = None
     ) -> None:
+        super().__init__()
         self.context = context
         self.config = config or ComputedTorqueConfig()
         self._model = context.model
         self._tip_surface = context.tip_surface
-        self._diagnostics: dict[str, float] = {}
-
-    def reset(self) -> None:
-        self._diagnostics = {}
-
-    def end_episode(self) -> None:
-        return None
-
-    def diagnostics(self) -> dict[str, float]:
-        return dict(self._diagnostics)
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         """u (N·m, shape (n,)) of the module's control law."""

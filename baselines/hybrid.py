@@ -33,7 +33,7 @@ from ortho_gym.constraint import Gains
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import JointVector
 
-from .base import ControllerContext, ControlState, check_finite_gain
+from .base import ControllerBase, ControllerContext, ControlState, check_finite_gain
 from .orthogonal import OrthogonalTerms
 
 
@@ -70,12 +70,13 @@ class HybridConfig:
         return 2.0 * min(self.damping, self.gamma) if self.damping > 0 else 0.0
 
 
-class HybridController:
+class HybridController(ControllerBase):
     """Eq. (16): the modified hybrid computed-torque method (exact model)."""
 
     name = "hybrid"
 
     def __init__(self, context: ControllerContext, config: HybridConfig | None = None) -> None:
+        super().__init__()
         self.context = context
         self.config = config or HybridConfig()
         self._model = context.model
@@ -83,17 +84,10 @@ class HybridController:
             context.model, context.tip_surface, context.time_step, self.config.gains
         )
         self._xi = context.tip_friction if self.config.compensate_friction else 0.0
-        self._diagnostics: dict[str, float] = {}
 
     def reset(self) -> None:
+        super().reset()
         self._terms.reset()
-        self._diagnostics = {}
-
-    def end_episode(self) -> None:
-        return None
-
-    def diagnostics(self) -> dict[str, float]:
-        return dict(self._diagnostics)
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         cfg = self.config

@@ -44,8 +44,8 @@ import numpy as np
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import JointVector
 
-from .base import ControllerContext, ControlState, check_finite_gain
-from .raibert_craig import desired_tip_motion, posture_torque, task_space_terms
+from .base import ControllerBase, ControllerContext, ControlState, check_finite_gain
+from .raibert_craig import desired_tip_motion, task_space_terms, task_space_torque
 
 
 @dataclass(frozen=True)
@@ -87,25 +87,16 @@ class ImpedanceConfig:
             )
 
 
-class ImpedanceController:
+class ImpedanceController(ControllerBase):
     """Cartesian impedance with force feedforward and null-space posture (Hogan 1985)."""
 
     name = "impedance"
 
     def __init__(self, context: ControllerContext, config: ImpedanceConfig | None = None) -> None:
+        super().__init__()
         self.context = context
         self.config = config or ImpedanceConfig()
         self._model = context.model
-        self._diagnostics: dict[str, float] = {}
-
-    def reset(self) -> None:
-        self._diagnostics = {}
-
-    def end_episode(self) -> None:
-        return None
-
-    def diagnostics(self) -> dict[str, float]:
-        return dict(self._diagnostics)
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         """u (N·m, shape (n,)) of the module's control law."""
@@ -124,15 +115,9 @@ class ImpedanceController:
         task_force = spring + damper
         if cfg.force_feedforward:
             task_force = task_force - n_d * reference.force
-        u = (
-            jac.T @ task_force
-            + dyn.coriolis_matrix @ state.dq
-            + dyn.gravity
-            + model.damping * state.dq  # type: ignore[attr-defined]
+        u = task_space_torque(
+            model, dyn, jac, terms, task_force, state, reference, cfg.null_omega, cfg.null_zeta
         )
-        if cfg.null_omega > 0:
-            tau0 = posture_torque(h, state, reference, cfg.null_omega, cfg.null_zeta)
-            u = u + terms.null_projector @ tau0
         self._diagnostics = {
             "spring_force_normal": float(n_d @ spring),
             "position_error_mm": 1e3 * float(np.linalg.norm(reference.position - kin.position)),

@@ -64,7 +64,7 @@ import numpy as np
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Mat3, Vec3
 
-from .base import ControllerContext, ControlState, check_finite_gain
+from .base import ControllerBase, ControllerContext, ControlState, check_finite_gain
 
 #: Eigenvalues of Λ⁻¹ = J H⁻¹ Jᵀ below this fraction of the largest are treated as zero:
 #: directions the tip cannot move in (the y axis of the planar arm) get zero task inertia.
@@ -129,6 +129,36 @@ def posture_torque(
     return mass_matrix @ acceleration
 
 
+def task_space_torque(
+    model: object,
+    dyn: object,
+    jacobian: Array,
+    terms: TaskSpaceTerms,
+    task_force: Vec3,
+    state: ControlState,
+    reference: ReferencePoint,
+    null_omega: float,
+    null_zeta: float,
+) -> JointVector:
+    """u = J_xᵀF + C q̇ + g + B₀ q̇ (+ the posture PD in the null space of J_x when ω₀ > 0)."""
+    u = (
+        jacobian.T @ task_force
+        + dyn.coriolis_matrix @ state.dq  # type: ignore[attr-defined]
+        + dyn.gravity  # type: ignore[attr-defined]
+        + model.damping * state.dq  # type: ignore[attr-defined]
+    )
+    if null_omega > 0:
+        tau0 = posture_torque(
+            dyn.mass_matrix,  # type: ignore[attr-defined]
+            state,
+            reference,
+            null_omega,
+            null_zeta,
+        )
+        u = u + terms.null_projector @ tau0
+    return u
+
+
 def _unit(v: Vec3, what: str) -> Vec3:
     norm = float(np.linalg.norm(v))
     if not norm > 1e-12:
@@ -182,7 +212,7 @@ class RaibertCraigConfig:
             raise ValueError(f"rotate_frame must be True or False, got {self.rotate_frame!r}")
 
 
-class RaibertCraigController:
+class RaibertCraigController(ControllerBase):
     """Hybrid position/force control (Raibert & Craig 1981) in operational space (Khatib 1987).
 
     Stateful: the force integral and the fixed constraint frame are reset by :meth:`reset`;
@@ -194,6 +224,7 @@ class RaibertCraigController:
     def __init__(
         self, context: ControllerContext, config: RaibertCraigConfig | None = None
     ) -> None:
+        super().__init__()
         self.context = context
         self.config = config or RaibertCraigConfig()
         self._model = context.model
@@ -202,17 +233,11 @@ class RaibertCraigController:
         self.reset()
 
     def reset(self) -> None:
+        super().reset()
         self._frame_normal: Vec3 | None = None
         self._integral = 0.0
         self._last_error = 0.0
         self._last_tick = -1
-        self._diagnostics: dict[str, float] = {}
-
-    def end_episode(self) -> None:
-        return None
-
-    def diagnostics(self) -> dict[str, float]:
-        return dict(self._diagnostics)
 
     @property
     def frame_normal(self) -> Vec3 | None:
@@ -263,15 +288,9 @@ class RaibertCraigController:
             terms.inertia @ (select @ a_position + a_force - kin.bias_acceleration)
             - n_c * force_command
         )
-        u = (
-            jac.T @ task_force
-            + dyn.coriolis_matrix @ state.dq
-            + dyn.gravity
-            + model.damping * state.dq  # type: ignore[attr-defined]
+        u = task_space_torque(
+            model, dyn, jac, terms, task_force, state, reference, cfg.null_omega, cfg.null_zeta
         )
-        if cfg.null_omega > 0:
-            tau0 = posture_torque(h, state, reference, cfg.null_omega, cfg.null_zeta)
-            u = u + terms.null_projector @ tau0
         cos_angle = float(np.clip(n_c @ surface_normal, -1.0, 1.0))
         self._diagnostics = {
             "frame_angle_deg": float(np.degrees(np.arccos(cos_angle))),

@@ -22,7 +22,7 @@ from ortho_gym.constraint import normal_row
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import JointVector
 
-from .base import ControllerContext, ControlState
+from .base import ControllerBase, ControllerContext, ControlState
 
 
 @dataclass(frozen=True)
@@ -30,44 +30,28 @@ class NoConfig:
     """This controller has no parameters."""
 
 
-class ZeroController:
+class ZeroController(ControllerBase):
     """u = 0 (raw torque control through the residual action)."""
 
     name = "none"
 
     def __init__(self, context: ControllerContext, config: NoConfig | None = None) -> None:
+        super().__init__()
         self._n = int(context.model.n)  # type: ignore[attr-defined]
-
-    def reset(self) -> None:
-        return None
-
-    def end_episode(self) -> None:
-        return None
-
-    def diagnostics(self) -> dict[str, float]:
-        return {}
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         return np.zeros(self._n)
 
 
-class FeedforwardController:
+class FeedforwardController(ControllerBase):
     """Eq. (31): computed torque along the reference, no feedback (with force feedforward)."""
 
     name = "feedforward"
 
     def __init__(self, context: ControllerContext, config: NoConfig | None = None) -> None:
+        super().__init__()
         self._model = context.model
         self._tip_surface = context.tip_surface
-
-    def reset(self) -> None:
-        return None
-
-    def end_episode(self) -> None:
-        return None
-
-    def diagnostics(self) -> dict[str, float]:
-        return {}
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         model = self._model
