@@ -163,3 +163,51 @@ def test_normal_row_dot_on_a_cylinder() -> None:
         (tangent_projector(row(0.3 + h)[0]) - tangent_projector(row(0.3 - h)[0])) / (2 * h),
         atol=1e-7,
     )
+
+
+def test_analytic_nominal_acceleration_along_a_simulated_trajectory() -> None:
+    """q̈_r against the finite difference of q̇_r over ticks of a PyBullet run (PolishSphere)."""
+    import gymnasium as gym
+
+    import ortho_gym  # noqa: F401
+
+    env = gym.make("OrthoGym/PolishSphere-v0", duration=0.6, initial_joint_noise=0.01)
+    base = env.unwrapped
+    records = []
+    compute = base.controller.compute
+
+    def recording(state, reference):
+        tau = compute(state, reference)
+        terms = base.controller._terms
+        records.append((state, reference, terms.joint_impulse, terms._last_force))
+        return tau
+
+    base.controller.compute = recording
+    try:
+        env.reset(seed=0)
+        for _ in range(10):
+            env.step(np.zeros(7))
+    finally:
+        env.close()
+    gains = base.controller.config.gains
+    model, surface, dt = base.model, base._tip_surface, base.reference.time_step
+
+    def nominal(k: int):
+        state, ref, impulse, force = records[k]
+        kin = model.tip_kinematics(state.q, state.dq)
+        return decompose(
+            grad=surface.grad(kin.position), hess=surface.hess(kin.position),
+            jacobian=kin.jacobian, jacobian_dot=kin.jacobian_dot, q=state.q, dq=state.dq,
+            impulse=impulse, force=force, q_d=ref.q, dq_d=ref.dq, ddq_d=ref.ddq,
+            impulse_d=ref.joint_impulse, force_d=ref.joint_force, gains=gains,
+        )  # fmt: skip
+
+    worst = 0.0
+    for k in range(50, len(records) - 1, 7):
+        fd = (nominal(k + 1).nominal_velocity - nominal(k - 1).nominal_velocity) / (2 * dt)
+        analytic = nominal(k).nominal_acceleration
+        worst = max(worst, float(np.max(np.abs(fd - analytic)) / np.max(np.abs(analytic))))
+    # The samples are 1 ms apart and the compliant contact rings at about 50 Hz, so the
+    # central difference itself is off by about (ωΔt)²/6 ≈ 1.6% (measured: 1.1e-2).
+    print(f"worst relative mismatch of q̈_r: {worst:.2e}")
+    assert worst < 2e-2, f"relative mismatch {worst:.2e}"
