@@ -384,6 +384,10 @@ class ContactEnv(gym.Env):
             self._trial = 0
         elif self._episode_started and self._learns:
             self._trial += 1
+        controller_trial = getattr(self.controller, "trial", None)
+        if isinstance(controller_trial, int):
+            # a memory loaded from a file carries its trial count with it
+            self._trial = controller_trial
         self._episode_started = True
         if self._randomize and self._variants > 1:
             self._select_variant(int(self.np_random.integers(self._variants)))

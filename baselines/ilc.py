@@ -1,0 +1,591 @@
+"""Iterative learning control under a geometric endpoint constraint, eqs. (46)–(50).
+
+The controller repeats one task trial after trial and improves a torque memory u_k(t) (n per
+tick) and a force memory σ_k(t) (one per tick) from the errors of the trial before. It uses no
+inertia, Coriolis or gravity model in the loop: only the surface geometry through the model's
+*kinematics* (x(q), J_x(q), hence J_φ and Q), the measured joint state and the measured
+contact force. Equation numbers are those of Arimoto et al. (``docs/ilc.md`` has the full
+derivation, the measurements behind every default and the ablations).
+
+Control law
+-----------
+Forces are joint-space forces f_φ = ν(q) f_tip (N·m), ν(q) = ‖J_xᵀ∇φ‖ (m/rad), as in
+:mod:`ortho_gym.baselines.orthogonal`. At tick t of trial k::
+
+    v = u_k(t) − A Δq − B₁ q̇ + J_φᵀ(q_d(t)) σ_k(t) + J_φᵀ(q) (γ ΔF_φ − f_φ,d(t))      (49′)
+
+* ``u_k − AΔq − B₁q̇ + J_φᵀσ_k`` is eq. (49); B₁ acts on q̇ as printed, so that B = B₀ + B₁ is
+  the damping of eq. (50).
+* σ_k acts along the joint-space normal of the *desired* posture, J_φ(q_d(t)) (kinematics of
+  the reference), not of the measured one: σ learns the normal share of the gravity load, a
+  joint-space torque that does not turn with J_φ(q); applied along J_φ(q) it adds the
+  tangential stiffness −σ Q ∂J_φ/∂q, of the size of that load times the curvature of the
+  joint-space normal, which the update does not know about (``force_direction="measured"``,
+  eq. (49) as printed, is 400× worse at trial 10 of PolishSphere).
+* −J_φᵀ f_φ,d is the task's force as a feedforward (no dynamics): in the paper's variables it
+  is σ₀ = −f_φ,d, and the stored memory σ_k is the learned correction (0 at the first trial;
+  ``force_feedforward=False`` starts from σ₀ = 0). It acts along J_φ(q), like the contact
+  force it balances.
+* γΔF_φ, ΔF_φ = ∫(f_φ − f_φ,d)dt (N·m·s), is a within-trial impulse feedback, the force
+  counterpart of A (γ = 0 is eq. 49). With u₀ = 0 the arm's weight rests on the tip (52 N at
+  the start of PolishSphere): without γ, trials 1–29 of PolishSphere end on the 50 N limit.
+
+Learning updates (at :meth:`LearningController.end_episode`)
+-------------------------------------------------------------
+With e_k(t) = P(q_k) Δq_k the tangent position error recorded during trial k (P below),
+ė_k = de_k/dt (central differences of the record), Q(q_k) the tangent projector of eq. (11)
+and the records read δ ticks ahead (``lead``)::
+
+    u_{k+1}(t) = 𝒬[(1 − ε) u_k(t) − Q(q_k) (Φ ė_k + Φ_p e_k)(t + δ)]                     (46′)
+    σ_{k+1}(t) = 𝒬[(1 − ε) σ_k(t) + ψ (Δf_φ,k + γ ΔF_φ,k)(t + δ)]                         (47′)
+
+P = Q, ė = QΔq̇, Φ_p = 0, γ = 0, ε = 0, δ = 0, 𝒬 = identity and no outer Q is eqs. (46)–(47)
+exactly. The extensions, each measured in ``docs/ilc.md``:
+
+* **PD-type update Φ_p.** QΔq̇ cannot see a constant error (the gravity sag). For one mode of
+  the linearised plant G(s) = (H s² + B s + A)⁻¹ (torque → Δq), Φ = B₁ and Φ_p = A map the
+  memory error through 1 − (A + B₁s)G = (H s² + B₀s)G, of modulus < 1 at every frequency
+  when B² − B₀² ≥ 2AH (ζ ≥ 1/√2 per mode) and ≈ (ω_signal/ω)² at low frequencies; scaling
+  both by κ ∈ (0, 1] keeps the bound (a convex combination with 1). The update learns the
+  trial's feedback torque ("feedback-error learning"), and eq. (47′) does the same for the
+  impulse feedback, so the feedback does not slow the learning.
+* **ė = d(PΔq)/dt, not PΔq̇.** The two differ by ṖΔq, and Δq has a normal part (the tip sinks
+  f/k into the compliant surface), so PΔq̇ carries a spurious velocity error at which the PD
+  update stops with PΔq ≠ 0 (a 2.5 µm floor on PlanarCircle).
+* **Tip-consistent tangent error P** (``tangent_error="tip"``): the oblique projector
+  P = I − w J_φ with J_x w ∥ n_d (w = J_x⁺ n_d scaled to J_φ w = 1) removes from Δq exactly a
+  motion of the tip along the surface normal, so J_x PΔq is the tangential tip error the
+  metrics measure. The Euclidean Q (``"joint"``) leaves the sinking's tangential image
+  J_x J_φᵀ(J_φΔq): the learning stops at ``hybrid``'s floor (0.055 mm on PlanarCircle).
+* **Outer Q.** Φ is not a multiple of the identity, so ΦQΔq̇ has a normal part; projecting the
+  update again keeps u in the tangent plane and leaves the normal direction to σ alone.
+* **Zero-phase Q-filter 𝒬**: a Butterworth low-pass run forwards and backwards
+  (``scipy.signal.sosfiltfilt``, even extension at the ends) over the whole memory after each
+  update. Its gain is real and in [0, 1], so it keeps the bound above where it holds and cuts
+  the high frequencies (contact resonance, discretisation, the one-tick delay, sensor noise)
+  where |1 − LG| ≥ 1 and a plain update accumulates from trial to trial. A 4th-order 10 Hz
+  cut-off is flat enough below 2 Hz for the standard form 𝒬[u + Le] to leave no visible
+  error (a 2nd-order 5 Hz one left 0.46 µm and 1.1 mN on PlanarCircle).
+* **Forgetting ε** (default 0) trades a steady error for robustness; **lead δ** (default 1
+  tick): the torque applied at tick t first shows in the state at t + 1 (δ = 0 changes the
+  figures by about 1 %).
+
+Gains
+-----
+The joint gains are shaped once, at construction, by the inertia S = H(q_home) of the *nominal*
+model (a constant symmetric positive-definite gain matrix: a gain design choice, like tuning a
+PD gain per joint; no dynamics model runs in the loop)::
+
+    A = ω² S (N·m/rad),  B₁ = 2 ζ ω S (N·m·s/rad),  Φ = κ_d B₁,  Φ_p = κ_p A
+
+so that every *mode* near the home posture, the iiwa wrist (H₇₇ ≈ 1e-3 kg·m²) included, gets
+the bandwidth ω and the damping ratio ζ: the closed loop H q̈ + B₁ q̇ + A q has the rates
+ω²μ⁻¹, 2ζωμ⁻¹ with μ the generalised eigenvalues of (H(q), S), 0.84–1.29 along PolishSphere
+(constrained), so B₁Δt/H ≤ 0.21 at 1 kHz. ``inertia_shaping="diagonal"`` (S = diag H(q_home))
+learns as well on both tasks but leaves μ ∈ [0.10, 2.05] on the iiwa: its most coupled mode
+gets B₁Δt/μS ≈ 1.7, a tick-to-tick alternating mode near the explicit limit 2.
+ψ is dimensionless (σ and f_φ are both N·m); the quasi-static response of f_φ to σ is −1,
+so 1 − ψ is the per-trial factor of the force error.
+
+Memories persist across :meth:`~LearningController.reset`;
+:meth:`~LearningController.reset_learning` clears them;
+:meth:`~LearningController.save` / :meth:`~LearningController.load` store them in ``.npz``
+together with the task identity.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt
+
+from ortho_gym.constraint import Gains
+from ortho_gym.reference.task import ReferencePoint
+from ortho_gym.type_aliases import Array, JointMatrix, JointVector
+
+from .base import ControllerContext, ControlState, check_finite_gain
+from .orthogonal import OrthogonalTerms
+
+#: Format number written into saved memories.
+MEMORY_FORMAT = 1
+
+_SHAPINGS = ("full", "diagonal")
+_FORCE_DIRECTIONS = ("desired", "measured")
+_TANGENT_ERRORS = ("tip", "joint")
+
+
+@dataclass(frozen=True)
+class LearningConfig:
+    """Gains and learning options of the iterative learning controller.
+
+    Attributes
+    ----------
+    bandwidth : float
+        ω (rad/s) of the joint PD loop: A = ω² S, B₁ = 2ζω S, S the inertia shaping.
+    damping_ratio : float
+        ζ (-) of the joint PD loop. The PD update is monotone for ζ ≥ √(μ/2) per mode, μ the
+        ratio of the constrained inertia to S (μ ≤ 1.29 with ``"full"`` shaping on the iiwa7,
+        2.05 with ``"diagonal"``).
+    velocity_learning : float
+        κ_d ∈ [0, 1]: Φ = κ_d B₁ (N·m·s/rad), the gain of eq. (46).
+    position_learning : float
+        κ_p ∈ [0, 1]: Φ_p = κ_p A (N·m/rad), the PD-type extension (0 = eq. 46).
+    force_learning : float
+        ψ ∈ [0, 2) of eq. (47) (-): the force error is multiplied by about 1 − ψ per trial.
+    force_feedforward : bool
+        Apply −J_φᵀ f_φ,d (σ₀ = −f_φ,d in the paper's variables); False starts from σ₀ = 0.
+    impulse_feedback : float
+        γ ≥ 0 (1/s) of the within-trial impulse feedback +J_φᵀ γ ΔF_φ (0 = eq. 49).
+    filter_cutoff : float
+        Cut-off (Hz) of the zero-phase Butterworth Q-filter, below the Nyquist frequency;
+        0 turns the filter off.
+    filter_order : int
+        Order (1–8) of the Butterworth filter (run twice, forwards and backwards).
+    forgetting : float
+        ε ∈ [0, 1): the memories are multiplied by 1 − ε at every update.
+    lead : int
+        δ ≥ 0 (ticks): the update at tick t uses the errors recorded at t + δ.
+    inertia_shaping : str
+        ``"full"``: S = H(q_home); ``"diagonal"``: S = diag H(q_home) (both computed once).
+    force_direction : str
+        ``"desired"``: σ acts along J_φ(q_d(t)); ``"measured"``: along J_φ(q), as printed.
+    tangent_error : str
+        ``"tip"``: the oblique, tip-consistent projection of Δq; ``"joint"``: QΔq, eq. (46).
+    memory_file : str or None
+        ``.npz`` path: loaded at construction when it exists, written (atomically) after
+        every update, so that learning resumes in another process.
+    """
+
+    bandwidth: float = 60.0
+    damping_ratio: float = 1.5
+    velocity_learning: float = 1.0
+    position_learning: float = 1.0
+    force_learning: float = 0.4
+    force_feedforward: bool = True
+    impulse_feedback: float = 20.0
+    filter_cutoff: float = 10.0
+    filter_order: int = 4
+    forgetting: float = 0.0
+    lead: int = 1
+    inertia_shaping: str = "full"
+    force_direction: str = "desired"
+    tangent_error: str = "tip"
+    memory_file: str | None = None
+
+    def __post_init__(self) -> None:
+        check_finite_gain("bandwidth", self.bandwidth, positive=True)
+        check_finite_gain("damping_ratio", self.damping_ratio, positive=True)
+        for name in ("velocity_learning", "position_learning"):
+            _check_range(name, getattr(self, name), 0.0, 1.0, upper_open=False)
+        _check_range("force_learning", self.force_learning, 0.0, 2.0, upper_open=True)
+        check_finite_gain("impulse_feedback", self.impulse_feedback)
+        check_finite_gain("filter_cutoff", self.filter_cutoff)
+        _check_int("filter_order", self.filter_order, 1, 8)
+        _check_range("forgetting", self.forgetting, 0.0, 1.0, upper_open=True)
+        _check_int("lead", self.lead, 0, None)
+        if not isinstance(self.force_feedforward, bool):
+            raise ValueError(f"force_feedforward must be a bool, got {self.force_feedforward!r}")
+        if self.inertia_shaping not in _SHAPINGS:
+            raise ValueError(
+                f"inertia_shaping must be one of {_SHAPINGS}, got {self.inertia_shaping!r}"
+            )
+        if self.force_direction not in _FORCE_DIRECTIONS:
+            raise ValueError(
+                f"force_direction must be one of {_FORCE_DIRECTIONS}, got {self.force_direction!r}"
+            )
+        if self.tangent_error not in _TANGENT_ERRORS:
+            raise ValueError(
+                f"tangent_error must be one of {_TANGENT_ERRORS}, got {self.tangent_error!r}"
+            )
+        if self.memory_file is not None and not isinstance(self.memory_file, str):
+            raise ValueError(f"memory_file must be a path string or None, got {self.memory_file!r}")
+
+    def gain_vector(self) -> Array:
+        """Every setting but ``memory_file`` as numbers: what a saved memory must match."""
+        return np.array(
+            [
+                self.bandwidth,
+                self.damping_ratio,
+                self.velocity_learning,
+                self.position_learning,
+                self.force_learning,
+                float(self.force_feedforward),
+                self.impulse_feedback,
+                self.filter_cutoff,
+                float(self.filter_order),
+                self.forgetting,
+                float(self.lead),
+                float(_SHAPINGS.index(self.inertia_shaping)),
+                float(_FORCE_DIRECTIONS.index(self.force_direction)),
+                float(_TANGENT_ERRORS.index(self.tangent_error)),
+            ]
+        )
+
+
+def _check_range(name: str, value: float, low: float, high: float, *, upper_open: bool) -> None:
+    check_finite_gain(name, value)
+    if value < low or value > high or (upper_open and value == high):
+        bracket = ")" if upper_open else "]"
+        raise ValueError(f"{name} must be in [{low:g}, {high:g}{bracket}, got {value!r}")
+
+
+def _check_int(name: str, value: object, low: int, high: int | None) -> None:
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise ValueError(f"{name} must be an int, got {value!r}")
+    if value < low or (high is not None and value > high):
+        limits = f"in [{low}, {high}]" if high is not None else f"≥ {low}"
+        raise ValueError(f"{name} must be {limits}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """Figures of one finished trial, from the controller's own records.
+
+    Attributes
+    ----------
+    trial : int
+        Index k of the trial (0 = the first after the memories were cleared).
+    ticks : int
+        Control ticks recorded (fewer than ``n_ticks`` when the trial ended early).
+    rms_tangent_error : float
+        RMS over the ticks of ‖PΔq‖ (rad).
+    rms_force_signal : float
+        RMS of the force learning signal Δf_φ + γΔF_φ (N·m).
+    """
+
+    trial: int
+    ticks: int
+    rms_tangent_error: float
+    rms_force_signal: float
+
+
+class LearningController:
+    """Eqs. (46)–(50): iterative learning of the torque and force memories u_k(t), σ_k(t).
+
+    Parameters
+    ----------
+    context : ControllerContext
+        Uses ``model`` (kinematics; ``home`` and H(q_home) once, for the gains),
+        ``tip_surface``, ``time_step``, ``n_ticks`` (the memory length) and ``task_id``.
+    config : LearningConfig, optional
+        Gains and options (defaults: :class:`LearningConfig`).
+
+    Raises
+    ------
+    ValueError
+        On ``n_ticks < 2``, an episode too short for the Q-filter, a cut-off above the Nyquist
+        frequency, or a ``memory_file`` that holds a memory for another task.
+    """
+
+    name = "ilc"
+
+    def __init__(self, context: ControllerContext, config: LearningConfig | None = None) -> None:
+        self.context = context
+        self.config = config or LearningConfig()
+        cfg = self.config
+        model = context.model
+        self._model = model
+        self._n = int(model.n)  # type: ignore[attr-defined]
+        self._n_ticks = int(context.n_ticks)
+        if self._n_ticks < 2:
+            raise ValueError(f"context.n_ticks must be ≥ 2, got {self._n_ticks}")
+        self._dt = float(context.time_step)
+        home = np.asarray(model.home, dtype=float)  # type: ignore[attr-defined]
+        mass = np.asarray(model.mass_matrix(home), dtype=float)  # type: ignore[attr-defined]
+        shaping = mass if cfg.inertia_shaping == "full" else np.diag(np.diag(mass))
+        if not (np.all(np.isfinite(shaping)) and np.all(np.linalg.eigvalsh(shaping) > 0)):
+            raise ValueError(f"H(q_home) must be finite and positive definite, got {mass.tolist()}")
+        #: The gain shaping S (kg·m², n×n): H(q_home) or its diagonal, computed once.
+        self.inertia_scale: JointMatrix = shaping
+        #: A = ω²S (N·m/rad), B₁ = 2ζωS (N·m·s/rad); Φ_p = κ_p A, Φ = κ_d B₁.
+        self.stiffness: JointMatrix = cfg.bandwidth**2 * shaping
+        self.damping: JointMatrix = 2.0 * cfg.damping_ratio * cfg.bandwidth * shaping
+        self.position_gain: JointMatrix = cfg.position_learning * self.stiffness
+        self.velocity_gain: JointMatrix = cfg.velocity_learning * self.damping
+        self._sos = self._design_filter()
+        self._terms = OrthogonalTerms(model, context.tip_surface, self._dt, Gains())
+        self._desired_postures = np.full((self._n_ticks, self._n), np.nan)
+        self._desired_normals = np.zeros((self._n_ticks, self._n))
+        self.history: list[TrialRecord] = []
+        self._diagnostics: dict[str, float] = {}
+        self.reset_learning()
+        if cfg.memory_file is not None and Path(cfg.memory_file).exists():
+            self.load(cfg.memory_file)
+
+    # ------------------------------------------------------------------ memories
+    @property
+    def trial(self) -> int:
+        """Index k of the coming trial: memory updates since the memories were cleared."""
+        return self._trial
+
+    @property
+    def torque_memory(self) -> Array:
+        """u_k(t) (n_ticks, n), N·m (a copy)."""
+        return self._u.copy()
+
+    @property
+    def force_memory(self) -> Array:
+        """σ_k(t) (n_ticks,), N·m (a copy); with ``force_feedforward`` σ₀ = −f_φ,d is not in it."""
+        return self._sigma.copy()
+
+    def reset_learning(self) -> None:
+        """Clear the memories (u₀ = 0, σ₀ = 0 plus the feedforward), the trial count, history."""
+        self._u = np.zeros((self._n_ticks, self._n))
+        self._sigma = np.zeros(self._n_ticks)
+        self._trial = 0
+        self.history = []
+        self.reset()
+
+    # ------------------------------------------------------------------ protocol
+    def reset(self) -> None:
+        """Start of a trial: the memories are kept, the trial's records are cleared."""
+        self._terms.reset()
+        self._rec_e = np.zeros((self._n_ticks, self._n))
+        self._rec_normal = np.zeros((self._n_ticks, self._n))
+        self._rec_f = np.zeros(self._n_ticks)
+        self._seen = np.zeros(self._n_ticks, dtype=bool)
+        self._diagnostics = {}
+
+    def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
+        """Joint torque v of eq. (49′) (N·m, shape (n,)); records the errors of tick t."""
+        cfg = self.config
+        dec, kin = self._terms.evaluate(state, reference)
+        k = min(max(int(state.tick), 0), self._n_ticks - 1)
+        along_measured = cfg.impulse_feedback * dec.delta_impulse
+        if cfg.force_feedforward:
+            along_measured -= reference.joint_force
+        if cfg.force_direction == "desired":
+            learned_force = self._desired_normal(k, reference) * self._sigma[k]
+        else:
+            learned_force = dec.normal * self._sigma[k]
+        torque = (
+            self._u[k]
+            - self.stiffness @ dec.delta_q
+            - self.damping @ state.dq
+            + learned_force
+            + dec.normal * along_measured
+        )
+        if cfg.tangent_error == "tip":
+            projector = _tip_projector(kin.jacobian, reference.normal, dec.normal)
+        else:
+            projector = dec.projector
+        error = projector @ dec.delta_q
+        force_signal = dec.delta_force + cfg.impulse_feedback * dec.delta_impulse
+        self._rec_e[k] = error
+        self._rec_normal[k] = dec.normal
+        self._rec_f[k] = force_signal
+        self._seen[k] = True
+        self._diagnostics = {
+            "learned_force_Nm": float(self._sigma[k]),
+            "learned_torque_norm_Nm": float(np.linalg.norm(self._u[k])),
+            "tangent_error_rad": float(np.linalg.norm(error)),
+            "force_learning_signal_Nm": float(force_signal),
+        }
+        return torque
+
+    def end_episode(self) -> None:
+        """Eqs. (46′)–(47′): update the memories from the trial's records, once per trial.
+
+        Only the recorded prefix of the trial (ticks 0 … m−1; m < ``n_ticks`` when it ended
+        early) contributes; later ticks get no correction before the filter. A trial with no
+        recorded tick changes nothing; a second call without a new trial does nothing.
+        """
+        ticks = self._recorded_ticks()
+        if ticks == 0:
+            return
+        cfg = self.config
+        error = self._rec_e[:ticks]
+        rate = np.gradient(error, self._dt, axis=0) if ticks >= 2 else np.zeros_like(error)
+        raw = rate @ self.velocity_gain.T + error @ self.position_gain.T
+        normals = self._rec_normal[:ticks]
+        torque_signal = np.zeros((self._n_ticks, self._n))
+        torque_signal[:ticks] = raw - normals * np.sum(normals * raw, axis=1, keepdims=True)
+        force_signal = np.zeros(self._n_ticks)
+        force_signal[:ticks] = self._rec_f[:ticks]
+        keep = 1.0 - cfg.forgetting
+        u = self._filtered(keep * self._u - self._shifted(torque_signal, ticks))
+        sigma = self._filtered(
+            keep * self._sigma + cfg.force_learning * self._shifted(force_signal, ticks)
+        )
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(sigma))):
+            raise FloatingPointError(
+                f"the learning update of trial {self._trial} produced a non-finite memory"
+            )
+        self.history.append(
+            TrialRecord(
+                trial=self._trial,
+                ticks=ticks,
+                rms_tangent_error=float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
+                rms_force_signal=float(np.sqrt(np.mean(self._rec_f[:ticks] ** 2))),
+            )
+        )
+        self._u, self._sigma = u, sigma
+        self._trial += 1
+        self.reset()
+        if cfg.memory_file is not None:
+            self.save(cfg.memory_file)
+
+    def diagnostics(self) -> dict[str, float]:
+        """σ_k(t) and ‖u_k(t)‖ (N·m), ‖PΔq‖ (rad) and Δf_φ + γΔF_φ (N·m) at the last tick."""
+        return dict(self._diagnostics)
+
+    # ------------------------------------------------------------------ helpers
+    def _desired_normal(self, k: int, reference: ReferencePoint) -> JointVector:
+        """J_φ(q_d(t_k)) from the reference's q_d and unit normal n_d, cached per tick."""
+        q_d = np.asarray(reference.q, dtype=float)
+        if not np.array_equal(self._desired_postures[k], q_d):
+            jac = self._model.tip_jacobian(q_d)  # type: ignore[attr-defined]
+            a = jac.T @ np.asarray(reference.normal, dtype=float)
+            self._desired_normals[k] = a / float(np.linalg.norm(a))
+            self._desired_postures[k] = q_d
+        return self._desired_normals[k]
+
+    def _recorded_ticks(self) -> int:
+        """Length m of the recorded prefix 0 … m−1 (the environment runs ticks in order)."""
+        unseen = np.flatnonzero(~self._seen)
+        return int(unseen[0]) if unseen.size else self._n_ticks
+
+    def _shifted(self, values: Array, ticks: int) -> Array:
+        """values(t + δ) over the recorded prefix, the last recorded value held at its end."""
+        lead = min(self.config.lead, ticks - 1)
+        if lead <= 0:
+            return values
+        shifted = values.copy()
+        shifted[: ticks - lead] = values[lead:ticks]
+        shifted[ticks - lead : ticks] = values[ticks - 1]
+        return shifted
+
+    def _design_filter(self) -> Array | None:
+        cutoff = self.config.filter_cutoff
+        if cutoff == 0.0:
+            return None
+        nyquist = 0.5 / self._dt
+        if not cutoff < nyquist:
+            raise ValueError(
+                f"filter_cutoff must be below the Nyquist frequency {nyquist:g} Hz, got {cutoff!r}"
+            )
+        sos = np.asarray(butter(self.config.filter_order, cutoff / nyquist, output="sos"))
+        padlen = 3 * (2 * len(sos) + 1)
+        if self._n_ticks <= padlen:
+            raise ValueError(
+                f"an episode of {self._n_ticks} ticks is too short for the Q-filter "
+                f"(needs more than {padlen}); use filter_cutoff=0"
+            )
+        return sos
+
+    def _filtered(self, values: Array) -> Array:
+        """𝒬: zero-phase Butterworth along time (even extension: memories start at rest)."""
+        if self._sos is None:
+            return values
+        return np.asarray(sosfiltfilt(self._sos, values, axis=0, padtype="even"))
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the memories, trial count and task identity to ``path`` (``.npz``).
+
+        The file is written to a temporary file in the same directory and moved into place
+        with :func:`os.replace`, so a reader never sees a partial file.
+        """
+        target = Path(path)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                np.savez(
+                    handle,
+                    format=np.array(MEMORY_FORMAT),
+                    task_id=np.array(self.context.task_id),
+                    n=np.array(self._n),
+                    n_ticks=np.array(self._n_ticks),
+                    time_step=np.array(self._dt),
+                    gains=self.config.gain_vector(),
+                    inertia_scale=self.inertia_scale,
+                    trial=np.array(self._trial),
+                    torque_memory=self._u,
+                    force_memory=self._sigma,
+                )
+            os.replace(tmp, target)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+    def load(self, path: str | os.PathLike[str]) -> None:
+        """Read memories written by :meth:`save` (and their trial count).
+
+        Raises
+        ------
+        ValueError
+            If the file is not a learning memory, or was made for another task (``task_id``,
+            n, n_ticks, time step), other gains or another robot's inertias.
+        """
+        name = str(path)
+        try:
+            with np.load(Path(path), allow_pickle=False) as data:
+                saved = {key: data[key] for key in data.files}
+        except (OSError, ValueError) as err:
+            raise ValueError(f"cannot read a learning memory from {name!r}: {err}") from err
+        required = {
+            "format", "task_id", "n", "n_ticks", "time_step", "gains", "inertia_scale",
+            "trial", "torque_memory", "force_memory",
+        }  # fmt: skip
+        missing = sorted(required - set(saved))
+        if missing:
+            raise ValueError(f"{name!r} is not a learning memory (missing {missing})")
+        if int(saved["format"]) != MEMORY_FORMAT:
+            raise ValueError(
+                f"{name!r} has memory format {int(saved['format'])}, expected {MEMORY_FORMAT}"
+            )
+        identity = (
+            ("task_id", str(saved["task_id"]), self.context.task_id),
+            ("n", int(saved["n"]), self._n),
+            ("n_ticks", int(saved["n_ticks"]), self._n_ticks),
+            ("time_step", float(saved["time_step"]), self._dt),
+        )
+        for field, found, expected in identity:
+            if found != expected:
+                raise ValueError(
+                    f"{name!r} holds a memory for another task: its {field} is "
+                    f"{_short(found)}, this controller's is {_short(expected)}"
+                )
+        gains = self.config.gain_vector()
+        if saved["gains"].shape != gains.shape or not np.allclose(saved["gains"], gains):
+            raise ValueError(
+                f"{name!r} was learned with other LearningConfig settings "
+                f"{saved['gains'].tolist()}, this controller has {gains.tolist()}"
+            )
+        if saved["inertia_scale"].shape != self.inertia_scale.shape or not np.allclose(
+            saved["inertia_scale"], self.inertia_scale
+        ):
+            raise ValueError(f"{name!r} was learned for a robot with other inertias")
+        u, sigma = saved["torque_memory"], saved["force_memory"]
+        if u.shape != (self._n_ticks, self._n) or sigma.shape != (self._n_ticks,):
+            raise ValueError(f"{name!r} holds memories of the wrong shape")
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(sigma))):
+            raise ValueError(f"{name!r} holds non-finite memories")
+        self._u = np.array(u, dtype=float)
+        self._sigma = np.array(sigma, dtype=float)
+        self._trial = int(saved["trial"])
+        self.history = []
+        self.reset()
+
+
+def _tip_projector(jacobian: Array, tip_normal: Array, normal: JointVector) -> JointMatrix:
+    """P = I − w J_φ with J_x w ∥ n_d and J_φ w = 1: PΔq is the tip-tangential part of Δq.
+
+    w = J_x⁺ n_d / (J_φ J_x⁺ n_d) is the least-norm joint motion that moves the tip centre
+    along the surface normal only (defined for redundant and planar arms alike); with
+    J_x w = ν n_d (from J_φ w = 1), J_x PΔq = J_xΔq − ν n_d (J_φΔq) is, to first order, the
+    tangential part of the tip error J_xΔq. P is idempotent, J_φ P = 0 (its range is the
+    tangent plane of eq. 12) and P w = 0.
+    """
+    w = np.linalg.lstsq(jacobian, np.asarray(tip_normal, dtype=float), rcond=None)[0]
+    return np.eye(normal.shape[0]) - np.outer(w / float(normal @ w), normal)
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 120 else text[:117] + "..."
