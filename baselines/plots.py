@@ -226,14 +226,25 @@ def plot_tangential_error(
 
 
 def principal_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(centroid, 2×3 rows of the two principal directions) of an (N, 3) point set."""
+    """(centroid, 2×3 rows of the two principal directions) of an (N, 3) point set.
+
+    The directions are signed so that the picture is the path seen from above (the plane's
+    normal a₁ × a₂ has a non-negative world z component: every task surface faces up), with
+    axis 1 pointing from the start of the path towards its end, so text reads left to right
+    and nothing is mirrored.
+    """
     points = np.asarray(points, dtype=float)
     centre = points.mean(axis=0)
     _, _, vt = np.linalg.svd(points - centre, full_matrices=False)
-    axes = vt[:2]
-    if axes.shape[0] < 2:  # a single point: any two orthogonal directions
-        axes = np.eye(3)[:2]
-    return centre, axes
+    if vt.shape[0] < 3:  # fewer than three points: any two orthogonal directions
+        return centre, np.eye(3)[:2]
+    first, normal = vt[0], vt[2]
+    if float((points[-1] - points[0]) @ first) < 0:
+        first = -first
+    if normal[2] < 0:
+        normal = -normal
+    second = np.cross(normal, first)
+    return centre, np.vstack([first, second])
 
 
 def plot_path(
