@@ -322,8 +322,8 @@ def claim_learning(figures: Path, quick: bool) -> list[Claim]:
         rows.append(
             Claim(
                 f"learning control converges over trials ({env_id.split('/')[1]}), eqs. (55)-(57)",
-                f"over {trials} trials: RMS e_t {data[0, 0]:.3f} → {data[-1, 0]:.4f} mm "
-                f"({fall_t:.0f}×), RMS Δf {data[0, 1]:.3f} → {data[-1, 1]:.4f} N ({fall_f:.0f}×); "
+                f"over {trials} trials: RMS e_t {data[0, 0]:.3g} → {data[-1, 0]:.3g} mm "
+                f"({fall_t:.3g}×), RMS Δf {data[0, 1]:.3g} → {data[-1, 1]:.3g} N ({fall_f:.3g}×); "
                 f"worst trial-to-trial rise after trial 3: {100 * (worse.max() - 1):+.1f}%; "
                 f"hybrid {hybrid['rms_tangential_error_mm']:.4f} mm, "
                 f"{hybrid['rms_force_error_N']:.4f} N",
