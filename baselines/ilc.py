@@ -33,13 +33,14 @@ Forces are joint-space forces f_φ = ν(q) f_tip (N·m), ν(q) = ‖J_xᵀ∇φ�
 Learning updates (at :meth:`LearningController.end_episode`)
 -------------------------------------------------------------
 With e_k(t) = P(q_k) Δq_k the tangent position error recorded during trial k (P below),
-ė_k = de_k/dt (central differences of the record), Q(q_k) the tangent projector of eq. (11)
-and the records read δ ticks ahead (``lead``)::
+ė_k = de_k/dt (central differences of the record), Q(q_k) the tangent projector of eq. (11),
+Q_S = I − J_φᵀ(J_φS⁻¹J_φᵀ)⁻¹J_φS⁻¹ its force-neutral (S⁻¹-metric) counterpart (below) and the
+records read δ ticks ahead (``lead``)::
 
-    u_{k+1}(t) = 𝒬[(1 − ε) u_k(t) − Q(q_k) (Φ ė_k + Φ_p e_k)(t + δ)]                     (46′)
+    u_{k+1}(t) = 𝒬[(1 − ε) u_k(t) − Q_S(q_k) (Φ ė_k + Φ_p e_k)(t + δ)]                   (46′)
     σ_{k+1}(t) = 𝒬[(1 − ε) σ_k(t) + ψ (Δf_φ,k + γ ΔF_φ,k)(t + δ)]                         (47′)
 
-P = Q, ė = QΔq̇, Φ_p = 0, γ = 0, ε = 0, δ = 0, 𝒬 = identity and no outer Q is eqs. (46)–(47)
+P = Q, ė = QΔq̇, Φ_p = 0, γ = 0, ε = 0, δ = 0, 𝒬 = identity and no outer Q_S is eqs. (46)–(47)
 exactly. The extensions, each measured in ``docs/ilc.md``:
 
 * **PD-type update Φ_p.** QΔq̇ cannot see a constant error (the gravity sag). For one mode of
@@ -57,8 +58,15 @@ exactly. The extensions, each measured in ``docs/ilc.md``:
   motion of the tip along the surface normal, so J_x PΔq is the tangential tip error the
   metrics measure. The Euclidean Q (``"joint"``) leaves the sinking's tangential image
   J_x J_φᵀ(J_φΔq): the learning stops at ``hybrid``'s floor (0.055 mm on PlanarCircle).
-* **Outer Q.** Φ is not a multiple of the identity, so ΦQΔq̇ has a normal part; projecting the
-  update again keeps u in the tangent plane and leaves the normal direction to σ alone.
+* **Outer, force-neutral projection** (``update_projection="inertia"``): the update is
+  projected once more, u ← u − a (aᵀS⁻¹u)/(aᵀS⁻¹a), a = J_φᵀ(q_k)/‖J_φ‖, so that
+  J_φ S⁻¹ u = 0: with A = ω²S the quasi-static contact force does not respond to u (near home,
+  S = H, the constrained dynamics neither), and the normal direction is left to σ alone. The
+  PD update S(2ζω ė + ω² e), J_φ e = 0, is already (nearly) of this form. The Euclidean
+  u − a(aᵀu) (``"euclidean"``, the earlier default) instead *removes* a normal torque aᵀu that
+  the next trial then misses as a force: harmless on PlanarCircle/PolishSphere, but on the
+  Panda (WriteBoard: u ≈ 100 N·m on the nearly parallel joints 1 and 3) trial 1 pressed 28 N
+  and lost contact, and on GrindCylinder trial 1 hit the 50 N limit at 7 ms.
 * **Zero-phase Q-filter 𝒬**: a Butterworth low-pass run forwards and backwards
   (``scipy.signal.sosfiltfilt``, even extension at the ends) over the whole memory after each
   update. Its gain is real and in [0, 1], so it keeps the bound above where it holds and cuts
@@ -116,6 +124,7 @@ MEMORY_FORMAT = 1
 _SHAPINGS = ("full", "diagonal")
 _FORCE_DIRECTIONS = ("desired", "measured")
 _TANGENT_ERRORS = ("tip", "joint")
+_UPDATE_PROJECTIONS = ("inertia", "euclidean")
 
 
 @dataclass(frozen=True)
@@ -155,6 +164,9 @@ class LearningConfig:
         ``"desired"``: σ acts along J_φ(q_d(t)); ``"measured"``: along J_φ(q), as printed.
     tangent_error : str
         ``"tip"``: the oblique, tip-consistent projection of Δq; ``"joint"``: QΔq, eq. (46).
+    update_projection : str
+        ``"inertia"``: the outer projection removes a normal torque so that J_φ S⁻¹ u = 0
+        (force-neutral for A = ω²S); ``"euclidean"``: J_φ u = 0 (Q u, the earlier default).
     memory_file : str or None
         ``.npz`` path: loaded at construction when it exists, written (atomically) after
         every update, so that learning resumes in another process.
@@ -174,6 +186,7 @@ class LearningConfig:
     inertia_shaping: str = "full"
     force_direction: str = "desired"
     tangent_error: str = "tip"
+    update_projection: str = "inertia"
     memory_file: str | None = None
 
     def __post_init__(self) -> None:
@@ -201,6 +214,11 @@ class LearningConfig:
             raise ValueError(
                 f"tangent_error must be one of {_TANGENT_ERRORS}, got {self.tangent_error!r}"
             )
+        if self.update_projection not in _UPDATE_PROJECTIONS:
+            raise ValueError(
+                f"update_projection must be one of {_UPDATE_PROJECTIONS}, "
+                f"got {self.update_projection!r}"
+            )
         if self.memory_file is not None and not isinstance(self.memory_file, str):
             raise ValueError(f"memory_file must be a path string or None, got {self.memory_file!r}")
 
@@ -222,6 +240,7 @@ class LearningConfig:
                 float(_SHAPINGS.index(self.inertia_shaping)),
                 float(_FORCE_DIRECTIONS.index(self.force_direction)),
                 float(_TANGENT_ERRORS.index(self.tangent_error)),
+                float(_UPDATE_PROJECTIONS.index(self.update_projection)),
             ]
         )
 
@@ -306,6 +325,7 @@ class LearningController:
         self.damping: JointMatrix = 2.0 * cfg.damping_ratio * cfg.bandwidth * shaping
         self.position_gain: JointMatrix = cfg.position_learning * self.stiffness
         self.velocity_gain: JointMatrix = cfg.velocity_learning * self.damping
+        self._inverse_scale: JointMatrix = np.linalg.inv(shaping)
         self._sos = self._design_filter()
         self._terms = OrthogonalTerms(model, context.tip_surface, self._dt, Gains())
         self._desired_postures = np.full((self._n_ticks, self._n), np.nan)
@@ -403,7 +423,7 @@ class LearningController:
         raw = rate @ self.velocity_gain.T + error @ self.position_gain.T
         normals = self._rec_normal[:ticks]
         torque_signal = np.zeros((self._n_ticks, self._n))
-        torque_signal[:ticks] = raw - normals * np.sum(normals * raw, axis=1, keepdims=True)
+        torque_signal[:ticks] = self._project_update(raw, normals)
         force_signal = np.zeros(self._n_ticks)
         force_signal[:ticks] = self._rec_f[:ticks]
         keep = 1.0 - cfg.forgetting
@@ -443,6 +463,21 @@ class LearningController:
             self._desired_normals[k] = a / float(np.linalg.norm(a))
             self._desired_postures[k] = q_d
         return self._desired_normals[k]
+
+    def _project_update(self, raw: Array, normals: Array) -> Array:
+        """Remove the normal share of the update, row by row (one row per recorded tick).
+
+        ``"inertia"``: u − a (aᵀS⁻¹u)/(aᵀS⁻¹a), a = J_φᵀ/‖J_φ‖, the projector for which
+        J_φ S⁻¹ u = 0: the torques that leave the contact force unchanged quasi-statically
+        (A = ω²S) and, near home, dynamically (S = H(q_home)). ``"euclidean"``: u − a (aᵀu).
+        """
+        if self.config.update_projection == "euclidean":
+            return raw - normals * np.sum(normals * raw, axis=1, keepdims=True)
+        scaled = normals @ self._inverse_scale  # rows S⁻¹a (S symmetric)
+        share = np.sum(scaled * raw, axis=1, keepdims=True) / np.sum(
+            scaled * normals, axis=1, keepdims=True
+        )
+        return raw - normals * share
 
     def _recorded_ticks(self) -> int:
         """Length m of the recorded prefix 0 … m−1 (the environment runs ticks in order)."""

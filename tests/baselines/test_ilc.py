@@ -151,6 +151,50 @@ def test_diagnostics_are_finite_floats() -> None:
         env.close()
 
 
+ROBUST_CASES = [
+    # id, shortened duration (s), trials. With the Euclidean outer projection
+    # (update_projection="euclidean") GrindCylinder's trial 1 ended on the force limit at
+    # 7 ms and WriteBoard's trials 1, 2 lost contact (at 0.49 s of the 3 s version).
+    ("OrthoGym/GrindCylinder-v0", 1.5, 3),
+    ("OrthoGym/WriteBoard-v0", 3.0, 3),
+]
+
+
+@pytest.mark.parametrize(("env_id", "duration", "n_trials"), ROBUST_CASES)
+def test_no_failure_on_the_iiwa_cylinder_and_the_panda_board(
+    env_id: str, duration: float, n_trials: int
+) -> None:
+    env = gym.make(env_id, controller="ilc", duration=duration)
+    try:
+        figures = _run(env, n_trials)
+    finally:
+        env.close()
+    assert [f.failure for f in figures] == [None] * n_trials
+    errors = [f.rms_tangential_error_mm for f in figures]
+    assert errors[-1] < errors[0] / 3.0, errors
+
+
+def test_update_projection_leaves_the_contact_force_alone() -> None:
+    """The projected update u satisfies aᵀS⁻¹u = 0 (force-neutral for A = ω²S)."""
+    env = gym.make("OrthoGym/WriteBoard-v0", controller="ilc", duration=1.0)
+    try:
+        controller = _controller(env)
+        rng = np.random.default_rng(0)
+        raw = rng.normal(size=(5, 7))
+        normals = rng.normal(size=(5, 7))
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        out = controller._project_update(raw, normals)
+        s_inv = np.linalg.inv(controller.inertia_scale)
+        np.testing.assert_allclose(np.sum((normals @ s_inv) * out, axis=1), 0.0, atol=1e-12)
+        # only a normal torque (along a) is removed
+        removed = raw - out
+        np.testing.assert_allclose(
+            removed, normals * np.sum(normals * removed, axis=1, keepdims=True), atol=1e-12
+        )
+    finally:
+        env.close()
+
+
 # ---------------------------------------------------------------------------- save / load
 
 
@@ -305,6 +349,7 @@ def test_memory_file_resumes_learning_in_a_new_controller(tmp_path) -> None:
         ("force_feedforward", 1, "force_feedforward must be a bool"),
         ("force_direction", "up", "force_direction must be one of"),
         ("tangent_error", "cartesian", "tangent_error must be one of"),
+        ("update_projection", "oblique", "update_projection must be one of"),
         ("memory_file", 3, "memory_file must be a path string or None"),
     ],
 )
