@@ -58,8 +58,18 @@ _PALETTE = (
 _DPI = 130
 
 
+#: Colour of every learned residual policy (``<base>+residual``), apart from the analytic ones.
+RESIDUAL_COLOR = "#000000"
+
+
 def controller_color(name: str) -> str:
-    """A fixed colour per controller (by registration order), the same in every figure."""
+    """A fixed colour per controller (by registration order), the same in every figure.
+
+    A learned residual on top of a base controller (``"<base>+residual"``) is drawn in
+    :data:`RESIDUAL_COLOR`, so it never shares its base's colour.
+    """
+    if name.endswith("+residual"):
+        return RESIDUAL_COLOR
     names = controller_names()
     index = names.index(name) if name in names else len(names) + sum(map(ord, name))
     return _PALETTE[index % len(_PALETTE)]

@@ -1,0 +1,126 @@
+"""The residual policy: its initialisation at the zero action, and loading it for evaluation.
+
+The env's action is a residual torque added to the base controller's, and the zero action is
+exactly the base controller. A residual learner should therefore *start* as the analytic
+controller: :func:`init_residual_policy` zeroes the last layer of the policy's mean, so the
+deterministic action of the untrained policy is exactly 0 for every observation
+(SAC: tanh(μ) with μ ≡ 0; TD3: tanh of a zero layer; PPO: a zero Gaussian mean, clipped to
+the bounds), while the gradients still reach that layer (its input features are not zero).
+The exploration noise starts at ``initial_std`` (SAC: the bias of the log σ head, with its
+weights zeroed; PPO: the state-independent log σ).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Suffix of the learned policy's controller name in result files: ``hybrid+residual``.
+RESIDUAL_SUFFIX = "+residual"
+#: File of the observation normalisation statistics next to a model.
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+
+
+def residual_name(base: str) -> str:
+    """The name of a residual policy on ``base`` in result files (``"hybrid+residual"``)."""
+    return f"{base}{RESIDUAL_SUFFIX}"
+
+
+def init_residual_policy(model: Any, algo: str, initial_std: float | None) -> None:
+    """Make the deterministic action of ``model`` exactly zero; set the initial noise.
+
+    Parameters
+    ----------
+    model
+        A freshly built SB3 ``SAC``, ``TD3`` or ``PPO`` model.
+    algo
+        ``"sac"``, ``"td3"`` or ``"ppo"``.
+    initial_std
+        Initial standard deviation of the exploration Gaussian (before SAC's tanh), or None
+        to keep SB3's initialisation of it. Unused by TD3 (its noise is ``noise_std``).
+    """
+    import torch as th
+    from torch import nn
+
+    with th.no_grad():
+        if algo == "sac":
+            actor = model.actor
+            mu = actor.mu[0] if isinstance(actor.mu, nn.Sequential) else actor.mu
+            mu.weight.zero_()
+            mu.bias.zero_()
+            if initial_std is not None:
+                log_std = actor.log_std
+                if isinstance(log_std, nn.Linear):
+                    log_std.weight.zero_()
+                    log_std.bias.fill_(math.log(initial_std))
+                else:  # gSDE: a parameter
+                    log_std.fill_(math.log(initial_std))
+        elif algo == "td3":
+            for actor in (model.actor, model.actor_target):
+                last = [m for m in actor.mu if isinstance(m, nn.Linear)][-1]
+                last.weight.zero_()
+                last.bias.zero_()
+        elif algo == "ppo":
+            policy = model.policy
+            policy.action_net.weight.zero_()
+            policy.action_net.bias.zero_()
+            if initial_std is not None and isinstance(policy.log_std, nn.Parameter):
+                policy.log_std.fill_(math.log(initial_std))
+        else:
+            raise ValueError(f"unknown algorithm {algo!r}; valid: sac, td3, ppo")
+
+
+@dataclass(frozen=True)
+class LoadedPolicy:
+    """A trained residual ready to act: the SB3 model and its observation normalisation.
+
+    Parameters
+    ----------
+    model
+        The SB3 model (``SAC``, ``TD3`` or ``PPO``), on the CPU.
+    obs_rms
+        ``VecNormalize`` statistics to apply to observations, or None.
+    model_path
+        The file it was loaded from.
+    """
+
+    model: Any
+    obs_rms: Any
+    clip_obs: float
+    epsilon: float
+    model_path: Path
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The deterministic residual action for one observation."""
+        x = np.asarray(obs, dtype=np.float32)
+        if self.obs_rms is not None:
+            x = np.clip(
+                (x - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon),
+                -self.clip_obs,
+                self.clip_obs,
+            ).astype(np.float32)
+        action, _ = self.model.predict(x, deterministic=True)
+        return np.asarray(action, dtype=np.float32)
+
+
+def load_policy(model_path: Path, algo: str, vecnormalize_path: Path | None) -> LoadedPolicy:
+    """Load a saved residual policy (CPU) and, when given, its ``VecNormalize`` statistics."""
+    import pickle
+
+    from .hyperparams import algo_class
+
+    model = algo_class(algo).load(str(model_path), device="cpu")
+    obs_rms = None
+    clip_obs, epsilon = 10.0, 1e-8
+    if vecnormalize_path is not None:
+        with open(vecnormalize_path, "rb") as handle:
+            vec_normalize = pickle.load(handle)  # written by VecNormalize.save
+        if vec_normalize.norm_obs:
+            obs_rms = vec_normalize.obs_rms
+            clip_obs = float(vec_normalize.clip_obs)
+            epsilon = float(vec_normalize.epsilon)
+    return LoadedPolicy(model, obs_rms, clip_obs, epsilon, Path(model_path))
