@@ -59,7 +59,7 @@ _DPI = 130
 
 
 #: Colour of every learned residual policy (``<base>+residual``), apart from the analytic ones.
-RESIDUAL_COLOR = "#000000"
+RESIDUAL_COLOR = "#6a0dad"
 
 
 def controller_color(name: str) -> str:
