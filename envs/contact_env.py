@@ -300,6 +300,7 @@ class ContactEnv(gym.Env):
         self._max_force = float(max_force) if max_force is not None else max(50.0, 5.0 * peak)
         _check("max_force", self._max_force, self._max_force > peak, f"> max f_d = {peak:.3g} N")
         self._contact_loss_ticks = round(contact_loss_time / self._dt)
+        self._lower, self._upper = self.model.lower, self.model.upper  # copies: cache them
         self._contact_wanted = CONTACT_WANTED_FRACTION * peak
         self._max_tracking_error = float(max_tracking_error)
 
@@ -444,7 +445,7 @@ class ContactEnv(gym.Env):
             except (ValueError, FloatingPointError, np.linalg.LinAlgError):
                 base = np.full(self.n_joints, np.nan)
             torque = base + residual
-            if not np.all(np.isfinite(torque)):
+            if not np.isfinite(torque).all():
                 failure = "unstable"
                 break
             self.world.step(torque)
@@ -452,7 +453,7 @@ class ContactEnv(gym.Env):
             self._tick += 1
             ticks += 1
             q, dq = self.world.joint_state()
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+            if not (np.isfinite(q).all() and np.isfinite(dq).all()):
                 failure = "unstable"
                 break
             self._q, self._dq = q, dq
@@ -563,7 +564,7 @@ class ContactEnv(gym.Env):
     def _check_failure(self, q: np.ndarray, force: float, tangential: float) -> str | None:
         if force > self._max_force:
             return "force_limit"
-        if np.any(q < self.model.lower) or np.any(q > self.model.upper):
+        if (q < self._lower).any() or (q > self._upper).any():
             return "joint_limit"
         if tangential > self._max_tracking_error:
             return "tracking_lost"

@@ -43,6 +43,7 @@ Units: α in 1/s; β in rad/(N·s²) (it turns an impulse error ΔF in N·s into
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,7 +70,7 @@ def normal_row(grad: Vec3, jacobian: Array) -> tuple[JointVector, float]:
     (J_φ as an (n,) array, ‖a‖ in metres per radian)
     """
     a = jacobian.T @ grad
-    norm = float(np.linalg.norm(a))
+    norm = math.sqrt(float(a @ a))
     if not norm > MIN_NORMAL_NORM:
         raise ValueError(
             f"joint-space normal undefined: ‖∇φᵀJ_x‖ = {norm:.3e} ≤ {MIN_NORMAL_NORM:.0e} "
