@@ -258,3 +258,27 @@ def test_task_variants_are_drawn_per_episode() -> None:
         fixed.close()
     with pytest.raises(ValueError, match="task_variants"):
         gym.make("OrthoGym/PlanarCircle-v0", task_variants=0)
+
+
+def test_a_user_robot_spec_works_like_a_named_one() -> None:
+    import pybullet_data
+
+    from ortho_gym.robot.spec import make_robot_spec, robot_from_urdf
+
+    named = make_robot_spec("iiwa7")
+    custom = robot_from_urdf(
+        f"{pybullet_data.getDataPath()}/kuka_iiwa/model.urdf",
+        tool_link="lbr_iiwa_link_7",
+        tool_offset=named.tool_offset,
+        tool_radius=0.012,
+        joint_damping=0.3,
+        home=named.home,
+        name="my_arm",
+    )
+    env = gym.make("OrthoGym/Contact-v0", robot=custom, surface="panel", duration=1.0)
+    try:
+        _, _, info = _run(env, seed=0)
+        assert info["metrics"]["failure"] is None
+        assert info["metrics"]["contact_ratio"] >= 0.99
+    finally:
+        env.close()
