@@ -338,14 +338,15 @@ def close_cached_env() -> None:
         _cached_env = None
 
 
-def _settle_time(env_kwargs: Mapping[str, Any]) -> float:
+def settle_time(env_kwargs: Mapping[str, Any]) -> float:
+    """The env's ``settle_time`` (s) for these arguments (its default when not given)."""
     parameter = inspect.signature(ContactEnv).parameters.get("settle_time")
     default = parameter.default if parameter is not None else 0.0
     return float(env_kwargs.get("settle_time", default))
 
 
-class _TraceRecorder:
-    """Collects the info entries and tip positions of every policy step."""
+class TraceRecorder:
+    """Collects the info entries and tip positions of every policy step of one episode."""
 
     _SCALARS = (
         "time",
@@ -367,14 +368,15 @@ class _TraceRecorder:
         self._rows["tip"].append(np.asarray(x, dtype=float))
         self._rows["tip_d"].append(np.asarray(x_d, dtype=float))
 
-    def trace(self, job: EpisodeJob, episode: int, trial: int) -> Trace:
+    def trace(self, env_id: str, controller: str, episode: int, trial: int, settle: float) -> Trace:
+        """The recorded steps as a :class:`~ortho_gym.baselines.results.Trace`."""
         arrays = {k: np.asarray(self._rows[k], dtype=float) for k in self._SCALARS}
         return Trace(
-            env_id=job.env_id,
-            controller=job.controller,
+            env_id=env_id,
+            controller=controller,
             episode=episode,
             trial=trial,
-            settle_time=_settle_time(job.env_kwargs),
+            settle_time=settle,
             tip=np.asarray(self._rows["tip"]),
             tip_desired=np.asarray(self._rows["tip_d"]),
             **arrays,
@@ -391,7 +393,7 @@ def run_episode(env: gym.Env, job: EpisodeJob, spec: EpisodeSpec, first: bool) -
     start = time.perf_counter()
     _, info = env.reset(seed=spec.seed, options={"reset_learning": reset_learning})
     trial = int(info.get("trial", 0))
-    recorder = _TraceRecorder() if spec.record else None
+    recorder = TraceRecorder() if spec.record else None
     if recorder is not None:
         recorder.add(env, info)
     action = np.zeros(env.action_space.shape, dtype=np.float32)
@@ -412,7 +414,13 @@ def run_episode(env: gym.Env, job: EpisodeJob, spec: EpisodeSpec, first: bool) -
         metrics=dict(info["metrics"]),
         wall_time_s=wall,
         replay=spec.replay,
-        trace=recorder.trace(job, spec.episode, trial) if recorder is not None else None,
+        trace=(
+            recorder.trace(
+                job.env_id, job.controller, spec.episode, trial, settle_time(job.env_kwargs)
+            )
+            if recorder is not None
+            else None
+        ),
     )
 
 

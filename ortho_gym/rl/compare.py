@@ -271,54 +271,6 @@ def _sha256(path: Path) -> str:
 
 
 # ---------------------------------------------------------------------------- episodes
-class _Recorder:
-    """Per-step info entries and tip positions of one episode (for a ``Trace``)."""
-
-    SCALARS: tuple[str, ...] = (
-        "time",
-        "tangential_error_mm",
-        "normal_offset_mm",
-        "force_N",
-        "force_desired_N",
-        "force_error_N",
-        "in_contact",
-    )
-
-    def __init__(self) -> None:
-        self.rows: dict[str, list[Any]] = {k: [] for k in (*self.SCALARS, "tip", "tip_d")}
-
-    def add(self, env: Any, info: Mapping[str, Any]) -> None:
-        for key in self.SCALARS:
-            self.rows[key].append(float(info[key]))
-        x, x_d = env.unwrapped.tip_positions()
-        self.rows["tip"].append(np.asarray(x, dtype=float))
-        self.rows["tip_d"].append(np.asarray(x_d, dtype=float))
-
-    def trace(self, env_id: str, controller: str, episode: int, trial: int, settle: float) -> Any:
-        from ortho_gym.baselines.results import Trace
-
-        return Trace(
-            env_id=env_id,
-            controller=controller,
-            episode=episode,
-            trial=trial,
-            settle_time=settle,
-            tip=np.asarray(self.rows["tip"]),
-            tip_desired=np.asarray(self.rows["tip_d"]),
-            **{k: np.asarray(self.rows[k], dtype=float) for k in self.SCALARS},
-        )
-
-
-def settle_time(env_kwargs: Mapping[str, Any]) -> float:
-    """The env's ``settle_time`` (s) for these arguments (its default when not given)."""
-    import inspect
-
-    from ortho_gym.envs.contact_env import ContactEnv
-
-    default = inspect.signature(ContactEnv).parameters["settle_time"].default
-    return float(env_kwargs.get("settle_time", default))
-
-
 def run_policy_episodes(
     policy: Any,
     env_id: str,
@@ -338,7 +290,7 @@ def run_policy_episodes(
     from tqdm import tqdm
 
     import ortho_gym  # noqa: F401
-    from ortho_gym.baselines.evaluation import learns_across_episodes
+    from ortho_gym.baselines.evaluation import TraceRecorder, learns_across_episodes, settle_time
     from ortho_gym.baselines.results import EPISODES_FILE, EpisodeWriter, write_trace
 
     name = residual_name(controller)
@@ -361,7 +313,7 @@ def run_policy_episodes(
                 obs, info = env.reset(
                     seed=seed + episode, options={"reset_learning": k == 0 or not learns}
                 )
-                recorder = _Recorder() if episode == 0 else None
+                recorder = TraceRecorder() if episode == 0 else None
                 if recorder is not None:
                     recorder.add(env, info)
                 while True:
