@@ -35,7 +35,7 @@ import numpy as np
 
 import ortho_gym  # noqa: F401  (registers the ids)
 from ortho_gym.baselines import HybridConfig
-from ortho_gym.baselines.results import write_text_atomic
+from ortho_gym.files import write_text_atomic
 
 PLANAR = "OrthoGym/PlanarCircle-v0"
 SPHERE = "OrthoGym/PolishSphere-v0"

@@ -155,7 +155,7 @@ class ValidationCallback(EvalCallback):
         entry["failures"] = sum(1 for m in episodes if m.get("failure"))
         self.logger.record("eval/failures", entry["failures"])
         self.metrics_history.append(entry)
-        from ortho_gym.baselines.results import write_json_atomic
+        from ortho_gym.files import write_json_atomic
 
         write_json_atomic(self._log_dir / EVAL_METRICS_FILE, self.metrics_history)
 

@@ -1,11 +1,12 @@
 """``ortho-gym compare``: a trained residual policy against the analytic baselines.
 
-The baselines (the residual's base controller, and any others asked for) run through
-:func:`ortho_gym.baselines.evaluation.run_evaluation` with the zero action, and the learned
-policy ``<base>+residual`` runs on the same held-out seeds (``TEST_SEED_START + i`` by
-default, disjoint from the training and validation seeds). The output directory holds what
-``ortho-gym evaluate`` writes (``episodes.csv`` with the learned policy's rows added,
-``summary.json``, ``summary.txt``, ``run.json``, traces and its plots) and:
+The baselines (the residual's base controller, and any others asked for, with the zero
+action) and the learned policy ``<base>+residual`` are contenders of one evaluation
+(:func:`ortho_gym.evaluation.run_evaluation`), on the same held-out seeds
+(``TEST_SEED_START + i`` by default, disjoint from the training and validation seeds).
+The output directory holds what ``ortho-gym evaluate`` writes (``episodes.csv`` with the
+learned policy's rows added, ``summary.json``, ``summary.txt``, ``run.json``, traces and its
+plots) and:
 
 * ``paired.json``: per baseline, the paired difference (learned − baseline, seed by seed) of
   :data:`PAIRED_METRICS` — mean, 95 % confidence interval (Student t on the paired
@@ -20,12 +21,9 @@ default, disjoint from the training and validation seeds). The output directory 
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import math
-import sys
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from .envs import TEST_SEED_START
-from .residual import VECNORMALIZE_FILE, residual_name
+from .residual import VECNORMALIZE_FILE, ResidualPolicySource, residual_name
 
 #: Metrics of the paired comparison.
 PAIRED_METRICS: tuple[str, ...] = ("episode_cost", "rms_force_error_N", "rms_tangential_error_mm")
@@ -188,7 +186,7 @@ def paired_differences(
     """The :class:`PairedDifference` of every :data:`PAIRED_METRICS` (pairs by seed)."""
     from scipy import stats as sps
 
-    from ortho_gym.baselines.results import statistic
+    from ortho_gym.evaluation.results import statistic
 
     by_seed = {
         name: {int(r["seed"]): r for r in rows if r["env_id"] == env_id and r["controller"] == name}
@@ -270,81 +268,13 @@ def _sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-# ---------------------------------------------------------------------------- episodes
-def run_policy_episodes(
-    policy: Any,
-    env_id: str,
-    controller: str,
-    env_kwargs: Mapping[str, Any],
-    episodes: Sequence[int],
-    seed: int,
-    out_dir: Path,
-    progress: bool = True,
-) -> int:
-    """Run the residual ``policy`` for ``episodes`` (seed ``seed + i``) and append their rows.
-
-    Rows go to ``out_dir/episodes.csv`` as controller ``<controller>+residual``; the trace of
-    episode 0 is stored. Returns the number of episodes run.
-    """
-    import gymnasium as gym
-    from tqdm import tqdm
-
-    import ortho_gym  # noqa: F401
-    from ortho_gym.baselines.evaluation import TraceRecorder, learns_across_episodes, settle_time
-    from ortho_gym.baselines.results import EPISODES_FILE, EpisodeWriter, write_trace
-
-    name = residual_name(controller)
-    learns = learns_across_episodes(controller)
-    env = gym.make(env_id, controller=controller, **dict(env_kwargs))
-    settle = settle_time(env_kwargs)
-    try:
-        with (
-            EpisodeWriter(Path(out_dir) / EPISODES_FILE) as writer,
-            tqdm(
-                total=len(episodes),
-                unit="episode",
-                desc=name,
-                disable=not progress or None,
-                dynamic_ncols=True,
-            ) as bar,
-        ):
-            for k, episode in enumerate(episodes):
-                start = time.perf_counter()
-                obs, info = env.reset(
-                    seed=seed + episode, options={"reset_learning": k == 0 or not learns}
-                )
-                recorder = TraceRecorder() if episode == 0 else None
-                if recorder is not None:
-                    recorder.add(env, info)
-                while True:
-                    obs, _, terminated, truncated, info = env.step(policy(obs))
-                    if recorder is not None:
-                        recorder.add(env, info)
-                    if terminated or truncated:
-                        break
-                trial = int(info.get("trial", 0))
-                writer.write(
-                    {
-                        "env_id": env_id,
-                        "controller": name,
-                        "episode": episode,
-                        "seed": seed + episode,
-                        "trial": trial,
-                        **dict(info["metrics"]),
-                        "wall_time_s": time.perf_counter() - start,
-                    }
-                )
-                if recorder is not None:
-                    write_trace(out_dir, recorder.trace(env_id, name, episode, trial, settle))
-                bar.update(1)
-    finally:
-        env.close()
-    return len(episodes)
-
-
 # ---------------------------------------------------------------------------- the run
 def compare(config: CompareConfig) -> CompareOutcome:
     """Run the comparison of ``config``; see the module docstring.
+
+    The baselines and the learned policy are contenders of one evaluation
+    (:func:`ortho_gym.evaluation.run_evaluation`): the same seeds, workers, resume (with the
+    finished trials of a learning base controller replayed) and result files.
 
     Raises
     ------
@@ -352,12 +282,12 @@ def compare(config: CompareConfig) -> CompareOutcome:
         Bad arguments, a missing model, or an output directory holding the comparison of
         another model or configuration (without ``overwrite``).
     """
-    from ortho_gym.baselines import evaluation as ev
-    from ortho_gym.baselines import results as res
+    from ortho_gym import evaluation as ev
     from ortho_gym.baselines.registry import controller_names
+    from ortho_gym.evaluation import results as res
+    from ortho_gym.files import read_json, write_json_atomic
 
     from .hyperparams import check_algo
-    from .residual import load_policy
 
     resolved = resolve_model(config.model, config.which)
     trained = dict(resolved.train_config or {})
@@ -377,7 +307,7 @@ def compare(config: CompareConfig) -> CompareOutcome:
     learned = residual_name(controller)
     baselines = tuple(dict.fromkeys((controller, *config.baselines)))
     if "all" in baselines:
-        baselines = tuple(dict.fromkeys((controller, *ev.available_controllers())))
+        baselines = tuple(dict.fromkeys((controller, *controller_names())))
     baselines = tuple(b for b in baselines if b != "none")
     out_dir = Path(config.out_dir)
     model_record = {
@@ -390,7 +320,7 @@ def compare(config: CompareConfig) -> CompareOutcome:
     }
     previous = out_dir / COMPARE_FILE
     if previous.exists() and not config.overwrite:
-        before = json.loads(previous.read_text(encoding="utf-8"))
+        before = read_json(previous)
         if before.get("model", {}).get("sha256") != model_record["sha256"]:
             raise ValueError(
                 f"{out_dir} holds the comparison of another model ({before['model']['model']}); "
@@ -401,12 +331,21 @@ def compare(config: CompareConfig) -> CompareOutcome:
         previous.unlink(missing_ok=True)
         for png in out_dir.glob("*.png"):
             png.unlink()
+    policy = ResidualPolicySource(
+        name=learned,
+        controller=controller,
+        model_path=str(resolved.model_path),
+        algo=algo,
+        vecnormalize_path=str(resolved.vecnormalize_path) if resolved.vecnormalize_path else None,
+        sha256=str(model_record["sha256"]),
+    )
     eval_config = ev.EvaluationConfig(
         env_ids=(env_id,),
         controllers=baselines,
         episodes=config.episodes,
         seed=config.seed,
         env_kwargs=env_kwargs,
+        policies=(policy,),
     )
     outcome = ev.run_evaluation(
         eval_config,
@@ -418,7 +357,7 @@ def compare(config: CompareConfig) -> CompareOutcome:
             progress=config.progress,
         ),
     )
-    res.write_json_atomic(
+    write_json_atomic(
         out_dir / COMPARE_FILE,
         {
             "model": model_record,
@@ -432,48 +371,13 @@ def compare(config: CompareConfig) -> CompareOutcome:
             "train_config": trained or None,
         },
     )
-    done = {
-        r["episode"]
-        for r in res.read_episodes(out_dir / res.EPISODES_FILE)
-        if r["env_id"] == env_id and r["controller"] == learned
-    }
-    missing = [i for i in range(config.episodes) if i not in done]
-    if missing:
-        policy = load_policy(resolved.model_path, algo, resolved.vecnormalize_path)
-        run_policy_episodes(
-            policy.act,
-            env_id,
-            controller,
-            env_kwargs,
-            missing,
-            config.seed,
-            out_dir,
-            config.progress,
-        )
-    res.update_run_record(
-        out_dir,
-        eval_config.identity(),
-        {
-            "env_ids": (env_id,),
-            "controllers": (*baselines, learned),
-            "episodes": config.episodes,
-            "trials": config.episodes,
-            "ortho_gym_version": None,
-        },
-    )
     rows = [
         r
         for r in res.read_episodes(out_dir / res.EPISODES_FILE)
         if r["env_id"] == env_id and r["episode"] < config.episodes
     ]
-    order = [*controller_names(), learned]
-    groups = res.summarize(rows, order=order)
-    identity = {**eval_config.identity(), "learned": learned, "model": model_record}
-    res.write_json_atomic(out_dir / res.SUMMARY_FILE, res.summary_json(groups, identity))
-    table = res.format_table(groups)
-    res.write_text_atomic(out_dir / res.TABLE_FILE, table)
     differences = [d for b in baselines for d in paired_differences(rows, learned, b, env_id)]
-    res.write_json_atomic(
+    write_json_atomic(
         out_dir / PAIRED_FILE,
         {
             "env_id": env_id,
@@ -487,15 +391,12 @@ def compare(config: CompareConfig) -> CompareOutcome:
             },
         },
     )
-    files = [
-        out_dir / n
-        for n in (res.EPISODES_FILE, res.SUMMARY_FILE, res.TABLE_FILE, PAIRED_FILE, COMPARE_FILE)
-    ]
+    files = [*outcome.files, out_dir / PAIRED_FILE, out_dir / COMPARE_FILE]
     if config.plots:
         files += _plots(out_dir, env_id, controller, learned, rows, resolved.train_dir)
     return CompareOutcome(
         out_dir,
-        table,
+        outcome.table,
         format_paired(differences, learned),
         tuple(differences),
         tuple(files),
@@ -511,8 +412,8 @@ def _plots(
     rows: Sequence[Mapping[str, Any]],
     train_dir: Path | None,
 ) -> list[Path]:
-    from ortho_gym.baselines import plots
-    from ortho_gym.baselines.results import env_slug, read_traces
+    from ortho_gym.evaluation import plots
+    from ortho_gym.evaluation.results import env_slug, read_traces
 
     from .curves import plot_learning_curve, plot_residual_against_base
 
@@ -541,134 +442,3 @@ def _plots(
         if curve is not None:
             files.append(curve)
     return files
-
-
-# ---------------------------------------------------------------------------- CLI
-def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the ``ortho-gym compare`` arguments to ``parser``."""
-    parser.add_argument(
-        "--model",
-        type=Path,
-        required=True,
-        metavar="PATH",
-        help="a model .zip or a training folder (its best model on the validation seeds)",
-    )
-    parser.add_argument(
-        "--which",
-        choices=("best", "final"),
-        default="best",
-        help="model of a training folder: best on the validation seeds or final",
-    )
-    parser.add_argument("--env", default=None, metavar="ID", help="env id (default: training's)")
-    parser.add_argument(
-        "--controller", default=None, metavar="NAME", help="base controller (default: training's)"
-    )
-    parser.add_argument(
-        "--algo", default=None, choices=("sac", "td3", "ppo"), help="algorithm of the model"
-    )
-    parser.add_argument(
-        "--controllers",
-        action="extend",
-        nargs="+",
-        default=None,
-        metavar="NAMES",
-        help="more analytic baselines besides the base, or 'all' (default: the base only)",
-    )
-    parser.add_argument(
-        "--episodes", type=int, default=20, metavar="N", help="held-out episodes (default: 20)"
-    )
-    parser.add_argument(
-        "--seed",
-        type=int,
-        default=TEST_SEED_START,
-        metavar="S",
-        help=f"episode i uses seed S+i (default: {TEST_SEED_START}, the test range)",
-    )
-    parser.add_argument(
-        "--env-kwargs",
-        default=None,
-        metavar="JSON",
-        help="env arguments (default: the training run's task arguments)",
-    )
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="output directory (default: <training folder>/compare, or results/compare)",
-    )
-    parser.add_argument(
-        "--workers", type=int, default=1, metavar="N", help="worker processes for the baselines"
-    )
-    parser.add_argument("--no-plots", action="store_true", help="do not write PNG plots")
-    parser.add_argument(
-        "--overwrite", action="store_true", help="replace a previous comparison in --out"
-    )
-    parser.add_argument(
-        "overrides", nargs="*", metavar="KEY=VALUE", help="more env arguments (JSON values)"
-    )
-
-
-def config_from_args(args: argparse.Namespace) -> CompareConfig:
-    """The :class:`CompareConfig` of parsed ``ortho-gym compare`` arguments."""
-    from ortho_gym.cli import split_names
-
-    from .train import env_kwargs_from_args
-
-    env_kwargs: dict[str, Any] | None = None
-    if args.env_kwargs is not None or args.overrides:
-        env_kwargs = env_kwargs_from_args(args.env_kwargs, args.overrides)
-    out = args.out
-    if out is None:
-        out = args.model / "compare" if args.model.is_dir() else Path("results") / "compare"
-    return CompareConfig(
-        model=args.model,
-        out_dir=out,
-        env_id=args.env,
-        controller=args.controller,
-        algo=args.algo,
-        env_kwargs=env_kwargs,
-        episodes=args.episodes,
-        seed=args.seed,
-        baselines=tuple(split_names(args.controllers or [])),
-        which=args.which,
-        workers=args.workers,
-        plots=not args.no_plots,
-        overwrite=args.overwrite,
-    )
-
-
-def run_compare(args: argparse.Namespace) -> int:
-    """Run ``ortho-gym compare``; returns the exit status."""
-    prog = "ortho-gym compare"
-    try:
-        outcome = compare(config_from_args(args))
-    except ValueError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("\ninterrupted: run the same command again to continue", file=sys.stderr)
-        return 130
-    print()
-    print(outcome.table, end="")
-    print("\npaired differences (learned − baseline, same seeds), 95% CI (Student t):")
-    print(outcome.paired_table, end="")
-    print(f"\nwrote {len(outcome.files)} files to {outcome.out_dir}/:")
-    for path in outcome.files:
-        print(f"  {path.name}")
-    if outcome.errors:
-        for error in outcome.errors:
-            print(error, file=sys.stderr)
-        return 1
-    return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m ortho_gym.rl.compare``: the same as ``ortho-gym compare``."""
-    parser = argparse.ArgumentParser(prog="ortho-gym compare", description=__doc__.splitlines()[0])
-    add_compare_arguments(parser)
-    return run_compare(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

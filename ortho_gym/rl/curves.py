@@ -77,7 +77,7 @@ def plot_learning_curve(
     Dashed lines: the base controller's and the learned policy's means over the held-out
     test episodes (``rows``). Returns None when the run has no validation curve.
     """
-    from ortho_gym.baselines.plots import controller_color, save_figure
+    from ortho_gym.evaluation.plots import controller_color, save_figure
 
     curve = read_curve(train_dir)
     if curve is None or curve["timesteps"].size == 0:
@@ -136,11 +136,11 @@ def plot_residual_against_base(
 ) -> Path:
     """Force, force error and tangential error over one episode: learned policy vs its base.
 
-    ``base`` and ``learned`` are :class:`~ortho_gym.baselines.results.Trace` s of the same
+    ``base`` and ``learned`` are :class:`~ortho_gym.evaluation.results.Trace` s of the same
     seed. (A figure of its own because ``plots.controller_color`` gives ``hybrid`` and
     ``hybrid+residual`` the same colour.)
     """
-    from ortho_gym.baselines.plots import save_figure
+    from ortho_gym.evaluation.plots import save_figure
 
     fig = Figure(figsize=(11.0, 8.0), layout="constrained")
     FigureCanvasAgg(fig)

@@ -13,6 +13,7 @@ weights zeroed; PPO: the state-independent log σ).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -124,3 +125,31 @@ def load_policy(model_path: Path, algo: str, vecnormalize_path: Path | None) -> 
             clip_obs = float(vec_normalize.clip_obs)
             epsilon = float(vec_normalize.epsilon)
     return LoadedPolicy(model, obs_rms, clip_obs, epsilon, Path(model_path))
+
+
+@dataclass(frozen=True)
+class ResidualPolicySource:
+    """A saved residual as a contender (:class:`~ortho_gym.evaluation.PolicySource`).
+
+    Picklable: worker processes load the model themselves, once (:meth:`load`).
+
+    name: the label of its rows (``"<controller>+residual"``); controller: the base
+    controller it acts on; model_path, algo, vecnormalize_path: what :func:`load_policy`
+    loads; sha256: the model file's hash, which makes two sources the same policy.
+    """
+
+    name: str
+    controller: str
+    model_path: str
+    algo: str
+    vecnormalize_path: str | None
+    sha256: str
+
+    def identity(self) -> dict[str, Any]:
+        """The model's hash and algorithm (what a resumed run must match)."""
+        return {"model_sha256": self.sha256, "algo": self.algo}
+
+    def load(self) -> Callable[[np.ndarray], np.ndarray]:
+        """The deterministic residual action of the loaded policy."""
+        stats = Path(self.vecnormalize_path) if self.vecnormalize_path else None
+        return load_policy(Path(self.model_path), self.algo, stats).act

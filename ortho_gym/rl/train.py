@@ -21,14 +21,13 @@ continue; the training seeds continue on a new stream (``seed + segment``).
 
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import re
 import subprocess
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata
@@ -326,7 +325,7 @@ def train(config: TrainConfig, resume: bool = False, overwrite: bool = False) ->
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from ortho_gym.baselines.results import write_json_atomic
+    from ortho_gym.files import write_json_atomic
 
     from .callbacks import CriticWarmup, ProgressBar, ResumableCheckpoint, validation_callback
     from .envs import make_training_vec_env, make_validation_vec_env
@@ -472,230 +471,3 @@ def train(config: TrainConfig, resume: bool = False, overwrite: bool = False) ->
 
 def _gamma(params: Hyperparams) -> float:
     return float(params.algo_kwargs.get("gamma", 0.99))
-
-
-# ---------------------------------------------------------------------------- CLI
-def add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the ``ortho-gym train`` arguments to ``parser``."""
-    parser.add_argument("--env", required=True, metavar="ID", help="env id (ortho-gym list)")
-    parser.add_argument(
-        "--controller",
-        default="hybrid",
-        metavar="NAME",
-        help="base controller the residual is added to (default: hybrid)",
-    )
-    parser.add_argument(
-        "--algo", default="sac", choices=("sac", "td3", "ppo"), help="algorithm (default: sac)"
-    )
-    parser.add_argument(
-        "--timesteps",
-        type=int,
-        default=None,
-        metavar="N",
-        help="total environment steps (default: n_timesteps of the hyperparameters)",
-    )
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default: 0)")
-    parser.add_argument(
-        "--n-envs",
-        type=int,
-        default=None,
-        metavar="N",
-        help="training envs, SubprocVecEnv above 1 (default: the hyperparameters', 1)",
-    )
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="output directory (default: results/train/<env>_<controller>_<algo>)",
-    )
-    parser.add_argument(
-        "--resume", action="store_true", help="continue from the newest checkpoint in --out"
-    )
-    parser.add_argument("--overwrite", action="store_true", help="replace a training run in --out")
-    parser.add_argument(
-        "--hyperparams",
-        type=Path,
-        default=None,
-        metavar="FILE",
-        help="rl-zoo3 YAML file with an entry for --env (default: built-in defaults)",
-    )
-    parser.add_argument(
-        "--env-kwargs",
-        default=None,
-        metavar="JSON",
-        help='env arguments as a JSON object, e.g. \'{"scenario": "payload"}\'',
-    )
-    parser.add_argument(
-        "--train-env-kwargs",
-        default=None,
-        metavar="JSON",
-        help="env arguments for the training envs only (validation and compare use the "
-        "task as given), e.g. '{\"cost_cap\": 100}'",
-    )
-    parser.add_argument(
-        "--eval-freq", type=int, default=10_000, metavar="N", help="steps between validations"
-    )
-    parser.add_argument(
-        "--eval-episodes",
-        type=int,
-        default=5,
-        metavar="N",
-        help="validation episodes (held-out seeds) per evaluation (default: 5)",
-    )
-    parser.add_argument(
-        "--checkpoint-freq",
-        type=int,
-        default=20_000,
-        metavar="N",
-        help="steps between checkpoints (default: 20000)",
-    )
-    parser.add_argument(
-        "--initial-std",
-        type=float,
-        default=0.1,
-        metavar="S",
-        help="initial exploration std of SAC/PPO, before SAC's tanh (default: 0.1)",
-    )
-    parser.add_argument(
-        "--critic-warmup",
-        type=int,
-        default=10_000,
-        metavar="N",
-        help="steps with the actor held at its initialisation while the critics learn "
-        "(SAC/TD3; default: 10000, 0 = none)",
-    )
-    parser.add_argument(
-        "--no-residual-init",
-        action="store_true",
-        help="keep SB3's initialisation (the policy does not start at the zero action)",
-    )
-    parser.add_argument(
-        "--residual-l2",
-        type=float,
-        default=0.0,
-        metavar="BETA",
-        help="SAC: weight of ‖pre-tanh mean‖² in the actor loss, anchoring the residual at the "
-        "base controller (default: 0, plain SAC)",
-    )
-    parser.add_argument(
-        "--shaped-reward",
-        nargs=2,
-        type=float,
-        default=None,
-        metavar=("SCALE", "FAILURE_PENALTY"),
-        help="train on −SCALE·(uncapped cost terms) − FAILURE_PENALTY on a failure instead of "
-        "the env's reward (e.g. 0.01 100); validation and compare use the env's reward",
-    )
-    parser.add_argument("--device", default="cpu", help="torch device (default: cpu)")
-    parser.add_argument(
-        "--threads", type=int, default=1, metavar="N", help="torch CPU threads (default: 1)"
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument(
-        "overrides",
-        nargs="*",
-        metavar="KEY=VALUE",
-        help="more env arguments (e.g. scenario=payload); VALUE is JSON when it parses",
-    )
-
-
-def default_out(env_id: str, controller: str, algo: str) -> Path:
-    """``results/train/<env>_<controller>_<algo>``."""
-    slug = env_id.rsplit("/", 1)[-1]
-    return Path("results") / "train" / f"{slug}_{controller}_{algo}"
-
-
-def json_mapping(text: str | None, option: str) -> dict[str, Any]:
-    """The JSON object given to ``option`` (``{}`` for None); ``ValueError`` otherwise."""
-    if text is None:
-        return {}
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{option}: not valid JSON ({exc}): {text!r}") from exc
-    if not isinstance(value, dict):
-        raise ValueError(f"{option} must be a JSON object, got {text!r}")
-    return value
-
-
-def env_kwargs_from_args(json_text: str | None, overrides: Sequence[str]) -> dict[str, Any]:
-    """``--env-kwargs`` JSON merged with ``KEY=VALUE`` items (the items win)."""
-    from ortho_gym.cli import UsageError, parse_overrides
-
-    kwargs = json_mapping(json_text, "--env-kwargs")
-    try:
-        kwargs.update(parse_overrides(overrides))
-    except UsageError as exc:
-        raise ValueError(str(exc)) from exc
-    return kwargs
-
-
-def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """The :class:`TrainConfig` of parsed ``ortho-gym train`` arguments."""
-    out = args.out or default_out(args.env, args.controller, args.algo)
-    return TrainConfig(
-        env_id=args.env,
-        out_dir=out,
-        controller=args.controller,
-        algo=args.algo,
-        timesteps=args.timesteps,
-        seed=args.seed,
-        n_envs=args.n_envs,
-        env_kwargs=env_kwargs_from_args(args.env_kwargs, args.overrides),
-        train_env_kwargs=json_mapping(args.train_env_kwargs, "--train-env-kwargs"),
-        hyperparams_file=args.hyperparams,
-        eval_freq=args.eval_freq,
-        eval_episodes=args.eval_episodes,
-        checkpoint_freq=args.checkpoint_freq,
-        residual_init=not args.no_residual_init,
-        initial_std=args.initial_std,
-        critic_warmup=args.critic_warmup,
-        residual_l2=args.residual_l2,
-        shaped_reward=None
-        if args.shaped_reward is None
-        else ShapedRewardConfig(scale=args.shaped_reward[0], failure_penalty=args.shaped_reward[1]),
-        device=args.device,
-        threads=args.threads,
-        progress=not args.no_progress,
-    )
-
-
-def run_train(args: argparse.Namespace) -> int:
-    """Run ``ortho-gym train``; returns the exit status."""
-    prog = "ortho-gym train"
-    try:
-        config = config_from_args(args)
-        outcome = train(config, resume=args.resume, overwrite=args.overwrite)
-    except ValueError as exc:  # also ortho_gym.cli.UsageError
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(
-            f"\ninterrupted: continue with the same command and --resume (checkpoints in "
-            f"{(args.out or 'the --out directory')}/{CHECKPOINT_DIR})",
-            file=sys.stderr,
-        )
-        return 130
-    if outcome.resumed_from is not None:
-        print(f"resumed from step {outcome.resumed_from}")
-    rate = ""
-    if outcome.wall_time_s > 0:
-        done = outcome.timesteps - (outcome.resumed_from or 0)
-        rate = f" ({done / outcome.wall_time_s:.0f} steps/s)"
-    print(f"trained to step {outcome.timesteps} in {outcome.wall_time_s:.0f} s{rate}")
-    print(f"model: {outcome.model_path}")
-    if outcome.best_model_path is not None:
-        print(f"best on validation seeds: {outcome.best_model_path}")
-    return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m ortho_gym.rl.train``: the same as ``ortho-gym train``."""
-    parser = argparse.ArgumentParser(prog="ortho-gym train", description=__doc__.splitlines()[0])
-    add_train_arguments(parser)
-    return run_train(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

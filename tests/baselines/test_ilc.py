@@ -15,11 +15,11 @@ import pytest
 import ortho_gym  # noqa: F401  (registers the environments)
 from ortho_gym.baselines import make_config
 from ortho_gym.baselines.ilc import LearningConfig, LearningController
-from ortho_gym.baselines.ilc_plots import (
+from ortho_gym.ilc_curves import (
     TrialFigures,
     markdown_table,
     plot_learning_curve,
-    run_episode,
+    trial_figures,
 )
 
 PLANAR = "OrthoGym/PlanarCircle-v0"
@@ -39,7 +39,7 @@ def _controller(env: gym.Env) -> LearningController:
 
 
 def _run(env: gym.Env, n_trials: int) -> list[TrialFigures]:
-    return [run_episode(env) for _ in range(n_trials)]
+    return [trial_figures(env) for _ in range(n_trials)]
 
 
 def _check_learning(figures: list[TrialFigures], settled_from: int) -> None:
@@ -231,7 +231,7 @@ def test_loaded_memory_reproduces_the_next_trial(tmp_path) -> None:
         _controller(source).save(path)
         _controller(target).load(path)
         assert _controller(target).trial == 2  # (the env's own info["trial"] restarts at 0)
-        a, b = run_episode(source), run_episode(target)
+        a, b = trial_figures(source), trial_figures(target)
         assert b.rms_tangential_error_mm == pytest.approx(a.rms_tangential_error_mm, rel=1e-9)
         assert b.rms_force_error_N == pytest.approx(a.rms_force_error_N, rel=1e-9)
     finally:
@@ -245,7 +245,7 @@ def test_save_overwrites_atomically(tmp_path) -> None:
     try:
         controller = _controller(env)
         controller.save(path)
-        run_episode(env)
+        trial_figures(env)
         controller.save(path)
         with np.load(path) as data:
             assert int(data["trial"]) == 2
@@ -317,7 +317,7 @@ def test_memory_file_resumes_learning_in_a_new_controller(tmp_path) -> None:
             np.testing.assert_array_equal(
                 _controller(second).torque_memory, _controller(first).torque_memory
             )
-            run_episode(second)
+            trial_figures(second)
             assert _controller(second).trial == 3
         finally:
             second.close()
@@ -413,7 +413,7 @@ def test_plot_learning_curve_writes_a_png(tmp_path) -> None:
 
 
 def _acceptance(env_id: str) -> None:
-    from ortho_gym.baselines.ilc_plots import run_hybrid, run_trials
+    from ortho_gym.ilc_curves import run_hybrid, run_trials
 
     figures = run_trials(env_id, 30)
     hybrid = run_hybrid(env_id)

@@ -14,11 +14,12 @@ import pytest
 import ortho_gym
 from ortho_gym.baselines import registry
 from ortho_gym.baselines.hybrid import HybridConfig, HybridController
-from ortho_gym.baselines.plots import principal_axes
 from ortho_gym.baselines.registry import ControllerEntry, controller_names
-from ortho_gym.baselines.results import CSV_COLUMNS, read_episodes
-from ortho_gym.cli import main, parse_overrides, split_names
+from ortho_gym.cli import main
+from ortho_gym.cli.common import parse_overrides, split_names
 from ortho_gym.envs.contact_env import ContactEnv
+from ortho_gym.evaluation.plots import principal_axes
+from ortho_gym.evaluation.results import CSV_COLUMNS, read_episodes
 
 ENV = "OrthoGym/PlanarCircle-v0"
 SEED = 1  # episodes of seeds 1 and 2 keep contact under hybrid

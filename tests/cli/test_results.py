@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from ortho_gym.baselines.results import (
+from ortho_gym.envs.metrics import METRIC_KEYS
+from ortho_gym.evaluation.results import (
     CSV_COLUMNS,
     EPISODES_FILE,
     RUN_FILE,
@@ -28,7 +29,6 @@ from ortho_gym.baselines.results import (
     write_json_atomic,
     write_trace,
 )
-from ortho_gym.envs.metrics import METRIC_KEYS
 
 
 def make_row(env: str, controller: str, episode: int, **metrics: object) -> dict[str, object]:

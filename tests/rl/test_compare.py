@@ -10,8 +10,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from ortho_gym.baselines.results import CSV_COLUMNS, read_episodes
 from ortho_gym.cli import main
+from ortho_gym.evaluation.results import CSV_COLUMNS, read_episodes
 from ortho_gym.rl.compare import PAIRED_METRICS, paired_differences
 from ortho_gym.rl.envs import TEST_SEED_START
 

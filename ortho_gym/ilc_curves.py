@@ -1,6 +1,6 @@
 """Learning curves of the iterative learning controller: run trials, plot, tabulate.
 
-``python -m ortho_gym.baselines.ilc_plots OrthoGym/PlanarCircle-v0 --trials 30 --out
+``python -m ortho_gym.ilc_curves OrthoGym/PlanarCircle-v0 --trials 30 --out
 docs/figures/ilc_planar_circle.png`` runs 30 trials of ``ilc`` (u₀ = 0) and one episode of
 ``hybrid`` for comparison, saves the figure and prints the per-trial figures as a Markdown
 table. :func:`plot_learning_curve` only draws (matplotlib's object API, no global pyplot
@@ -16,7 +16,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
+
+from ortho_gym.evaluation import run_episode
 
 
 @dataclass(frozen=True)
@@ -41,20 +44,18 @@ class TrialFigures:
     failure: str | None
 
 
-def run_episode(env: object) -> TrialFigures:
-    """Reset ``env``, run one episode with zero residual actions, return its figures."""
-    env.reset()  # type: ignore[attr-defined]
-    action = np.zeros(env.action_space.shape)  # type: ignore[attr-defined]
-    while True:
-        _, _, terminated, truncated, info = env.step(action)  # type: ignore[attr-defined]
-        if terminated or truncated:
-            metrics = info["metrics"]
-            return TrialFigures(
-                trial=int(info["trial"]),
-                rms_tangential_error_mm=float(metrics["rms_tangential_error_mm"]),
-                rms_force_error_N=float(metrics["rms_force_error_N"]),
-                failure=metrics["failure"],
-            )
+def trial_figures(env: gym.Env) -> TrialFigures:
+    """Run the next episode of ``env`` with the zero residual action, return its figures.
+
+    No seed and no ``reset_learning``: the trial follows the previous one.
+    """
+    run = run_episode(env)
+    return TrialFigures(
+        trial=run.trial,
+        rms_tangential_error_mm=float(run.metrics["rms_tangential_error_mm"]),
+        rms_force_error_N=float(run.metrics["rms_force_error_N"]),
+        failure=run.metrics["failure"],
+    )
 
 
 def run_trials(
@@ -64,8 +65,6 @@ def run_trials(
     duration: float | None = None,
 ) -> list[TrialFigures]:
     """``n_trials`` consecutive trials of ``ilc`` on ``env_id`` from empty memories."""
-    import gymnasium as gym
-
     import ortho_gym  # noqa: F401  (registers the environments)
 
     extra = {} if duration is None else {"duration": duration}
@@ -73,21 +72,19 @@ def run_trials(
         env_id, controller="ilc", controller_params=dict(controller_params or {}), **extra
     )
     try:
-        return [run_episode(env) for _ in range(n_trials)]
+        return [trial_figures(env) for _ in range(n_trials)]
     finally:
         env.close()
 
 
 def run_hybrid(env_id: str, duration: float | None = None) -> TrialFigures:
     """One episode of ``hybrid`` (exact model) on ``env_id`` with ``randomize=False``."""
-    import gymnasium as gym
-
     import ortho_gym  # noqa: F401  (registers the environments)
 
     extra = {} if duration is None else {"duration": duration}
     env = gym.make(env_id, controller="hybrid", randomize=False, **extra)
     try:
-        return run_episode(env)
+        return trial_figures(env)
     finally:
         env.close()
 

@@ -21,7 +21,6 @@ import io
 import json
 import math
 import os
-import tempfile
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -32,6 +31,7 @@ import numpy as np
 from scipy import stats
 
 from ortho_gym.envs.metrics import METRIC_KEYS
+from ortho_gym.files import read_json, write_bytes_atomic, write_json_atomic
 
 #: Columns that identify an episode, before the metrics.
 KEY_COLUMNS: tuple[str, ...] = ("env_id", "controller", "episode", "seed", "trial")
@@ -61,52 +61,6 @@ Row = dict[str, Any]
 
 class RunConfigMismatchError(ValueError):
     """The output directory holds results made with another configuration."""
-
-
-# ---------------------------------------------------------------------------- JSON files
-def write_json_atomic(path: Path, data: object) -> None:
-    """Write ``data`` as JSON to ``path`` atomically (temp file, fsync, ``os.replace``).
-
-    Non-finite floats are not valid JSON: callers turn them into ``None`` first
-    (``allow_nan=False`` makes a forgotten one an error rather than a corrupt file).
-    """
-    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
-    write_text_atomic(path, text)
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
-    write_bytes_atomic(path, text.encode("utf-8"))
-
-
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically: a temp file in the same directory, fsync,
-    then ``os.replace`` (readers see the old file or the new one, never a part)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def read_json(path: Path) -> Any:
-    """The JSON content of ``path``."""
-    with open(path, encoding="utf-8") as handle:
-        return json.load(handle)
 
 
 # ---------------------------------------------------------------------------- run.json

@@ -28,8 +28,10 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .registry import controller_names
-from .results import Trace, env_slug, statistic, write_bytes_atomic
+from ortho_gym.baselines.registry import controller_names
+from ortho_gym.files import write_bytes_atomic
+
+from .results import Trace, env_slug, statistic
 
 #: Bar-chart metrics: column, title, unit.
 BAR_METRICS: tuple[tuple[str, str, str], ...] = (
