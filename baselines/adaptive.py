@@ -91,7 +91,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from ortho_gym.constraint import Gains
 from ortho_gym.reference.task import ReferencePoint
@@ -224,14 +223,12 @@ class AdaptiveController:
         cfg = self.config
         model = context.model
         self._model = model
-        self._n = int(model.n)  # type: ignore[attr-defined]
-        self._pin_model = model.pinocchio_model  # type: ignore[attr-defined]
-        self._pin_data = self._pin_model.createData()  # own workspace (kinetic energy)
+        self._n = int(model.n)
         self._dt = float(context.time_step)
         self._terms = OrthogonalTerms(model, context.tip_surface, self._dt, cfg.gains)
         self._xi = context.tip_friction if cfg.compensate_friction else 0.0
 
-        theta0 = np.asarray(model.parameters(), dtype=np.float64)  # type: ignore[attr-defined]
+        theta0 = np.asarray(model.parameters(), dtype=np.float64)
         theta0.flags.writeable = False
         self._theta0 = theta0
         magnitudes = cfg.typical_magnitudes or default_typical_magnitudes(theta0, self._n)
@@ -390,8 +387,8 @@ class AdaptiveController:
         q, dq = state.q, state.dq
         dq_r = dec.nominal_velocity
         s = dec.residual
-        y = self._model.regressor(q, dq, dq_r, dec.nominal_acceleration)  # type: ignore[attr-defined]
-        h0 = self._model.mass_matrix(q)  # type: ignore[attr-defined]
+        y = self._model.regressor(q, dq, dq_r, dec.nominal_acceleration)
+        h0 = self._model.mass_matrix(q)
         u = (
             y @ self._theta_hat
             - dec.normal * (reference.joint_force - cfg.gamma * dec.delta_impulse)
@@ -406,8 +403,8 @@ class AdaptiveController:
         self._pending = pending if np.all(np.isfinite(pending)) else None
         self._pending_tick = state.tick
         self._residual = s.copy()
-        kinetic = pin.computeKineticEnergyRegressor(self._pin_model, self._pin_data, q, s)
-        s_h_s = 2.0 * float(np.ravel(kinetic) @ self._theta_hat[: 10 * self._n])
+        kinetic = self._model.kinetic_energy_regressor(q, s)
+        s_h_s = 2.0 * float(kinetic @ self._theta_hat[: 10 * self._n])
         self._diagnostics = {
             "lyapunov_s": 0.5 * (s_h_s + cfg.beta * dec.delta_impulse**2),
             "residual_norm": float(np.linalg.norm(s)),

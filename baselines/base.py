@@ -17,6 +17,8 @@ from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.surfaces.base import Surface
 from ortho_gym.type_aliases import JointVector
 
+from .protocols import DynamicsModel
+
 
 @dataclass(frozen=True)
 class ControlState:
@@ -40,8 +42,9 @@ class ControlState:
 class ControllerContext:
     """What a controller is told about the world when it is made.
 
-    model: the *nominal* :class:`~ortho_gym.robot.model.RobotModel` (it may differ from the
-        plant when the environment perturbs payload or inertias).
+    model: the *nominal* model (a :class:`~ortho_gym.robot.model.RobotModel`, seen through
+        :class:`~ortho_gym.baselines.protocols.DynamicsModel`; it may differ from the plant
+        when the environment perturbs payload or inertias).
     surface: the nominal workpiece surface (the tip-centre surface is its offset by the tip
         radius; see :attr:`tip_surface`).
     time_step: tick length Δt (s).
@@ -50,7 +53,7 @@ class ControllerContext:
     task_id: identity of the task (used by controllers that store memories).
     """
 
-    model: object
+    model: DynamicsModel
     surface: Surface
     time_step: float
     n_ticks: int
@@ -60,7 +63,7 @@ class ControllerContext:
     @property
     def tip_surface(self) -> Surface:
         """φ_r = φ − r: the surface on which the tip centre moves."""
-        return self.surface.offset(float(self.model.tool_radius))  # type: ignore[attr-defined]
+        return self.surface.offset(float(self.model.tool_radius))
 
 
 @runtime_checkable

@@ -108,18 +108,18 @@ class ComputedTorqueController(ControllerBase):
         q, dq = state.q, state.dq
         delta_q = q - reference.q
         delta_dq = dq - reference.dq
-        dyn = model.dynamics(q, dq)  # type: ignore[attr-defined]
+        dyn = model.dynamics(q, dq)
         acceleration = reference.ddq - cfg.damping * delta_dq - cfg.stiffness * delta_q
         u = (
             dyn.mass_matrix @ acceleration
             + dyn.coriolis_matrix @ dq
             + dyn.gravity
-            + model.damping * dq  # type: ignore[attr-defined]
+            + model.damping * dq
         )
         normal_error = 0.0
         if cfg.force_feedforward:
-            jac = model.tip_jacobian(q)  # type: ignore[attr-defined]
-            x = model.tip_position(q)  # type: ignore[attr-defined]
+            jac = model.tip_jacobian(q)
+            x = model.tip_position(q)
             normal, _ = normal_row(self._tip_surface.grad(x), jac)
             u = u - normal * reference.joint_force
             normal_error = float(normal @ delta_q)

@@ -92,10 +92,10 @@ class HybridController(ControllerBase):
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         cfg = self.config
         dec, kin = self._terms.evaluate(state, reference)
-        dyn = self._model.dynamics(state.q, state.dq)  # type: ignore[attr-defined]
+        dyn = self._model.dynamics(state.q, state.dq)
         h = dyn.mass_matrix
         dq_r = dec.nominal_velocity
-        damping = self._model.damping  # type: ignore[attr-defined]
+        damping = self._model.damping
         u = (
             h @ dec.nominal_acceleration
             + dyn.coriolis_matrix @ dq_r

@@ -308,13 +308,13 @@ class LearningController:
         cfg = self.config
         model = context.model
         self._model = model
-        self._n = int(model.n)  # type: ignore[attr-defined]
+        self._n = int(model.n)
         self._n_ticks = int(context.n_ticks)
         if self._n_ticks < 2:
             raise ValueError(f"context.n_ticks must be ≥ 2, got {self._n_ticks}")
         self._dt = float(context.time_step)
-        home = np.asarray(model.home, dtype=float)  # type: ignore[attr-defined]
-        mass = np.asarray(model.mass_matrix(home), dtype=float)  # type: ignore[attr-defined]
+        home = np.asarray(model.home, dtype=float)
+        mass = np.asarray(model.mass_matrix(home), dtype=float)
         shaping = mass if cfg.inertia_shaping == "full" else np.diag(np.diag(mass))
         if not (np.all(np.isfinite(shaping)) and np.all(np.linalg.eigvalsh(shaping) > 0)):
             raise ValueError(f"H(q_home) must be finite and positive definite, got {mass.tolist()}")
@@ -458,7 +458,7 @@ class LearningController:
         """J_φ(q_d(t_k)) from the reference's q_d and unit normal n_d, cached per tick."""
         q_d = np.asarray(reference.q, dtype=float)
         if not np.array_equal(self._desired_postures[k], q_d):
-            jac = self._model.tip_jacobian(q_d)  # type: ignore[attr-defined]
+            jac = self._model.tip_jacobian(q_d)
             a = jac.T @ np.asarray(reference.normal, dtype=float)
             self._desired_normals[k] = a / float(np.linalg.norm(a))
             self._desired_postures[k] = q_d

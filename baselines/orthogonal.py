@@ -18,9 +18,11 @@ import numpy as np
 
 from ortho_gym.constraint import Decomposition, Gains, decompose
 from ortho_gym.reference.task import ReferencePoint
+from ortho_gym.robot.model import TipKinematics
 from ortho_gym.surfaces.base import Surface
 
 from .base import ControlState
+from .protocols import DynamicsModel
 
 
 class OrthogonalTerms:
@@ -30,7 +32,7 @@ class OrthogonalTerms:
     the trapezoidal rule on the tick grid, as the reference's F_φ,d is.
     """
 
-    def __init__(self, model: object, tip_surface: Surface, time_step: float, gains: Gains):
+    def __init__(self, model: DynamicsModel, tip_surface: Surface, time_step: float, gains: Gains):
         self.model = model
         self.tip_surface = tip_surface
         self.time_step = float(time_step)
@@ -44,9 +46,9 @@ class OrthogonalTerms:
 
     def evaluate(
         self, state: ControlState, reference: ReferencePoint
-    ) -> tuple[Decomposition, object]:
+    ) -> tuple[Decomposition, TipKinematics]:
         """The decomposition at ``state`` and the tip kinematics it used."""
-        kin = self.model.tip_kinematics(state.q, state.dq)  # type: ignore[attr-defined]
+        kin = self.model.tip_kinematics(state.q, state.dq)
         x = kin.position
         grad = self.tip_surface.grad(x)
         joint_force = float(np.linalg.norm(kin.jacobian.T @ grad)) * state.force

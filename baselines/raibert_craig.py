@@ -62,9 +62,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ortho_gym.reference.task import ReferencePoint
+from ortho_gym.robot.model import RigidBodyTerms
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Mat3, Vec3
 
 from .base import ControllerBase, ControllerContext, ControlState, check_finite_gain
+from .protocols import DynamicsModel
 
 #: Eigenvalues of Λ⁻¹ = J H⁻¹ Jᵀ below this fraction of the largest are treated as zero:
 #: directions the tip cannot move in (the y axis of the planar arm) get zero task inertia.
@@ -109,9 +111,9 @@ def task_space_terms(
     return TaskSpaceTerms(inertia, inertia_sqrt, null_projector)
 
 
-def desired_tip_motion(model: object, reference: ReferencePoint) -> tuple[Vec3, Vec3]:
+def desired_tip_motion(model: DynamicsModel, reference: ReferencePoint) -> tuple[Vec3, Vec3]:
     """(ẋ_d, ẍ_d) from the joint reference: J(q_d) q̇_d and J(q_d) q̈_d + J̇(q_d, q̇_d) q̇_d."""
-    kin = model.tip_kinematics(reference.q, reference.dq)  # type: ignore[attr-defined]
+    kin = model.tip_kinematics(reference.q, reference.dq)
     return kin.velocity, kin.jacobian @ reference.ddq + kin.bias_acceleration
 
 
@@ -130,8 +132,8 @@ def posture_torque(
 
 
 def task_space_torque(
-    model: object,
-    dyn: object,
+    model: DynamicsModel,
+    dyn: RigidBodyTerms,
     jacobian: Array,
     terms: TaskSpaceTerms,
     task_force: Vec3,
@@ -143,13 +145,13 @@ def task_space_torque(
     """u = J_xᵀF + C q̇ + g + B₀ q̇ (+ the posture PD in the null space of J_x when ω₀ > 0)."""
     u = (
         jacobian.T @ task_force
-        + dyn.coriolis_matrix @ state.dq  # type: ignore[attr-defined]
-        + dyn.gravity  # type: ignore[attr-defined]
-        + model.damping * state.dq  # type: ignore[attr-defined]
+        + dyn.coriolis_matrix @ state.dq
+        + dyn.gravity
+        + model.damping * state.dq
     )
     if null_omega > 0:
         tau0 = posture_torque(
-            dyn.mass_matrix,  # type: ignore[attr-defined]
+            dyn.mass_matrix,
             state,
             reference,
             null_omega,
@@ -258,8 +260,8 @@ class RaibertCraigController(ControllerBase):
         """u (N·m, shape (n,)) of the module's control law."""
         cfg = self.config
         model = self._model
-        kin = model.tip_kinematics(state.q, state.dq)  # type: ignore[attr-defined]
-        dyn = model.dynamics(state.q, state.dq)  # type: ignore[attr-defined]
+        kin = model.tip_kinematics(state.q, state.dq)
+        dyn = model.dynamics(state.q, state.dq)
         h, jac = dyn.mass_matrix, kin.jacobian
 
         surface_normal = _unit(self._tip_surface.grad(kin.position), "surface normal n(x)")

@@ -37,7 +37,7 @@ class ZeroController(ControllerBase):
 
     def __init__(self, context: ControllerContext, config: NoConfig | None = None) -> None:
         super().__init__()
-        self._n = int(context.model.n)  # type: ignore[attr-defined]
+        self._n = int(context.model.n)
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         return np.zeros(self._n)
@@ -56,13 +56,13 @@ class FeedforwardController(ControllerBase):
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         model = self._model
         q_d, dq_d = reference.q, reference.dq
-        dyn = model.dynamics(q_d, dq_d)  # type: ignore[attr-defined]
-        jac = model.tip_jacobian(q_d)  # type: ignore[attr-defined]
+        dyn = model.dynamics(q_d, dq_d)
+        jac = model.tip_jacobian(q_d)
         normal, _ = normal_row(self._tip_surface.grad(reference.position), jac)
         return (
             dyn.mass_matrix @ reference.ddq
             + dyn.coriolis_matrix @ dq_d
-            + model.damping * dq_d  # type: ignore[attr-defined]
+            + model.damping * dq_d
             + dyn.gravity
             - normal * reference.joint_force
         )

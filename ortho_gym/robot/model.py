@@ -360,6 +360,17 @@ class RobotModel:
         out[:, 10 * n :] = np.diag(dq_r)
         return out
 
+    def kinetic_energy_regressor(self, q: JointVector, v: JointVector) -> Array:
+        """Y_T(q, v) (10 n,): the kinetic energy ½ vᵀH(q)v = Y_T · Θ[:10 n] (J).
+
+        The inertial parameters only (joint damping stores no energy).
+        """
+        return np.ravel(
+            pin.computeKineticEnergyRegressor(
+                self._model, self._data, self._vec(q, "q"), self._vec(v, "v")
+            )
+        )
+
     def with_parameters(self, theta: Array) -> RobotModel:
         """The same robot with inertias and damping set from Θ (see :meth:`parameters`).
 
