@@ -22,14 +22,13 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ortho_gym.reference.timing import (
-    SmoothTrapezoid,
-    _check_finite,
-    _check_non_negative,
-    _check_positive,
-    _coerce_floats,
-    smoothstep,
+from ortho_gym.reference.checks import (
+    check_finite,
+    check_non_negative,
+    check_positive,
+    coerce_floats,
 )
+from ortho_gym.reference.timing import SmoothTrapezoid, smoothstep
 from ortho_gym.type_aliases import Array
 
 
@@ -72,9 +71,9 @@ class ConstantForce:
     ramp_time: float = 0.3
 
     def __post_init__(self) -> None:
-        _coerce_floats(self)
-        _check_non_negative("value", self.value)
-        _check_non_negative("ramp_time", self.ramp_time)
+        coerce_floats(self)
+        check_non_negative("value", self.value)
+        check_non_negative("ramp_time", self.ramp_time)
 
     def evaluate(
         self, t: ArrayLike, pen: ArrayLike | None = None, pen_rate: ArrayLike | None = None
@@ -109,11 +108,11 @@ class RampForce:
     ramp_time: float = 0.3
 
     def __post_init__(self) -> None:
-        _coerce_floats(self)
-        _check_non_negative("start", self.start)
-        _check_non_negative("end", self.end)
-        _check_positive("duration", self.duration)
-        _check_non_negative("ramp_time", self.ramp_time)
+        coerce_floats(self)
+        check_non_negative("start", self.start)
+        check_non_negative("end", self.end)
+        check_positive("duration", self.duration)
+        check_non_negative("ramp_time", self.ramp_time)
 
     def evaluate(
         self, t: ArrayLike, pen: ArrayLike | None = None, pen_rate: ArrayLike | None = None
@@ -154,15 +153,15 @@ class SinusoidForce:
     ramp_time: float = 0.3
 
     def __post_init__(self) -> None:
-        _coerce_floats(self)
-        mean = _check_non_negative("mean", self.mean)
-        amplitude = _check_non_negative("amplitude", self.amplitude)
+        coerce_floats(self)
+        mean = check_non_negative("mean", self.mean)
+        amplitude = check_non_negative("amplitude", self.amplitude)
         if amplitude > mean:
             raise ValueError(
                 f"amplitude={amplitude!r} must be <= mean={mean!r} so that the force stays >= 0"
             )
-        _check_positive("period", self.period)
-        _check_non_negative("ramp_time", self.ramp_time)
+        check_positive("period", self.period)
+        check_non_negative("ramp_time", self.ramp_time)
 
     def evaluate(
         self, t: ArrayLike, pen: ArrayLike | None = None, pen_rate: ArrayLike | None = None
@@ -201,10 +200,10 @@ class PenForce:
     ramp_time: float = 0.3
 
     def __post_init__(self) -> None:
-        _coerce_floats(self)
-        _check_non_negative("pressure", self.pressure)
-        _check_non_negative("connect", self.connect)
-        _check_non_negative("ramp_time", self.ramp_time)
+        coerce_floats(self)
+        check_non_negative("pressure", self.pressure)
+        check_non_negative("connect", self.connect)
+        check_non_negative("ramp_time", self.ramp_time)
 
     def evaluate(
         self, t: ArrayLike, pen: ArrayLike | None = None, pen_rate: ArrayLike | None = None
@@ -248,12 +247,12 @@ class PiecewiseForce:
     ramp_time: float = 0.3
 
     def __post_init__(self) -> None:
-        _coerce_floats(self)
-        times = tuple(_check_finite(f"times[{i}]", x) for i, x in enumerate(self.times))
-        values = tuple(_check_non_negative(f"values[{i}]", x) for i, x in enumerate(self.values))
+        coerce_floats(self)
+        times = tuple(check_finite(f"times[{i}]", x) for i, x in enumerate(self.times))
+        values = tuple(check_non_negative(f"values[{i}]", x) for i, x in enumerate(self.values))
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values", values)
-        ramp = _check_non_negative("ramp_time", self.ramp_time)
+        ramp = check_non_negative("ramp_time", self.ramp_time)
         if len(times) == 0 or len(times) != len(values):
             raise ValueError(
                 f"times (length {len(times)}) and values (length {len(values)}) must be "

@@ -9,7 +9,7 @@ stroke along its last direction and enters the next stroke along its first direc
 length min(chord, 0.3·text height)), so it adds no corner of its own.
 
 The polyline is scaled so that its bounding box is ``height`` tall and smoothed into a C²
-arc-length spline by :func:`~ortho_gym.reference.paths._smooth_polyline` (Gaussian corner
+arc-length spline by :func:`~ortho_gym.reference.paths.smooth_polyline` (Gaussian corner
 rounding with std g = ``smoothing``·``height``; small loops of radius 2g wherever the
 smoothed curve would turn by more than ``max_turn`` within the smoothing window, e.g. the
 reversal at the top of a ``t``). The smoothed curve is then scaled and translated so that its
@@ -26,15 +26,8 @@ import numpy as np
 from HersheyFonts import HersheyFonts
 from scipy.interpolate import CubicHermiteSpline
 
-from ortho_gym.reference.paths import (
-    _ArcSpline,
-    _finite,
-    _point,
-    _positive,
-    _smooth_polyline,
-    _SplineBacked,
-)
-from ortho_gym.reference.timing import _coerce_floats
+from ortho_gym.reference.checks import check_finite, check_point, check_positive, coerce_floats
+from ortho_gym.reference.splines import ArcSpline, SplineBacked, smooth_polyline
 from ortho_gym.type_aliases import Array
 
 #: Stroke endpoints closer than this (font units) are treated as joined.
@@ -154,7 +147,7 @@ def chain_strokes(strokes: list[Array], max_tangent: float = math.inf) -> tuple[
 
 
 @dataclass(frozen=True)
-class TextPath(_SplineBacked):
+class TextPath(SplineBacked):
     """A word written in a Hershey stroke font, as one C² path with pen signal.
 
     Parameters
@@ -190,18 +183,18 @@ class TextPath(_SplineBacked):
     max_turn: float = math.radians(110.0)
 
     def __post_init__(self) -> None:
-        _coerce_floats(self)
+        coerce_floats(self)
         if not isinstance(self.text, str) or not self.text.strip():
             raise ValueError(f"text={self.text!r} must be a non-empty string")
         if not isinstance(self.font, str) or self.font not in font_names():
             raise ValueError(f"unknown font {self.font!r}; valid fonts: {', '.join(font_names())}")
-        _positive("height", self.height)
-        object.__setattr__(self, "center", _point("center", self.center))
-        if not 0.0 <= _finite("connect_pen", self.connect_pen) <= 1.0:
+        check_positive("height", self.height)
+        object.__setattr__(self, "center", check_point("center", self.center))
+        if not 0.0 <= check_finite("connect_pen", self.connect_pen) <= 1.0:
             raise ValueError(f"connect_pen={self.connect_pen!r} must be in [0, 1]")
-        _positive("smoothing", self.smoothing)
-        _positive("pen_blend", self.pen_blend)
-        turn = _finite("max_turn", self.max_turn)
+        check_positive("smoothing", self.smoothing)
+        check_positive("pen_blend", self.pen_blend)
+        turn = check_finite("max_turn", self.max_turn)
         if not 0.0 < turn < math.pi:
             raise ValueError(f"max_turn={turn!r} must be in (0, π) rad")
         self._polyline  # noqa: B018  (validate the characters now)
@@ -227,11 +220,11 @@ class TextPath(_SplineBacked):
         points = (points - 0.5 * (lo + hi)) * scale + np.asarray(self.center)
         return points, np.where(drawing, 1.0, self.connect_pen)
 
-    def _build(self) -> _ArcSpline:
+    def _build(self) -> ArcSpline:
         points, pen = self._polyline
         c = np.asarray(self.center)
         g = self.smoothing * self.height
-        curve = _smooth_polyline(points, False, g, pen, self.pen_blend * self.height, self.max_turn)
+        curve = smooth_polyline(points, False, g, pen, self.pen_blend * self.height, self.max_turn)
         # Rescale the smoothed curve so its bounding box is exactly `height` tall about
         # `center` (smoothing and loops change the extent slightly). A similarity transform
         # of an arc-length spline is an arc-length spline of the scaled length.

@@ -13,15 +13,17 @@ Every scaling here is C² in t (s, ṡ and s̈ are continuous), which the joint 
 
 from __future__ import annotations
 
-import dataclasses
-import math
-import numbers
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ortho_gym.reference.checks import (
+    check_non_negative,
+    check_positive,
+    coerce_floats,
+)
 from ortho_gym.type_aliases import Array
 
 
@@ -47,38 +49,6 @@ def smoothstep(x: ArrayLike) -> tuple[Array, Array, Array]:
     d1 = 30.0 * x2 * (1.0 - x) ** 2
     d2 = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)
     return value, d1, d2
-
-
-def _coerce_floats(obj: object) -> None:
-    """Store each ``float``-annotated field of a frozen dataclass as a Python float.
-
-    So that equal configurations have equal reprs and pickles (used as cache keys) whether
-    3, 3.0 or ``np.float64(3)`` was passed. Non-numbers are left for validation to reject.
-    """
-    for f in dataclasses.fields(obj):  # type: ignore[arg-type]
-        value = getattr(obj, f.name)
-        if f.type == "float" and isinstance(value, numbers.Real) and not isinstance(value, bool):
-            object.__setattr__(obj, f.name, float(value))
-
-
-def _check_finite(name: str, value: float) -> float:
-    if not isinstance(value, numbers.Real) or isinstance(value, bool) or not math.isfinite(value):
-        raise ValueError(f"{name}={value!r} must be a finite number")
-    return float(value)
-
-
-def _check_positive(name: str, value: float) -> float:
-    value = _check_finite(name, value)
-    if value <= 0.0:
-        raise ValueError(f"{name}={value!r} must be > 0")
-    return value
-
-
-def _check_non_negative(name: str, value: float) -> float:
-    value = _check_finite(name, value)
-    if value < 0.0:
-        raise ValueError(f"{name}={value!r} must be >= 0")
-    return value
 
 
 @runtime_checkable
@@ -111,8 +81,8 @@ class MinimumJerk:
     duration: float = 10.0
 
     def __post_init__(self) -> None:
-        _coerce_floats(self)
-        _check_positive("duration", self.duration)
+        coerce_floats(self)
+        check_positive("duration", self.duration)
 
     @property
     def peak_speed(self) -> float:
@@ -147,9 +117,9 @@ class SmoothTrapezoid:
     ramp_time: float = 1.0
 
     def __post_init__(self) -> None:
-        _coerce_floats(self)
-        T = _check_positive("duration", self.duration)
-        r = _check_positive("ramp_time", self.ramp_time)
+        coerce_floats(self)
+        T = check_positive("duration", self.duration)
+        r = check_positive("ramp_time", self.ramp_time)
         if r > 0.5 * T:
             raise ValueError(
                 f"ramp_time={r!r} must be in (0, duration/2] = (0, {0.5 * T!r}] "
@@ -162,9 +132,9 @@ class SmoothTrapezoid:
 
         T = length/speed + ramp_time, so that v·length = speed with v = 1/(T − r).
         """
-        length = _check_positive("length", length)
-        speed = _check_positive("speed", speed)
-        ramp_time = _check_positive("ramp_time", ramp_time)
+        length = check_positive("length", length)
+        speed = check_positive("speed", speed)
+        ramp_time = check_positive("ramp_time", ramp_time)
         travel = length / speed
         if ramp_time > travel:
             raise ValueError(
@@ -224,14 +194,14 @@ class Hold:
     after: float = 0.0
 
     def __post_init__(self) -> None:
-        _coerce_floats(self)
+        coerce_floats(self)
         if not isinstance(self.scaling, TimeScaling):
             raise ValueError(
                 f"scaling={self.scaling!r} must be a TimeScaling "
                 "(MinimumJerk, SmoothTrapezoid or Hold)"
             )
-        _check_non_negative("before", self.before)
-        _check_non_negative("after", self.after)
+        check_non_negative("before", self.before)
+        check_non_negative("after", self.after)
 
     @property
     def duration(self) -> float:
