@@ -1,0 +1,249 @@
+"""Cost of one control tick, against the simulator's own cost, measured in one run.
+
+Prints, for the env ids asked for (default: ``OrthoGym/PolishSphere-v0``):
+
+* **floor**: the raw PyBullet calls of one tick for the same arm and the same tool contact,
+  pressing with 10 N (``getJointStates``, ``getContactPoints``,
+  ``setJointMotorControlArray(TORQUE_CONTROL)``, ``stepSimulation``, called on the
+  ``pybullet`` module with ``physicsClientId``, their cheapest form; for a tangent-plane
+  contact proxy also the proxy placement the world does every tick);
+* **controller**: the controller's ``compute`` alone, on states recorded from an episode;
+* **env tick**: ``env.step`` at the default policy rate divided by its ticks, per controller;
+* env steps per second at the default policy rate;
+* ``reset()``; ``gym.make`` with an empty reference cache and with a cached reference;
+* the throughput of a 2-worker vector env against one env in this process.
+
+Timings are medians over ``--repeats`` interleaved repetitions (floor, then each controller,
+round after round), so a slow moment of the machine hits every row alike; the last table
+gives each env tick as a ratio of the floor measured in the same round. Figures, never
+assertions. Run: ``.venv/bin/python benchmarks/step_cost.py [--env ID ...] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pybullet
+
+import ortho_gym
+from ortho_gym.baselines import ControlState
+from ortho_gym.evaluation import contact_env
+
+CONTROLLERS: tuple[str, ...] = ("none", "hybrid", "adaptive", "ilc")
+
+
+def timed(function: Callable[[], object], count: int) -> float:
+    """Seconds per call of ``function`` over ``count`` calls."""
+    start = time.perf_counter()
+    for _ in range(count):
+        function()
+    return (time.perf_counter() - start) / count
+
+
+def floor_tick(env_id: str, ticks: int) -> float:
+    """Seconds per tick of the raw PyBullet calls for the env's arm and contact body."""
+    env = gym.make(env_id, controller="none")
+    try:
+        env.reset(seed=0)
+        inner = contact_env(env)
+        world = inner.world
+        # The world's PyBullet handles (private: a benchmark may look inside).
+        cid, robot, joints = world._cid, world._robot, world._joints
+        tool, body = world._tool, world._contact_body
+        # A constant torque that holds the arm and presses the tip with 10 N at q_d(0).
+        q0 = inner.reference.q[0]
+        x0 = inner.model.tip_position(q0)
+        normal = inner.task.surface.grad(x0)
+        push = inner.model.tip_jacobian(q0).T @ (10.0 * normal / np.linalg.norm(normal))
+        torque = (inner.model.gravity(q0) - push).tolist()
+        proxy = world._place_proxy if world._proxy else None
+
+        def tick() -> None:
+            pybullet.getJointStates(robot, joints, physicsClientId=cid)
+            pybullet.getContactPoints(robot, body, tool, -1, physicsClientId=cid)
+            pybullet.setJointMotorControlArray(
+                robot, joints, pybullet.TORQUE_CONTROL, forces=torque, physicsClientId=cid
+            )
+            if proxy is not None:
+                world._clear_cache()
+                proxy()
+            pybullet.stepSimulation(physicsClientId=cid)
+
+        return timed(tick, ticks)
+    finally:
+        env.close()
+
+
+def env_tick(env_id: str, controller: str, steps: int) -> tuple[float, int]:
+    """(seconds per physics tick of ``env.step``, ticks per step), zero action."""
+    env = gym.make(env_id, controller=controller)
+    try:
+        env.reset(seed=0)
+        inner = contact_env(env)
+        per_step = inner._ticks_per_step
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        total = 0.0
+        done = 0
+        while done < steps:
+            start = time.perf_counter()
+            *_, terminated, truncated, _ = env.step(zero)
+            total += time.perf_counter() - start
+            done += 1
+            if terminated or truncated:
+                env.reset(seed=0)
+        return total / (steps * per_step), per_step
+    finally:
+        env.close()
+
+
+def controller_compute(env_id: str, controller: str, ticks: int) -> float:
+    """Seconds per ``compute`` call on states recorded from the start of an episode."""
+    env = gym.make(env_id, controller=controller, policy_rate=1000.0)
+    try:
+        env.reset(seed=0)
+        inner = contact_env(env)
+        states = []
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        for _ in range(ticks):
+            q, dq = inner.world.joint_state()
+            states.append(
+                ControlState(
+                    tick=inner._tick,
+                    time=inner._tick * inner._dt,
+                    q=q,
+                    dq=dq,
+                    force=inner._force,
+                    impulse=inner._impulse,
+                )
+            )
+            *_, terminated, truncated, _ = env.step(zero)
+            if terminated or truncated:
+                break
+        inner.controller.reset()
+        points = [inner.reference.point(s.tick) for s in states]
+        start = time.perf_counter()
+        for state, point in zip(states, points, strict=True):
+            inner.controller.compute(state, point)
+        return (time.perf_counter() - start) / len(states)
+    finally:
+        env.close()
+
+
+def make_and_reset(env_id: str) -> tuple[float, float, float]:
+    """(gym.make with an empty cache, gym.make with a cached reference, reset()) in seconds."""
+    from ortho_gym.reference import task as task_module
+
+    previous = os.environ.get("ORTHO_GYM_CACHE")
+    with tempfile.TemporaryDirectory() as cache:
+        os.environ["ORTHO_GYM_CACHE"] = cache
+        task_module._MEMORY_CACHE.clear()
+        start = time.perf_counter()
+        env = gym.make(env_id)
+        cold = time.perf_counter() - start
+        env.close()
+        task_module._MEMORY_CACHE.clear()  # a new process: only the disk cache is warm
+        start = time.perf_counter()
+        env = gym.make(env_id)
+        warm = time.perf_counter() - start
+        env.reset(seed=0)
+        reset = timed(lambda: env.reset(seed=1), 50)
+        env.close()
+    if previous is None:
+        os.environ.pop("ORTHO_GYM_CACHE", None)
+    else:
+        os.environ["ORTHO_GYM_CACHE"] = previous
+    return cold, warm, reset
+
+
+def vector_throughput(env_id: str, steps: int) -> tuple[float, float]:
+    """(env steps/s of one env in this process, of a 2-worker AsyncVectorEnv)."""
+    single = gym.make(env_id)
+    zero = np.zeros(single.action_space.shape, dtype=np.float32)
+    single.reset(seed=0)
+    start = time.perf_counter()
+    for _ in range(steps):
+        *_, terminated, truncated, _ = single.step(zero)
+        if terminated or truncated:
+            single.reset()
+    one = steps / (time.perf_counter() - start)
+    single.close()
+    vector = gym.vector.AsyncVectorEnv(
+        [lambda: gym.make(f"ortho_gym:{env_id}")] * 2, context="spawn"
+    )
+    try:
+        vector.reset(seed=0)
+        actions = np.zeros((2, *zero.shape), dtype=np.float32)
+        vector.step(actions)  # workers warm
+        start = time.perf_counter()
+        for _ in range(steps):
+            vector.step(actions)
+        two = 2 * steps / (time.perf_counter() - start)
+    finally:
+        vector.close()
+    return one, two
+
+
+def report(env_id: str, repeats: int, steps: int, ticks: int, controllers: Sequence[str]) -> None:
+    floors: list[float] = []
+    envs: dict[str, list[float]] = {c: [] for c in controllers}
+    computes: dict[str, list[float]] = {c: [] for c in controllers}
+    per_step = 1
+    for _ in range(repeats):
+        floors.append(floor_tick(env_id, ticks))
+        for name in controllers:
+            cost, per_step = env_tick(env_id, name, steps)
+            envs[name].append(cost)
+            computes[name].append(controller_compute(env_id, name, ticks))
+    floor = statistics.median(floors)
+    print(f"\n{env_id}  (median of {repeats} interleaved rounds; µs per physics tick)")
+    print(f"  floor (raw PyBullet calls of one tick): {1e6 * floor:8.1f} µs")
+    print(f"  {'controller':16s} {'compute µs':>11s} {'env tick µs':>12s} {'steps/s':>9s}")
+    for name in controllers:
+        tick = statistics.median(envs[name])
+        print(
+            f"  {name:16s} {1e6 * statistics.median(computes[name]):11.1f} "
+            f"{1e6 * tick:12.1f} {1.0 / (tick * per_step):9.0f}"
+        )
+    cold, warm, reset = make_and_reset(env_id)
+    print(
+        f"  gym.make: {1e3 * cold:.0f} ms with an empty reference cache, {1e3 * warm:.0f} ms "
+        f"with a cached reference; reset(): {1e3 * reset:.3f} ms"
+    )
+    print("  env tick / floor (same rounds):")
+    for name in controllers:
+        ratios = [e / f for e, f in zip(envs[name], floors, strict=True)]
+        print(f"    {name:16s} {statistics.median(ratios):5.1f}×")
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", nargs="+", default=["OrthoGym/PolishSphere-v0"], metavar="ID")
+    parser.add_argument("--all", action="store_true", help="every registered id")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="fewer steps (a rough figure)")
+    parser.add_argument("--no-vector", action="store_true", help="skip the vector-env figure")
+    args = parser.parse_args(argv)
+    steps, ticks = (20, 300) if args.quick else (60, 1000)
+    env_ids = list(ortho_gym.ENV_IDS) if args.all else args.env
+    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} (1 min)")
+    for env_id in env_ids:
+        report(env_id, args.repeats, steps, ticks, CONTROLLERS)
+    if not args.no_vector:
+        one, two = vector_throughput(env_ids[0], 4 * steps)
+        print(
+            f"\nvector env on {env_ids[0]}: 1 env {one:.0f} steps/s, 2-worker AsyncVectorEnv "
+            f"{two:.0f} steps/s ({two / one:.2f}×); load {os.getloadavg()[0]:.2f}"
+        )
+    print(f"\nlegend: ratios against the floor measured in the same round; {Path(__file__).name}")
+
+
+if __name__ == "__main__":
+    main()
