@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -12,33 +11,21 @@ import numpy as np
 from gymnasium import spaces
 
 from ortho_gym.baselines import ControllerContext, ControlState, make_controller
-from ortho_gym.baselines.registry import controller_entry
+from ortho_gym.baselines.protocols import EstimatingController, LearningController
 from ortho_gym.reference.task import Reference, build_reference
-from ortho_gym.robot.model import RobotModel
-from ortho_gym.sim.config import Perturbations, WorldConfig
 from ortho_gym.sim.world import World
-from ortho_gym.surfaces.base import Pose
+from ortho_gym.surfaces.base import Pose, Surface
 
 from .metrics import EpisodeAccumulator, split_error
-from .scenarios import Scenario, get_scenario
-from .tasks import Placement, TaskChoice, resolve_task
-from .variation import peak_force_factor, task_variant
+from .observation import observation_space, observe
+from .reward import StepCost
+from .setup import RENDER_MODES, resolve_setup
+from .tasks import Placement, TaskChoice
+from .termination import FailureCheck
+from .variation import task_variant
 
-#: Scale of the force terms of the observation (N).
-FORCE_SCALE = 10.0
-#: Largest magnitude of any observation entry (keeps observations finite).
-OBS_CLIP = 1e4
 #: Force below which the tip counts as out of contact (N).
 CONTACT_THRESHOLD = 1e-3
-#: Contact loss counts towards termination only while f_d is at least this fraction of its
-#: peak: not while the force is still rising from zero at the start, when the tip is barely
-#: pressed and may lift off for a few ticks while the initial error converges.
-CONTACT_WANTED_FRACTION = 0.2
-
-
-def _check(name: str, value: float, ok: bool, expected: str) -> None:
-    if not ok:
-        raise ValueError(f"{name} must be {expected}, got {value!r}")
 
 
 class ContactEnv(gym.Env):
@@ -163,7 +150,7 @@ class ContactEnv(gym.Env):
     * v0: initial release.
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}  # noqa: RUF012
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 30}  # noqa: RUF012
 
     def __init__(
         self,
@@ -204,156 +191,94 @@ class ContactEnv(gym.Env):
         render_mode: str | None = None,
     ) -> None:
         super().__init__()
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode {render_mode!r} is not supported; valid: None, "
-                + ", ".join(repr(m) for m in self.metadata["render_modes"])
-            )
-        controller_entry(controller)  # fail fast on an unknown name, before any heavy work
-        chosen = get_scenario(scenario)
-
-        def pick(name: str, given: Any, nominal: Any) -> Any:
-            if given is not None:
-                return given
-            value = chosen.value(name)
-            return nominal if value is None else value
-
-        lateral_friction = float(pick("lateral_friction", lateral_friction, 0.0))
-        payload_mass = float(pick("payload_mass", payload_mass, 0.0))
-        inertia_scale = float(pick("inertia_scale", inertia_scale, 1.0))
-        surface_offset = float(pick("surface_offset", surface_offset, 0.0))
-        surface_tilt = tuple(pick("surface_tilt", surface_tilt, (0.0, 0.0)))
-        force_noise_std = float(pick("force_noise_std", force_noise_std, 0.0))
-        force_bias = float(pick("force_bias", force_bias, 0.0))
-        actuation_delay = int(pick("actuation_delay", actuation_delay, 0))
-        self.scenario = chosen
-        _check("policy_rate", policy_rate, np.isfinite(policy_rate) and policy_rate > 0, "> 0")
-        _check("settle_time", settle_time, np.isfinite(settle_time) and settle_time >= 0, "≥ 0")
-        _check(
-            "initial_joint_noise",
-            initial_joint_noise,
-            np.isfinite(initial_joint_noise) and initial_joint_noise >= 0,
-            "≥ 0",
-        )
-        _check("cost_cap", cost_cap, np.isfinite(cost_cap) and cost_cap > 0, "> 0")
-        _check(
-            "contact_loss_time",
-            contact_loss_time,
-            np.isfinite(contact_loss_time) and contact_loss_time >= 0,
-            "≥ 0",
-        )
-        _check(
-            "max_tracking_error",
-            max_tracking_error,
-            np.isfinite(max_tracking_error) and max_tracking_error > 0,
-            "> 0 (m)",
-        )
-        weights = tuple(float(w) for w in reward_weights)
-        _check(
-            "reward_weights",
-            reward_weights,
-            len(weights) == 3 and all(np.isfinite(w) and w >= 0 for w in weights),
-            "three finite weights ≥ 0 (tangential, force, action)",
-        )
-        self.render_mode = render_mode
-        task = resolve_task(
-            robot,
-            surface,
-            path,
-            force,
-            duration,
-            surface_pose,
-            time_step,
-            placement,
-        )
-        self.task = task
-        self.model = RobotModel(task.robot)
-        if isinstance(task_variants, bool) or not (
-            isinstance(task_variants, int) and task_variants >= 1
-        ):
-            raise ValueError(f"task_variants must be an integer ≥ 1, got {task_variants!r}")
-        self._variants = task_variants
-        self._variant = 0
-        self._references: dict[int, Reference] = {0: build_reference(task, self.model)}
-        self.reference: Reference = self._references[0]
-        n = self.model.n
-        self.n_joints = n
-        self._dt = task.time_step
-        self._ticks_per_step = max(1, round(1.0 / (policy_rate * self._dt)))
-        self._last_tick = self.reference.n_ticks - 1
-        self._settle_ticks = round(settle_time / self._dt)
-        learns = bool(getattr(controller_entry(controller), "learns_across_episodes", False))
-        if randomize is None:
-            randomize = not learns
-        elif randomize and learns:
-            warnings.warn(
-                f"controller {controller!r} learns from trial to trial and assumes identical "
-                "resets (same initial state, same task); randomize=True breaks that assumption",
-                stacklevel=2,
-            )
-        self._randomize = bool(randomize)
-        self._learns = learns
-        self._noise = float(initial_joint_noise)
-        self._weights = weights
-        self._cost_cap = float(cost_cap)
-        peak = float(np.max(self.reference.force)) * peak_force_factor(task_variants)
-        self._max_force = float(max_force) if max_force is not None else max(50.0, 5.0 * peak)
-        _check("max_force", self._max_force, self._max_force > peak, f"> max f_d = {peak:.3g} N")
-        self._contact_loss_ticks = round(contact_loss_time / self._dt)
-        self._lower, self._upper = self.model.lower, self.model.upper  # copies: cache them
-        self._contact_wanted = CONTACT_WANTED_FRACTION * peak
-        self._max_tracking_error = float(max_tracking_error)
-
-        self._action_scale = _action_scale(self.model, action_scale, controller == "none")
-
-        config = WorldConfig(
-            time_step=self._dt,
+        setup = resolve_setup(
+            robot=robot,
+            surface=surface,
+            path=path,
+            force=force,
+            controller=controller,
+            controller_params=controller_params,
+            duration=duration,
+            surface_pose=surface_pose,
+            placement=placement,
+            time_step=time_step,
+            policy_rate=policy_rate,
+            settle_time=settle_time,
+            randomize=randomize,
+            initial_joint_noise=initial_joint_noise,
+            task_variants=task_variants,
+            action_scale=action_scale,
+            reward_weights=reward_weights,
+            cost_cap=cost_cap,
+            max_force=max_force,
+            contact_loss_time=contact_loss_time,
+            max_tracking_error=max_tracking_error,
             contact_stiffness=contact_stiffness,
-            **({} if contact_damping is None else {"contact_damping": contact_damping}),
+            contact_damping=contact_damping,
+            tip_friction=tip_friction,
+            scenario=scenario,
             lateral_friction=lateral_friction,
-        )
-        perturbations = Perturbations(
             payload_mass=payload_mass,
             inertia_scale=inertia_scale,
             surface_offset=surface_offset,
-            surface_tilt=tuple(surface_tilt),
-            viscous_tip_friction=tip_friction,
+            surface_tilt=surface_tilt,
             force_noise_std=force_noise_std,
             force_bias=force_bias,
-            torque_limit=_torque_limits(torque_limit, chosen, self.model),
+            torque_limit=torque_limit,
             actuation_delay=actuation_delay,
+            render_mode=render_mode,
         )
+        self.setup = setup
+        self.render_mode = render_mode
+        self.scenario = setup.scenario
+        self.task = task = setup.task
+        self.model = model = setup.model
+        self.n_joints = n = model.n
+        self._references: dict[int, Reference] = {0: setup.reference}
+        self.reference: Reference = setup.reference
+        self._variant = 0
+        self._dt = setup.time_step
+        self._ticks_per_step = setup.ticks_per_step
+        self._last_tick = self.reference.n_ticks - 1
+        self._action_scale = setup.action_scale
         self.controller_name = controller
         self.controller = make_controller(
             controller,
             ControllerContext(
-                model=self.model,
+                model=model,
                 surface=task.surface,
                 time_step=self._dt,
                 n_ticks=self.reference.n_ticks,
-                tip_friction=float(tip_friction),
+                tip_friction=setup.tip_friction,
                 task_id=repr(task),
             ),
             controller_params,
         )
-        self.world = World(
-            task.robot, task.surface, config, perturbations, render_mode=render_mode
+        controller_object = self.controller
+        self._learning = (
+            controller_object if isinstance(controller_object, LearningController) else None
         )
-        self._tip_surface = task.surface.offset(self.model.tool_radius)
+        self._estimating = (
+            controller_object if isinstance(controller_object, EstimatingController) else None
+        )
+        self.world = World(
+            task.robot, task.surface, setup.world, setup.perturbations, render_mode=render_mode
+        )
+        self._tip_surface = task.surface.offset(model.tool_radius)
         true_surface = self.world.true_surface
         self._true_tip_surface = (
             self._tip_surface
             if true_surface is task.surface
-            else true_surface.offset(self.model.tool_radius)
+            else true_surface.offset(model.tool_radius)
         )
-        self._true_parameters = self.model.perturbed(
-            payload_mass=payload_mass, inertia_scale=inertia_scale
+        self._true_parameters = model.perturbed(
+            payload_mass=setup.perturbations.payload_mass,
+            inertia_scale=setup.perturbations.inertia_scale,
         ).parameters()
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
-        self.observation_space = spaces.Box(
-            -OBS_CLIP, OBS_CLIP, shape=(6 * n + 10,), dtype=np.float32
-        )
+        self.observation_space = observation_space(n)
+        self._failures = FailureCheck(setup.limits)
         self._trial = 0
         self._episode_started = False
         self._tick = 0
@@ -363,8 +288,7 @@ class ContactEnv(gym.Env):
         self._impulse = 0.0
         self._in_contact = False
         self._last_torque = np.zeros(n)
-        self._acc = EpisodeAccumulator(self._settle_ticks, self._dt)
-        self._no_contact_ticks = 0
+        self._acc = EpisodeAccumulator(setup.settle_ticks, self._dt)
         self._done = False
 
     # ------------------------------------------------------------------ gymnasium API
@@ -376,26 +300,15 @@ class ContactEnv(gym.Env):
         unknown = sorted(set(options) - {"reset_learning"})
         if unknown:
             raise ValueError(f"unknown reset option(s) {unknown}; valid: ['reset_learning']")
-        if self._episode_started and not self._done:
-            self.controller.end_episode()
-        if options.get("reset_learning"):
-            reset_learning = getattr(self.controller, "reset_learning", None)
-            if reset_learning is not None:
-                reset_learning()
-            self._trial = 0
-        elif self._episode_started and self._learns:
-            self._trial += 1
-        controller_trial = getattr(self.controller, "trial", None)
-        if isinstance(controller_trial, int):
-            # a memory loaded from a file carries its trial count with it
-            self._trial = controller_trial
-        self._episode_started = True
-        if self._randomize and self._variants > 1:
-            self._select_variant(int(self.np_random.integers(self._variants)))
+        self._start_trial(bool(options.get("reset_learning")))
+        setup = self.setup
+        randomize = setup.randomize
+        if randomize and setup.task_variants > 1:
+            self._select_variant(int(self.np_random.integers(setup.task_variants)))
         else:
             self._select_variant(0)
         q0 = self.reference.q[0].copy()
-        if self._randomize and self._noise > 0:
+        if randomize and setup.initial_joint_noise > 0:
             q0 = self._initial_offset(q0)
         if self._true_tip_surface is not self._tip_surface:
             # The task starts with the tool touching the workpiece: the true one, when the
@@ -409,8 +322,8 @@ class ContactEnv(gym.Env):
         self._in_contact = bool(contact.in_contact)
         self._force = self.world.measured_force(self.np_random)
         self._impulse = 0.0
-        self._acc = EpisodeAccumulator(self._settle_ticks, self._dt)
-        self._no_contact_ticks = 0
+        self._acc = EpisodeAccumulator(setup.settle_ticks, self._dt)
+        self._failures.reset()
         self._done = False
         self._last_torque = np.zeros(self.n_joints)
         return self._observation(), self._step_info(0.0, 0.0, (0.0, 0.0, 0.0))
@@ -420,31 +333,15 @@ class ContactEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self._done:
             raise RuntimeError("the episode is over; call reset()")
-        a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != (self.n_joints,):
-            raise ValueError(f"action must have shape ({self.n_joints},), got {a.shape}")
-        a = np.clip(np.nan_to_num(a, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+        a = self._checked_action(action)
         residual = a * self._action_scale
-        w_t, w_f, w_a = self._weights
-        action_cost = w_a * float(a @ a) / self.n_joints
+        reward = self.setup.reward
+        step_cost = StepCost(reward)
         failure: str | None = None
-        sum_t = sum_f = 0.0
         ticks = 0
         tangential = normal_offset = 0.0
         while ticks < self._ticks_per_step and self._tick < self._last_tick:
-            state = ControlState(
-                tick=self._tick,
-                time=self._tick * self._dt,
-                q=self._q,
-                dq=self._dq,
-                force=self._force,
-                impulse=self._impulse,
-            )
-            try:
-                base = self.controller.compute(state, self.reference.point(self._tick))
-            except (ValueError, FloatingPointError, np.linalg.LinAlgError):
-                base = np.full(self.n_joints, np.nan)
-            torque = base + residual
+            torque = self._base_torque() + residual
             if not np.isfinite(torque).all():
                 failure = "unstable"
                 break
@@ -452,44 +349,36 @@ class ContactEnv(gym.Env):
             self._last_torque = torque
             self._tick += 1
             ticks += 1
-            q, dq = self.world.joint_state()
-            if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+            if not self._sense():
                 failure = "unstable"
                 break
-            self._q, self._dq = q, dq
-            contact = self.world.contact()
-            force = self.world.measured_force(self.np_random)
-            self._impulse += 0.5 * (self._force + force) * self._dt
-            self._force = force
-            self._in_contact = bool(contact.in_contact) and contact.force > CONTACT_THRESHOLD
             ref = self.reference.point(self._tick)
-            x = self.model.tip_position(q)
-            tangential, normal_offset = split_error(x, ref.position, ref.normal)
-            force_error = contact.force - ref.force
+            true_force = self.world.contact().force
+            tangential, normal_offset = split_error(
+                self.model.tip_position(self._q), ref.position, ref.normal
+            )
+            force_error = true_force - ref.force
             self._acc.add_tick(
                 tangential,
                 normal_offset,
-                contact.force,
+                true_force,
                 force_error,
                 self._in_contact,
                 float(torque @ torque),
             )
-            c_t = w_t * (tangential * 1e3) ** 2
-            c_f = w_f * force_error**2
-            scale = min(1.0, self._cost_cap / (c_t + c_f)) if c_t + c_f > 0 else 1.0
-            sum_t += c_t * scale
-            sum_f += c_f * scale
-            failure = self._check_failure(q, contact.force, tangential)
+            step_cost.add_tick(tangential, force_error)
+            failure = self._failures.after_tick(
+                self._q, true_force, tangential, self._in_contact, ref.force
+            )
             if failure is not None:
                 break
-        ticks = max(ticks, 1)
-        costs = (sum_t / ticks, sum_f / ticks, action_cost)
+        costs = step_cost.terms(ticks, reward.action_cost(a))
         cost = sum(costs)
         terminated = failure is not None
         truncated = not terminated and self._tick >= self._last_tick
         if terminated:
             remaining = math.ceil((self._last_tick - self._tick) / self._ticks_per_step)
-            cost += self._cost_cap * remaining
+            cost += reward.failure_cost(remaining)
         self._acc.cost += cost
         info = self._step_info(tangential, normal_offset, costs)
         if terminated or truncated:
@@ -507,6 +396,61 @@ class ContactEnv(gym.Env):
         world = getattr(self, "world", None)
         if world is not None:
             world.close()
+
+    # ------------------------------------------------------------------ the tick
+    def _checked_action(self, action: np.ndarray) -> np.ndarray:
+        """The action as float64 (n,), non-finite entries replaced, clipped to [−1, 1]."""
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != (self.n_joints,):
+            raise ValueError(f"action must have shape ({self.n_joints},), got {a.shape}")
+        return np.clip(np.nan_to_num(a, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+
+    def _base_torque(self) -> np.ndarray:
+        """The base controller's torque at the current tick (NaN when it cannot compute)."""
+        state = ControlState(
+            tick=self._tick,
+            time=self._tick * self._dt,
+            q=self._q,
+            dq=self._dq,
+            force=self._force,
+            impulse=self._impulse,
+        )
+        try:
+            return self.controller.compute(state, self.reference.point(self._tick))
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+            return np.full(self.n_joints, np.nan)
+
+    def _sense(self) -> bool:
+        """Read the state and the force sensor after a tick; False when the state is not finite.
+
+        F = ∫f dt is integrated with the trapezoidal rule over the measured force.
+        """
+        q, dq = self.world.joint_state()
+        if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+            return False
+        self._q, self._dq = q, dq
+        contact = self.world.contact()
+        force = self.world.measured_force(self.np_random)
+        self._impulse += 0.5 * (self._force + force) * self._dt
+        self._force = force
+        self._in_contact = bool(contact.in_contact) and contact.force > CONTACT_THRESHOLD
+        return True
+
+    def _start_trial(self, reset_learning: bool) -> None:
+        """Episode bookkeeping at a reset: end the last episode, count or clear the trials."""
+        if self._episode_started and not self._done:
+            self.controller.end_episode()
+        if reset_learning:
+            for memory in (self._learning, self._estimating):
+                if memory is not None:
+                    memory.reset_learning()
+            self._trial = 0
+        elif self._episode_started and self.setup.learns:
+            self._trial += 1
+        if self._learning is not None:
+            # a memory loaded from a file carries its trial count with it
+            self._trial = self._learning.trial
+        self._episode_started = True
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -534,17 +478,17 @@ class ContactEnv(gym.Env):
 
         jac = self.model.tip_jacobian(q0)
         normal, _ = normal_row(self._tip_surface.grad(self.model.tip_position(q0)), jac)
-        eps = self.np_random.normal(0.0, self._noise, size=self.n_joints)
+        eps = self.np_random.normal(0.0, self.setup.initial_joint_noise, size=self.n_joints)
         return self._onto(self._tip_surface, q0 + tangent_projector(normal) @ eps)
 
-    def _onto(self, tip_surface: object, q: np.ndarray) -> np.ndarray:
+    def _onto(self, tip_surface: Surface, q: np.ndarray) -> np.ndarray:
         """q moved along the joint-space normal until φ_r(x(q)) = 0 (Newton, ≤ 20 steps)."""
         for _ in range(20):
             x = self.model.tip_position(q)
-            phi = tip_surface.phi(x)  # type: ignore[attr-defined]
+            phi = tip_surface.phi(x)
             if abs(phi) < 1e-10:
                 break
-            a = self.model.tip_jacobian(q).T @ tip_surface.grad(x)  # type: ignore[attr-defined]
+            a = self.model.tip_jacobian(q).T @ tip_surface.grad(x)
             q = q - a * (phi / float(a @ a))
         return np.clip(q, self.model.lower, self.model.upper)
 
@@ -556,52 +500,22 @@ class ContactEnv(gym.Env):
     def _select_variant(self, k: int) -> None:
         if k not in self._references:
             self._references[k] = build_reference(
-                task_variant(self.task, k, self._variants), self.model
+                task_variant(self.task, k, self.setup.task_variants), self.model
             )
         self._variant = k
         self.reference = self._references[k]
 
-    def _check_failure(self, q: np.ndarray, force: float, tangential: float) -> str | None:
-        if force > self._max_force:
-            return "force_limit"
-        if (q < self._lower).any() or (q > self._upper).any():
-            return "joint_limit"
-        if tangential > self._max_tracking_error:
-            return "tracking_lost"
-        if self._in_contact:
-            self._no_contact_ticks = 0
-        elif self.reference.force[self._tick] >= self._contact_wanted:
-            self._no_contact_ticks += 1
-            if self._no_contact_ticks > self._contact_loss_ticks:
-                return "contact_lost"
-        return None
-
     def _observation(self) -> np.ndarray:
-        ref = self.reference.point(self._tick)
-        x = self.model.tip_position(self._q)
-        dq_err = self._dq - ref.dq
-        obs = np.concatenate(
-            [
-                self._q,
-                self._dq,
-                ref.q,
-                ref.dq,
-                100.0 * (self._q - ref.q),
-                10.0 * dq_err,
-                1e3 * (x - ref.position),
-                [
-                    self._force / FORCE_SCALE,
-                    ref.force / FORCE_SCALE,
-                    (self._force - ref.force) / FORCE_SCALE,
-                    self._impulse - ref.impulse,
-                    self._tick / max(self._last_tick, 1),
-                    ref.pen,
-                    float(self._in_contact),
-                ],
-            ]
+        return observe(
+            self._q,
+            self._dq,
+            self.reference.point(self._tick),
+            self.model.tip_position(self._q),
+            self._force,
+            self._impulse,
+            self._tick / max(self._last_tick, 1),
+            self._in_contact,
         )
-        obs = np.nan_to_num(obs, nan=0.0, posinf=OBS_CLIP, neginf=-OBS_CLIP)
-        return np.clip(obs, -OBS_CLIP, OBS_CLIP).astype(np.float32)
 
     def _step_info(
         self, tangential: float, normal_offset: float, costs: tuple[float, float, float]
@@ -622,53 +536,7 @@ class ContactEnv(gym.Env):
             "variant": self._variant,
         }
         info.update(self.controller.diagnostics())
-        estimate = getattr(self.controller, "parameter_estimate", None)
-        if estimate is not None:
-            info["parameter_error"] = float(np.linalg.norm(self.true_parameters - estimate()))
+        if self._estimating is not None:
+            error = self.true_parameters - self._estimating.parameter_estimate()
+            info["parameter_error"] = float(np.linalg.norm(error))
         return info
-
-
-#: Shortest moment arm (m) used for the residual-torque scale of a joint.
-MIN_MOMENT_ARM = 0.05
-
-
-def _action_scale(
-    model: RobotModel, action_scale: float | Sequence[float], raw_torque: bool
-) -> np.ndarray:
-    """Per-joint residual-torque scale τ_scale (N·m); see the class docstring."""
-    n = model.n
-    if raw_torque:
-        return np.asarray(model.effort_limit, dtype=float).copy()
-    if isinstance(action_scale, int | float) and not isinstance(action_scale, bool):
-        if not (np.isfinite(action_scale) and action_scale >= 0):
-            raise ValueError(
-                f"action_scale must be a tip force ≥ 0 (N) or {n} torques (N·m), "
-                f"got {action_scale!r}"
-            )
-        arms = np.linalg.norm(model.tip_jacobian(model.home), axis=0)
-        return float(action_scale) * np.maximum(arms, MIN_MOMENT_ARM)
-    scale = np.asarray(action_scale, dtype=float)
-    if scale.shape != (n,) or not np.all(np.isfinite(scale)) or np.any(scale < 0):
-        raise ValueError(
-            f"action_scale must be a tip force ≥ 0 (N) or {n} torques ≥ 0 (N·m), "
-            f"got {action_scale!r}"
-        )
-    return scale
-
-
-def _torque_limits(
-    value: float | Sequence[float] | None, scenario: Scenario, model: RobotModel
-) -> tuple[float, ...] | None:
-    """Per-joint torque limits (N·m): the explicit ``value``, else the scenario's, else none."""
-    n = model.n
-    if value is None:
-        if scenario.torque_limit_fraction is None:
-            return None
-        value = scenario.torque_limit_fraction * np.asarray(model.effort_limit, dtype=float)
-    try:
-        limits = np.broadcast_to(np.asarray(value, dtype=float), (n,))
-    except ValueError:
-        raise ValueError(f"torque_limit must be one value or {n}, got {value!r}") from None
-    if not np.all(np.isfinite(limits)) or np.any(limits <= 0):
-        raise ValueError(f"torque_limit must be > 0 (one value or {n}), got {value!r}")
-    return tuple(float(v) for v in limits)

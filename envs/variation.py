@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ortho_gym.reference.force import ForceProfile
 from ortho_gym.reference.paths import Path2D, PathSample
 from ortho_gym.reference.task import TaskSpec
 from ortho_gym.type_aliases import Array
@@ -48,13 +49,13 @@ class ReversedPath:
 class ScaledForce:
     """A force profile times a constant factor (> 0)."""
 
-    profile: object
+    profile: ForceProfile
     factor: float
 
     def evaluate(
         self, t: ArrayLike, pen: ArrayLike | None = None, pen_rate: ArrayLike | None = None
     ) -> tuple[Array, Array]:
-        f, df = self.profile.evaluate(t, pen, pen_rate)  # type: ignore[attr-defined]
+        f, df = self.profile.evaluate(t, pen, pen_rate)
         return self.factor * np.asarray(f), self.factor * np.asarray(df)
 
 

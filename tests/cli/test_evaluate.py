@@ -267,16 +267,26 @@ def test_principal_axes_of_a_tilted_planar_path() -> None:
 
 # ---------------------------------------------------------------------------- learning
 class _CountingLearner(HybridController):
-    """The hybrid controller that claims to learn: it counts its trials."""
+    """The hybrid controller that claims to learn (a LearningController): it counts trials."""
 
     name = "counting_learner"
     trials_seen = 0
+
+    @property
+    def trial(self) -> int:
+        return type(self).trials_seen
 
     def reset_learning(self) -> None:
         type(self).trials_seen = 0
 
     def end_episode(self) -> None:
         type(self).trials_seen += 1
+
+    def save(self, path: object) -> None:
+        raise NotImplementedError
+
+    def load(self, path: object) -> None:
+        raise NotImplementedError
 
 
 def test_learning_controller_runs_trials_in_order_and_replays_on_resume(

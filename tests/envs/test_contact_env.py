@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -136,7 +138,8 @@ def test_trial_counter_and_reset_learning() -> None:
     try:
         trials = [_run(env, seed=0)[2]["trial"] for _ in range(2)]
         assert trials == [0, 0]  # episodes of a non-learning controller are independent
-        env.unwrapped._learns = True  # what a learning controller's registry entry sets
+        inner = env.unwrapped
+        inner.setup = dataclasses.replace(inner.setup, learns=True)  # as a learning entry sets
         trials = [_run(env, seed=0)[2]["trial"] for _ in range(3)]
         assert trials == [1, 2, 3]
         _, info = env.reset(options={"reset_learning": True})

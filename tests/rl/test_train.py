@@ -199,7 +199,7 @@ def test_residual_l2_is_sac_only(tmp_path: Path, capsys: pytest.CaptureFixture[s
 def test_shaped_reward_replaces_the_cap_and_the_failure_term() -> None:
     config = rl_envs.ShapedRewardConfig(scale=0.5, failure_penalty=7.0)
     env = rl_envs.EnvFactory(ENV, "hybrid", {"duration": 1.0}, shaped_reward=config)()
-    assert env.unwrapped._cost_cap == rl_envs.UNCAPPED
+    assert env.unwrapped.setup.reward.cost_cap == rl_envs.UNCAPPED
     env.reset(seed=1)
     action = np.full(env.action_space.shape, 0.5, dtype=np.float32)
     _, reward, terminated, _, info = env.step(action)
