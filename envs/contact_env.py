@@ -288,6 +288,7 @@ class ContactEnv(gym.Env):
         self._impulse = 0.0
         self._in_contact = False
         self._last_torque = np.zeros(n)
+        self._point = self.reference.point(0)  # the reference at the current tick
         self._acc = EpisodeAccumulator(setup.settle_ticks, self._dt)
         self._done = False
 
@@ -317,6 +318,7 @@ class ContactEnv(gym.Env):
         self.world.reset(q0, np.zeros(self.n_joints))
         self.controller.reset()
         self._tick = 0
+        self._point = self.reference.point(0)
         self._q, self._dq = self.world.joint_state()
         contact = self.world.contact()
         self._in_contact = bool(contact.in_contact)
@@ -342,7 +344,8 @@ class ContactEnv(gym.Env):
         tangential = normal_offset = 0.0
         while ticks < self._ticks_per_step and self._tick < self._last_tick:
             torque = self._base_torque() + residual
-            if not np.isfinite(torque).all():
+            torque_sq = float(torque @ torque)
+            if not math.isfinite(torque_sq):  # NaN or ±inf in any entry
                 failure = "unstable"
                 break
             self.world.step(torque)
@@ -352,19 +355,14 @@ class ContactEnv(gym.Env):
             if not self._sense():
                 failure = "unstable"
                 break
-            ref = self.reference.point(self._tick)
+            ref = self._point
             true_force = self.world.contact().force
             tangential, normal_offset = split_error(
                 self.model.tip_position(self._q), ref.position, ref.normal
             )
             force_error = true_force - ref.force
             self._acc.add_tick(
-                tangential,
-                normal_offset,
-                true_force,
-                force_error,
-                self._in_contact,
-                float(torque @ torque),
+                tangential, normal_offset, true_force, force_error, self._in_contact, torque_sq
             )
             step_cost.add_tick(tangential, force_error)
             failure = self._failures.after_tick(
@@ -416,18 +414,21 @@ class ContactEnv(gym.Env):
             impulse=self._impulse,
         )
         try:
-            return self.controller.compute(state, self.reference.point(self._tick))
+            return self.controller.compute(state, self._point)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError):
             return np.full(self.n_joints, np.nan)
 
     def _sense(self) -> bool:
         """Read the state and the force sensor after a tick; False when the state is not finite.
 
-        F = ∫f dt is integrated with the trapezoidal rule over the measured force.
+        F = ∫f dt is integrated with the trapezoidal rule over the measured force. The
+        reference point of the new tick is looked up once here, for the errors of this tick
+        and the controller of the next.
         """
         q, dq = self.world.joint_state()
-        if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+        if not math.isfinite(float(q @ q) + float(dq @ dq)):  # NaN or ±inf in any entry
             return False
+        self._point = self.reference.point(self._tick)
         self._q, self._dq = q, dq
         contact = self.world.contact()
         force = self.world.measured_force(self.np_random)
@@ -509,7 +510,7 @@ class ContactEnv(gym.Env):
         return observe(
             self._q,
             self._dq,
-            self.reference.point(self._tick),
+            self._point,
             self.model.tip_position(self._q),
             self._force,
             self._impulse,

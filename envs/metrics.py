@@ -69,6 +69,8 @@ class EpisodeAccumulator:
 
     Figures are taken over the ticks after ``settle_ticks``; an episode that ends before the
     settling window is over is summarised over all its ticks instead (so no figure is NaN).
+    Each tick goes into exactly one of the two sums: ``everything`` holds the ticks of the
+    settling window, which is all of the episode whenever it is used.
     """
 
     settle_ticks: int
@@ -91,9 +93,8 @@ class EpisodeAccumulator:
         """Record one physics tick (errors in m and N, torque² in (N·m)²)."""
         self.ticks += 1
         self.max_force = max(self.max_force, force)
-        self.everything.add(tangential, normal_offset, force_error, contact, torque_sq)
-        if self.ticks > self.settle_ticks:
-            self.settled.add(tangential, normal_offset, force_error, contact, torque_sq)
+        sums = self.settled if self.ticks > self.settle_ticks else self.everything
+        sums.add(tangential, normal_offset, force_error, contact, torque_sq)
 
     def metrics(self, failure: str | None) -> dict[str, float | str | None]:
         """The ``info["metrics"]`` dictionary (keys :data:`METRIC_KEYS`)."""

@@ -155,9 +155,14 @@ class Reference:
         return int(self.time.shape[0])
 
     def point(self, tick: int) -> ReferencePoint:
-        """The reference at tick ``tick`` (clamped to the last sample after the end)."""
-        k = min(max(tick, 0), self.n_ticks - 1)
-        return ReferencePoint(
+        """The reference at tick ``tick`` (clamped to the last sample after the end).
+
+        Called at every tick, so it skips the frozen dataclass's ``__init__`` (twelve
+        ``object.__setattr__`` calls) and fills the new instance's ``__dict__`` directly.
+        """
+        k = min(max(tick, 0), self.time.shape[0] - 1)
+        point = object.__new__(ReferencePoint)
+        point.__dict__.update(
             time=float(self.time[k]),
             q=self.q[k],
             dq=self.dq[k],
@@ -171,6 +176,7 @@ class Reference:
             joint_force=float(self.joint_force[k]),
             joint_impulse=float(self.joint_impulse[k]),
         )
+        return point
 
     def arrays(self) -> dict[str, Array]:
         return {
