@@ -1,15 +1,18 @@
-"""Files replaced atomically: a reader sees the old content or the new, never a part.
+"""Files replaced atomically, and output directories locked while a run writes into them.
 
 Every file the package writes as a whole (JSON records, tables, traces, figures, learning
 memories) goes through :func:`write_bytes_atomic`: a temporary file in the same directory,
-``fsync``, then ``os.replace``.
+``fsync``, then ``os.replace``: a reader sees the old content or the new, never a part.
+:func:`directory_lock` keeps two runs from writing into one directory at once.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -57,3 +60,64 @@ def read_json(path: Path) -> Any:
     """The JSON content of ``path``."""
     with open(path, encoding="utf-8") as handle:
         return json.load(handle)
+
+
+# ---------------------------------------------------------------------------- output locks
+#: Name of the lock file a run keeps in its output directory while it writes there.
+LOCK_FILE = ".ortho_gym.lock"
+
+
+class DirectoryLockedError(ValueError):
+    """Another process is writing into the directory (its holder is named in the message)."""
+
+
+_held: dict[Path, tuple[int, int]] = {}  # directory → (file descriptor, nesting depth)
+
+
+@contextlib.contextmanager
+def directory_lock(directory: Path, purpose: str) -> Iterator[None]:
+    """Hold an advisory lock on ``directory`` (created if missing) while the block runs.
+
+    The lock is ``flock`` on :data:`LOCK_FILE` inside the directory, released when the
+    block ends or the process dies (even by ``kill -9``), so a stale lock never blocks a
+    later run. The lock file records who holds it (pid, host, ``purpose``, start time); a
+    second process that asks for the lock gets :class:`DirectoryLockedError` naming the
+    holder at once, never waits. Nested locks of one directory in one process are free.
+    """
+    import fcntl
+    import socket
+    import time
+
+    path = Path(directory).resolve()
+    if path in _held:
+        fd, depth = _held[path]
+        _held[path] = (fd, depth + 1)
+        try:
+            yield
+        finally:
+            fd, depth = _held[path]
+            _held[path] = (fd, depth - 1)
+        return
+    path.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip() or "another process"
+        os.close(fd)
+        raise DirectoryLockedError(
+            f"{path} is being written by {holder}; wait for it to finish or choose another --out"
+        ) from None
+    record = (
+        f"pid {os.getpid()} on {socket.gethostname()} ({purpose}), since "
+        f"{time.strftime('%Y-%m-%d %H:%M:%S')}"
+    )
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, record.encode("utf-8"), 0)
+    _held[path] = (fd, 1)
+    try:
+        yield
+    finally:
+        del _held[path]
+        os.ftruncate(fd, 0)
+        os.close(fd)  # closing the descriptor releases the flock

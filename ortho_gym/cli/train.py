@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ortho_gym.files import directory_lock
+
 from .common import (
     EXIT_INTERRUPTED,
     Command,
@@ -197,7 +199,8 @@ def run(args: argparse.Namespace) -> int:
         return usage_error(prog, needs_rl_extra(exc))
     try:
         config = config_from_args(args)
-        outcome = train(config, resume=args.resume, overwrite=args.overwrite)
+        with directory_lock(config.out_dir, "ortho-gym train"):
+            outcome = train(config, resume=args.resume, overwrite=args.overwrite)
     except ValueError as exc:  # bad arguments, also UsageError
         return usage_error(prog, str(exc))
     except KeyboardInterrupt:

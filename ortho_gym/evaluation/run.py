@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 import ortho_gym
 from ortho_gym.baselines.registry import controller_names
-from ortho_gym.files import write_json_atomic, write_text_atomic
+from ortho_gym.files import directory_lock, write_json_atomic, write_text_atomic
 
 from .jobs import EvaluationConfig, learns_across_episodes, plan_jobs
 from .results import (
@@ -73,10 +73,17 @@ def run_evaluation(config: EvaluationConfig, options: RunOptions) -> EvaluationO
     Writes ``episodes.csv`` row by row as episodes finish, then ``summary.json``,
     ``summary.txt`` (the table), ``run.json`` and the plots. ``ValueError`` for a bad
     configuration (before anything runs), ``RunConfigMismatchError`` for a directory of
-    another configuration; ``KeyboardInterrupt`` leaves the finished rows in place.
+    another configuration, ``DirectoryLockedError`` while another process writes into the
+    directory (``--overwrite`` included); ``KeyboardInterrupt`` leaves the finished rows in
+    place.
     """
     config.validate()
     config.check_envs()
+    with directory_lock(options.out_dir, "ortho-gym evaluate"):
+        return _run_locked(config, options)
+
+
+def _run_locked(config: EvaluationConfig, options: RunOptions) -> EvaluationOutcome:
     out_dir = Path(options.out_dir)
     identity = config.identity()
     resumed = check_run_record(out_dir, identity, options.overwrite)

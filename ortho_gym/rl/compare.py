@@ -285,7 +285,7 @@ def compare(config: CompareConfig) -> CompareOutcome:
     from ortho_gym import evaluation as ev
     from ortho_gym.baselines.registry import controller_names
     from ortho_gym.evaluation import results as res
-    from ortho_gym.files import read_json, write_json_atomic
+    from ortho_gym.files import directory_lock, read_json, write_json_atomic
 
     from .hyperparams import check_algo
 
@@ -318,90 +318,92 @@ def compare(config: CompareConfig) -> CompareOutcome:
         "which": config.which,
         "train_dir": str(resolved.train_dir) if resolved.train_dir else None,
     }
-    previous = out_dir / COMPARE_FILE
-    if previous.exists() and not config.overwrite:
-        before = read_json(previous)
-        if before.get("model", {}).get("sha256") != model_record["sha256"]:
-            raise ValueError(
-                f"{out_dir} holds the comparison of another model ({before['model']['model']}); "
-                "pass --overwrite to replace it or choose another --out"
-            )
-    if config.overwrite:
-        (out_dir / PAIRED_FILE).unlink(missing_ok=True)
-        previous.unlink(missing_ok=True)
-        for png in out_dir.glob("*.png"):
-            png.unlink()
-    policy = ResidualPolicySource(
-        name=learned,
-        controller=controller,
-        model_path=str(resolved.model_path),
-        algo=algo,
-        vecnormalize_path=str(resolved.vecnormalize_path) if resolved.vecnormalize_path else None,
-        sha256=str(model_record["sha256"]),
-    )
-    eval_config = ev.EvaluationConfig(
-        env_ids=(env_id,),
-        controllers=baselines,
-        episodes=config.episodes,
-        seed=config.seed,
-        env_kwargs=env_kwargs,
-        policies=(policy,),
-    )
-    outcome = ev.run_evaluation(
-        eval_config,
-        ev.RunOptions(
-            out_dir=out_dir,
-            overwrite=config.overwrite,
-            plots=False,
-            workers=config.workers,
-            progress=config.progress,
-        ),
-    )
-    write_json_atomic(
-        out_dir / COMPARE_FILE,
-        {
-            "model": model_record,
-            "env_id": env_id,
-            "controller": controller,
-            "learned": learned,
-            "baselines": list(baselines),
-            "episodes": config.episodes,
-            "seeds": [config.seed + i for i in range(config.episodes)],
-            "env_kwargs": env_kwargs,
-            "train_config": trained or None,
-        },
-    )
-    rows = [
-        r
-        for r in res.read_episodes(out_dir / res.EPISODES_FILE)
-        if r["env_id"] == env_id and r["episode"] < config.episodes
-    ]
-    differences = [d for b in baselines for d in paired_differences(rows, learned, b, env_id)]
-    write_json_atomic(
-        out_dir / PAIRED_FILE,
-        {
-            "env_id": env_id,
-            "learned": learned,
-            "seeds": [config.seed + i for i in range(config.episodes)],
-            "difference": "learned - baseline, paired by seed",
-            "confidence": "95% CI of the mean paired difference, Student t, n-1 dof",
-            "against": {
-                b: {d.metric: d.as_json() for d in differences if d.baseline == b}
-                for b in baselines
+    with directory_lock(out_dir, "ortho-gym compare"):
+        previous = out_dir / COMPARE_FILE
+        if previous.exists() and not config.overwrite:
+            before = read_json(previous)
+            if before.get("model", {}).get("sha256") != model_record["sha256"]:
+                other = before["model"]["model"]
+                raise ValueError(
+                    f"{out_dir} holds the comparison of another model ({other}); "
+                    "pass --overwrite to replace it or choose another --out"
+                )
+        if config.overwrite:
+            (out_dir / PAIRED_FILE).unlink(missing_ok=True)
+            previous.unlink(missing_ok=True)
+            for png in out_dir.glob("*.png"):
+                png.unlink()
+        policy = ResidualPolicySource(
+            name=learned,
+            controller=controller,
+            model_path=str(resolved.model_path),
+            algo=algo,
+            vecnormalize_path=model_record["vecnormalize"],
+            sha256=str(model_record["sha256"]),
+        )
+        eval_config = ev.EvaluationConfig(
+            env_ids=(env_id,),
+            controllers=baselines,
+            episodes=config.episodes,
+            seed=config.seed,
+            env_kwargs=env_kwargs,
+            policies=(policy,),
+        )
+        outcome = ev.run_evaluation(
+            eval_config,
+            ev.RunOptions(
+                out_dir=out_dir,
+                overwrite=config.overwrite,
+                plots=False,
+                workers=config.workers,
+                progress=config.progress,
+            ),
+        )
+        write_json_atomic(
+            out_dir / COMPARE_FILE,
+            {
+                "model": model_record,
+                "env_id": env_id,
+                "controller": controller,
+                "learned": learned,
+                "baselines": list(baselines),
+                "episodes": config.episodes,
+                "seeds": [config.seed + i for i in range(config.episodes)],
+                "env_kwargs": env_kwargs,
+                "train_config": trained or None,
             },
-        },
-    )
-    files = [*outcome.files, out_dir / PAIRED_FILE, out_dir / COMPARE_FILE]
-    if config.plots:
-        files += _plots(out_dir, env_id, controller, learned, rows, resolved.train_dir)
-    return CompareOutcome(
-        out_dir,
-        outcome.table,
-        format_paired(differences, learned),
-        tuple(differences),
-        tuple(files),
-        outcome.errors,
-    )
+        )
+        rows = [
+            r
+            for r in res.read_episodes(out_dir / res.EPISODES_FILE)
+            if r["env_id"] == env_id and r["episode"] < config.episodes
+        ]
+        differences = [d for b in baselines for d in paired_differences(rows, learned, b, env_id)]
+        write_json_atomic(
+            out_dir / PAIRED_FILE,
+            {
+                "env_id": env_id,
+                "learned": learned,
+                "seeds": [config.seed + i for i in range(config.episodes)],
+                "difference": "learned - baseline, paired by seed",
+                "confidence": "95% CI of the mean paired difference, Student t, n-1 dof",
+                "against": {
+                    b: {d.metric: d.as_json() for d in differences if d.baseline == b}
+                    for b in baselines
+                },
+            },
+        )
+        files = [*outcome.files, out_dir / PAIRED_FILE, out_dir / COMPARE_FILE]
+        if config.plots:
+            files += _plots(out_dir, env_id, controller, learned, rows, resolved.train_dir)
+        return CompareOutcome(
+            out_dir,
+            outcome.table,
+            format_paired(differences, learned),
+            tuple(differences),
+            tuple(files),
+            outcome.errors,
+        )
 
 
 def _plots(
