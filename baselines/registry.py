@@ -80,7 +80,47 @@ def make_config(name: str, params: Mapping[str, object] | None = None) -> object
             f"unknown parameter(s) {unknown} for controller {name!r}; "
             f"valid parameters: {valid or 'none'}"
         )
-    return config_type(**params)
+    for field in dataclasses.fields(config_type):
+        if field.name in params:
+            _check_type(name, field, params[field.name])
+    try:
+        return config_type(**params)
+    except TypeError as exc:  # a value of a type the config cannot take
+        raise ValueError(f"controller {name!r}: bad parameter value in {params!r}: {exc}") from exc
+
+
+#: What a config field annotated with one of these names accepts (bool is not a number).
+_SCALAR_TYPES: dict[str, tuple[type, ...]] = {
+    "float": (int, float),
+    "int": (int,),
+    "bool": (bool,),
+    "str": (str,),
+}
+
+
+def _check_type(controller: str, field: dataclasses.Field[object], value: object) -> None:
+    """``ValueError`` naming the parameter when ``value`` cannot be a scalar field's type.
+
+    Fields annotated ``float``, ``int``, ``bool`` or ``str`` (optionally ``| None``) are
+    checked; others are left to the config's own validation.
+    """
+    annotation = field.type if isinstance(field.type, str) else getattr(field.type, "__name__", "")
+    names = [part.strip() for part in str(annotation).split("|")]
+    optional = "None" in names
+    names = [n for n in names if n != "None"]
+    if len(names) != 1 or names[0] not in _SCALAR_TYPES:
+        return
+    if value is None and optional:
+        return
+    allowed = _SCALAR_TYPES[names[0]]
+    is_bool = isinstance(value, bool)
+    if isinstance(value, allowed) and (names[0] == "bool" or not is_bool):
+        return
+    raise ValueError(
+        f"parameter {field.name!r} of controller {controller!r} must be "
+        f"{'a number' if names[0] in ('float', 'int') else 'a ' + names[0]}"
+        f"{' or None' if optional else ''}, got {value!r}"
+    )
 
 
 def make_controller(

@@ -57,9 +57,41 @@ def write_json_atomic(path: Path, data: object) -> None:
 
 
 def read_json(path: Path) -> Any:
-    """The JSON content of ``path``."""
-    with open(path, encoding="utf-8") as handle:
-        return json.load(handle)
+    """The JSON content of ``path``; ``ValueError`` naming the file when it is not JSON."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            return json.load(handle)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path} is not a valid JSON file ({exc})") from exc
+
+
+def read_json_object(path: Path) -> dict[str, Any]:
+    """The JSON object in ``path``; ``ValueError`` naming the file for anything else."""
+    value = read_json(path)
+    if not isinstance(value, dict):
+        raise ValueError(
+            f"{path} must hold a JSON object, got a {type(value).__name__}; delete it or "
+            "choose another directory"
+        )
+    return value
+
+
+def ensure_directory(path: Path) -> Path:
+    """``path`` as an existing directory (created with its parents when missing).
+
+    ``ValueError`` naming the path when a file stands there or on the way to it, or the
+    directory cannot be made.
+    """
+    path = Path(path)
+    for part in (path, *path.parents):
+        if part.exists() and not part.is_dir():
+            what = "is a file" if part == path else f"is under {part}, which is a file"
+            raise ValueError(f"output directory {path} {what}; choose a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"cannot create the output directory {path}: {exc.strerror}") from exc
+    return path
 
 
 # ---------------------------------------------------------------------------- output locks
@@ -88,7 +120,7 @@ def directory_lock(directory: Path, purpose: str) -> Iterator[None]:
     import socket
     import time
 
-    path = Path(directory).resolve()
+    path = ensure_directory(Path(directory)).resolve()
     if path in _held:
         fd, depth = _held[path]
         _held[path] = (fd, depth + 1)
@@ -98,7 +130,6 @@ def directory_lock(directory: Path, purpose: str) -> Iterator[None]:
             fd, depth = _held[path]
             _held[path] = (fd, depth - 1)
         return
-    path.mkdir(parents=True, exist_ok=True)
     fd = os.open(path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o666)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

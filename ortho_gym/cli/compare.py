@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         return usage_error(prog, needs_rl_extra(exc))
     try:
         outcome = compare(config_from_args(args))
-    except ValueError as exc:
+    except (ValueError, TypeError) as exc:
         return usage_error(prog, str(exc))
     except WorkerPoolError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)

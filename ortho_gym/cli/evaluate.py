@@ -143,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
             workers=args.workers,
         )
         outcome = run_evaluation(config, options)
-    except ValueError as exc:  # bad names, values, or a directory of another configuration
+    except (ValueError, TypeError) as exc:  # bad names or values, another run's directory
         return usage_error(prog, str(exc))
     except WorkerPoolError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)

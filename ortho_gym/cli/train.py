@@ -201,7 +201,7 @@ def run(args: argparse.Namespace) -> int:
         config = config_from_args(args)
         with directory_lock(config.out_dir, "ortho-gym train"):
             outcome = train(config, resume=args.resume, overwrite=args.overwrite)
-    except ValueError as exc:  # bad arguments, also UsageError
+    except (ValueError, TypeError) as exc:  # bad arguments, also UsageError
         return usage_error(prog, str(exc))
     except KeyboardInterrupt:
         print(

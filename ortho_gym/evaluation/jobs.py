@@ -199,7 +199,9 @@ class EvaluationConfig:
             try:
                 env = gym.make(env_id, controller="none", **dict(self.env_kwargs))
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"{env_id}: bad env argument: {exc}") from exc
+                # gymnasium appends the registration's whole kwargs to a TypeError
+                reason = str(exc).split(" was raised from the environment creator")[0]
+                raise ValueError(f"{env_id}: bad env argument: {reason}") from exc
             env.close()
 
 

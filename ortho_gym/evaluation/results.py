@@ -31,7 +31,7 @@ import numpy as np
 from scipy import stats
 
 from ortho_gym.envs.metrics import METRIC_KEYS
-from ortho_gym.files import read_json, write_bytes_atomic, write_json_atomic
+from ortho_gym.files import read_json_object, write_bytes_atomic, write_json_atomic
 
 #: Columns that identify an episode, before the metrics.
 KEY_COLUMNS: tuple[str, ...] = ("env_id", "controller", "episode", "seed", "trial")
@@ -102,7 +102,7 @@ def check_run_record(out_dir: Path, identity: Mapping[str, Any], overwrite: bool
             f"{out_dir} holds {EPISODES_FILE} but no {RUN_FILE}, so its configuration is "
             "unknown; pass --overwrite to replace it or choose another --out"
         )
-    previous = read_json(run_file).get("identity")
+    previous = read_json_object(run_file).get("identity")
     current = json.loads(json.dumps(identity))
     if previous != current:
         raise RunConfigMismatchError(
@@ -123,7 +123,7 @@ def check_run_record(out_dir: Path, identity: Mapping[str, Any], overwrite: bool
 def update_run_record(out_dir: Path, identity: Mapping[str, Any], run: Mapping[str, Any]) -> None:
     """Write ``run.json``: the identity, and the union of what was run into the directory."""
     path = Path(out_dir) / RUN_FILE
-    previous = read_json(path) if path.exists() else {}
+    previous = read_json_object(path) if path.exists() else {}
     envs = list(previous.get("env_ids", []))
     controllers = list(previous.get("controllers", []))
     envs += [e for e in run["env_ids"] if e not in envs]

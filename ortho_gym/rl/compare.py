@@ -285,7 +285,7 @@ def compare(config: CompareConfig) -> CompareOutcome:
     from ortho_gym import evaluation as ev
     from ortho_gym.baselines.registry import controller_names
     from ortho_gym.evaluation import results as res
-    from ortho_gym.files import directory_lock, read_json, write_json_atomic
+    from ortho_gym.files import directory_lock, read_json_object, write_json_atomic
 
     from .hyperparams import check_algo
 
@@ -321,7 +321,7 @@ def compare(config: CompareConfig) -> CompareOutcome:
     with directory_lock(out_dir, "ortho-gym compare"):
         previous = out_dir / COMPARE_FILE
         if previous.exists() and not config.overwrite:
-            before = read_json(previous)
+            before = read_json_object(previous)
             if before.get("model", {}).get("sha256") != model_record["sha256"]:
                 other = before["model"]["model"]
                 raise ValueError(
