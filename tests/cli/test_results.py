@@ -20,15 +20,14 @@ from ortho_gym.evaluation.results import (
     check_run_record,
     format_table,
     read_episodes,
-    read_json,
     read_trace,
     statistic,
     summarize,
     summary_json,
     update_run_record,
-    write_json_atomic,
     write_trace,
 )
+from ortho_gym.files import read_json, write_json_atomic
 
 
 def make_row(env: str, controller: str, episode: int, **metrics: object) -> dict[str, object]:
