@@ -13,13 +13,15 @@ from gymnasium import spaces
 from ortho_gym.baselines import ControllerContext, ControlState, make_controller
 from ortho_gym.baselines.protocols import EstimatingController, LearningController
 from ortho_gym.reference.task import Reference, build_reference
+from ortho_gym.sim.config import Perturbations
 from ortho_gym.sim.world import World
 from ortho_gym.surfaces.base import Pose, Surface
 
 from .metrics import EpisodeAccumulator, split_error
 from .observation import observation_space, observe
+from .plants import sample_plant
 from .reward import StepCost
-from .setup import RENDER_MODES, resolve_setup
+from .setup import RENDER_MODES, plant_description, resolve_setup
 from .tasks import Placement, TaskChoice
 from .termination import FailureCheck
 from .variation import task_variant
@@ -114,7 +116,9 @@ class ContactEnv(gym.Env):
     ``trial`` (for a learning controller, episodes since its memory was last cleared; 0 for
     the others, whose episodes are independent), the base controller's
     diagnostics (for example ``lyapunov``, V of eq. 19), and ``parameter_error`` = ‖Θ − Θ̂‖
-    for a controller that estimates the plant's parameters.
+    for a controller that estimates the plant's parameters; ``plant``: the perturbations of
+    this episode's plant that differ from the nominal one (drawn at the reset for a
+    randomized family, fixed otherwise; ``{}`` for the nominal plant).
     ``reset(options={"reset_learning": True})`` clears the memory of a learning controller.
     ``env.unwrapped.tip_positions()`` gives the measured and desired tip centre.
 
@@ -143,6 +147,11 @@ class ContactEnv(gym.Env):
     ``"nominal"``) and, overriding its values, lateral_friction (Coulomb μ), payload_mass (kg),
     inertia_scale, surface_offset (m), surface_tilt (rad, rad), force_noise_std (N),
     force_bias (N), torque_limit (N·m, one value or one per joint), actuation_delay (ticks).
+    A randomized scenario family (``payload_random``, ``inertia_random``, ``friction_random``,
+    ``surface_pose_random``, ``sensor_random``, ``delay_random``, ``torque_limits_random``;
+    :mod:`ortho_gym.envs.plants`) draws its perturbations from ``np_random`` at every
+    ``reset()``; ``plant_ranges`` = {quantity: (low, high)} overrides its ranges, and an
+    explicit perturbation argument fixes that quantity instead.
     render_mode: ``None``, ``"rgb_array"`` or ``"human"`` (PyBullet GUI).
 
     ## Version history
@@ -188,6 +197,7 @@ class ContactEnv(gym.Env):
         force_bias: float | None = None,
         torque_limit: float | Sequence[float] | None = None,
         actuation_delay: int | None = None,
+        plant_ranges: Mapping[str, tuple[float, float]] | None = None,
         render_mode: str | None = None,
     ) -> None:
         super().__init__()
@@ -226,6 +236,7 @@ class ContactEnv(gym.Env):
             force_bias=force_bias,
             torque_limit=torque_limit,
             actuation_delay=actuation_delay,
+            plant_ranges=plant_ranges,
             render_mode=render_mode,
         )
         self.setup = setup
@@ -265,16 +276,7 @@ class ContactEnv(gym.Env):
             task.robot, task.surface, setup.world, setup.perturbations, render_mode=render_mode
         )
         self._tip_surface = task.surface.offset(model.tool_radius)
-        true_surface = self.world.true_surface
-        self._true_tip_surface = (
-            self._tip_surface
-            if true_surface is task.surface
-            else true_surface.offset(model.tool_radius)
-        )
-        self._true_parameters = model.perturbed(
-            payload_mass=setup.perturbations.payload_mass,
-            inertia_scale=setup.perturbations.inertia_scale,
-        ).parameters()
+        self._plant_changed(setup.perturbations, setup.world.lateral_friction)
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self.observation_space = observation_space(n)
@@ -303,6 +305,10 @@ class ContactEnv(gym.Env):
             raise ValueError(f"unknown reset option(s) {unknown}; valid: ['reset_learning']")
         self._start_trial(bool(options.get("reset_learning")))
         setup = self.setup
+        if setup.plant_ranges:  # a randomized family: this episode's plant
+            plant, friction = setup.episode_plant(sample_plant(setup.plant_ranges, self.np_random))
+            self.world.set_plant(plant, friction)
+            self._plant_changed(plant, friction)
         randomize = setup.randomize
         if randomize and setup.task_variants > 1:
             self._select_variant(int(self.np_random.integers(setup.task_variants)))
@@ -462,7 +468,30 @@ class ContactEnv(gym.Env):
     @property
     def true_parameters(self) -> np.ndarray:
         """Θ of the plant (payload and inertia scaling included), as ``RobotModel.parameters``."""
+        if self._true_parameters is None:
+            self._true_parameters = self.model.perturbed(
+                payload_mass=self._plant_inertial[0], inertia_scale=self._plant_inertial[1]
+            ).parameters()
         return self._true_parameters
+
+    @property
+    def plant(self) -> dict[str, Any]:
+        """The perturbations of the current episode's plant (``info["plant"]``)."""
+        return dict(self._plant)
+
+    def _plant_changed(self, perturbations: Perturbations, lateral_friction: float) -> None:
+        """Bookkeeping after the world's plant was set: true surface, Θ, ``info["plant"]``."""
+        true_surface = self.world.true_surface
+        self._true_tip_surface = (
+            self._tip_surface
+            if true_surface is self.task.surface
+            else true_surface.offset(self.model.tool_radius)
+        )
+        inertial = (perturbations.payload_mass, perturbations.inertia_scale)
+        if getattr(self, "_plant_inertial", None) != inertial:
+            self._plant_inertial = inertial
+            self._true_parameters: np.ndarray | None = None  # computed when asked for
+        self._plant = plant_description(perturbations, lateral_friction)
 
     def tip_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """(measured tip centre x, desired x_d) at the current tick, metres."""
@@ -535,6 +564,7 @@ class ContactEnv(gym.Env):
             "time": self._tick * self._dt,
             "trial": self._trial,
             "variant": self._variant,
+            "plant": dict(self._plant),
         }
         info.update(self.controller.diagnostics())
         if self._estimating is not None:

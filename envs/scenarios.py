@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from .plants import FAMILIES, FAMILY_NAMES
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -72,8 +74,11 @@ SCENARIOS: dict[str, Scenario] = {
     )
 }
 
-#: Names accepted by the ``scenario`` argument.
-SCENARIO_NAMES: tuple[str, ...] = tuple(SCENARIOS)
+#: Names of the fixed scenarios.
+FIXED_SCENARIO_NAMES: tuple[str, ...] = tuple(SCENARIOS)
+#: Names accepted by the ``scenario`` argument: the fixed scenarios, then the randomized
+#: plant families of :mod:`ortho_gym.envs.plants`.
+SCENARIO_NAMES: tuple[str, ...] = (*FIXED_SCENARIO_NAMES, *FAMILY_NAMES)
 
 #: The perturbation fields a scenario may set.
 PERTURBATION_FIELDS: tuple[str, ...] = tuple(
@@ -82,7 +87,12 @@ PERTURBATION_FIELDS: tuple[str, ...] = tuple(
 
 
 def get_scenario(name: str) -> Scenario:
-    """The scenario ``name``; ``ValueError`` listing :data:`SCENARIO_NAMES` otherwise."""
+    """The scenario ``name``; ``ValueError`` listing :data:`SCENARIO_NAMES` otherwise.
+
+    A randomized family gives a scenario that fixes nothing (its draws are made per reset).
+    """
+    if isinstance(name, str) and name in FAMILIES:
+        return Scenario(name, FAMILIES[name].description)
     if not isinstance(name, str) or name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; valid scenarios: {', '.join(SCENARIO_NAMES)}")
     return SCENARIOS[name]

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -23,6 +23,7 @@ from ortho_gym.robot.model import RobotModel
 from ortho_gym.sim.config import Perturbations, WorldConfig
 from ortho_gym.surfaces.base import Pose
 
+from .plants import FAMILIES, family_ranges
 from .reward import RewardConfig
 from .scenarios import Scenario, get_scenario
 from .tasks import Placement, TaskChoice, resolve_task
@@ -69,6 +70,11 @@ class EnvSetup:
     tip_friction: float
     scenario: Scenario
     render_mode: str | None
+    plant_ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+
+    def episode_plant(self, sample: Mapping[str, float]) -> tuple[Perturbations, float]:
+        """(perturbations, Coulomb μ) of an episode whose randomized quantities are ``sample``."""
+        return plant_of(self.perturbations, self.world.lateral_friction, sample, self.model)
 
 
 def _check(name: str, value: object, ok: bool, expected: str) -> None:
@@ -171,6 +177,7 @@ def resolve_setup(
     force_bias: float | None,
     torque_limit: float | Sequence[float] | None,
     actuation_delay: int | None,
+    plant_ranges: Mapping[str, tuple[float, float]] | None,
     render_mode: str | None,
 ) -> EnvSetup:
     """The :class:`EnvSetup` of the env arguments (see the env manual for each)."""
@@ -245,6 +252,31 @@ def resolve_setup(
         torque_limit=torque_limits_of(torque_limit, chosen, model),
         actuation_delay=plant["actuation_delay"],
     )
+    ranges: dict[str, tuple[float, float]] = {}
+    family = FAMILIES.get(scenario)
+    if family is not None:
+        given = {
+            "payload_mass": payload_mass,
+            "inertia_scale": inertia_scale,
+            "lateral_friction": lateral_friction,
+            "surface_offset": surface_offset,
+            "surface_tilt": surface_tilt,
+            "force_noise_std": force_noise_std,
+            "force_bias": force_bias,
+            "actuation_delay": actuation_delay,
+            "torque_limit_fraction": torque_limit,
+        }
+        fixed = {name for name, value in given.items() if value is not None}
+        ranges = family_ranges(family, plant_ranges, fixed)
+        for end in (0, 1):  # both ends valid: every draw between them is too
+            plant_of(
+                perturbations, world.lateral_friction, {k: v[end] for k, v in ranges.items()}, model
+            )
+    elif plant_ranges:
+        raise ValueError(
+            f"plant_ranges needs a randomized scenario family ({', '.join(FAMILIES)}), "
+            f"got scenario {scenario!r}"
+        )
     return EnvSetup(
         task=task,
         model=model,
@@ -266,4 +298,72 @@ def resolve_setup(
         tip_friction=float(tip_friction),
         scenario=chosen,
         render_mode=render_mode,
+        plant_ranges=ranges,
     )
+
+
+def plant_of(
+    base: Perturbations, lateral_friction: float, sample: Mapping[str, float], model: RobotModel
+) -> tuple[Perturbations, float]:
+    """``base`` with the drawn quantities of ``sample`` (:mod:`ortho_gym.envs.plants`), and μ.
+
+    ``ValueError`` (naming the quantity) for a value the plant cannot take.
+    """
+    changes: dict[str, Any] = {}
+    for name in (
+        "payload_mass",
+        "inertia_scale",
+        "surface_offset",
+        "force_noise_std",
+        "force_bias",
+    ):
+        if name in sample:
+            changes[name] = float(sample[name])
+    if "surface_tilt_x" in sample or "surface_tilt_y" in sample:
+        tilt = base.surface_tilt
+        changes["surface_tilt"] = (
+            float(sample.get("surface_tilt_x", tilt[0])),
+            float(sample.get("surface_tilt_y", tilt[1])),
+        )
+    if "actuation_delay" in sample:
+        changes["actuation_delay"] = int(sample["actuation_delay"])
+    if "torque_limit_fraction" in sample:
+        fraction = float(sample["torque_limit_fraction"])
+        if not fraction > 0:
+            raise ValueError(f"torque_limit_fraction must be > 0, got {fraction!r}")
+        effort = np.asarray(model.effort_limit, dtype=float)
+        changes["torque_limit"] = tuple(float(v) for v in fraction * effort)
+    friction = float(sample.get("lateral_friction", lateral_friction))
+    if not (math.isfinite(friction) and friction >= 0):
+        raise ValueError(f"lateral_friction must be ≥ 0, got {friction!r}")
+    try:
+        return replace(base, **changes), friction
+    except ValueError as exc:
+        raise ValueError(f"plant {dict(sample)!r}: {exc}") from exc
+
+
+def plant_description(perturbations: Perturbations, lateral_friction: float) -> dict[str, Any]:
+    """The perturbations of an episode that differ from the nominal plant (``info["plant"]``)."""
+    p = perturbations
+    out: dict[str, Any] = {}
+    if p.payload_mass:
+        out["payload_mass"] = p.payload_mass
+    if p.inertia_scale != 1.0:
+        out["inertia_scale"] = p.inertia_scale
+    if lateral_friction:
+        out["lateral_friction"] = lateral_friction
+    if p.surface_offset:
+        out["surface_offset"] = p.surface_offset
+    if p.surface_tilt[0]:
+        out["surface_tilt_x"] = p.surface_tilt[0]
+    if p.surface_tilt[1]:
+        out["surface_tilt_y"] = p.surface_tilt[1]
+    if p.force_noise_std:
+        out["force_noise_std"] = p.force_noise_std
+    if p.force_bias:
+        out["force_bias"] = p.force_bias
+    if p.actuation_delay:
+        out["actuation_delay"] = p.actuation_delay
+    if p.torque_limit is not None:
+        out["torque_limit"] = list(p.torque_limit)
+    return out

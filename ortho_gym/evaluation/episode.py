@@ -58,6 +58,7 @@ class EpisodeRun:
     metrics: ``info["metrics"]`` of the last step (:data:`ortho_gym.envs.metrics.METRIC_KEYS`).
     trial: ``info["trial"]`` at the reset (the learning controller's trial index; else 0).
     seed: the reset seed (None: the env's generator went on from the last episode).
+    plant: ``info["plant"]`` at the reset (the perturbations of this episode's plant).
     steps: policy steps taken. wall_time_s: seconds from the reset to the last step.
     recorded: per recorded key, one entry for the reset and one per policy step (shape
     (steps + 1, ...)); an ``info`` key missing from a step's info is NaN there.
@@ -69,6 +70,7 @@ class EpisodeRun:
     steps: int
     wall_time_s: float
     recorded: Mapping[str, np.ndarray] = field(default_factory=dict)
+    plant: Mapping[str, Any] = field(default_factory=dict)
 
     def trace(self, env_id: str, controller: str, episode: int, settle_time: float) -> Trace:
         """The recorded steps as a :class:`~ortho_gym.evaluation.results.Trace`.
@@ -142,6 +144,7 @@ def run_episode(
     start = time.perf_counter()
     obs, info = env.reset(seed=seed, options=dict(options) if options is not None else None)
     trial = int(info.get("trial", 0))
+    plant = dict(info.get("plant", {}))
     recorder = _Recorder(env, record)
     recorder.add(info)
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
@@ -160,4 +163,5 @@ def run_episode(
         steps=steps,
         wall_time_s=time.perf_counter() - start,
         recorded=recorder.arrays(),
+        plant=plant,
     )

@@ -35,12 +35,14 @@ from ortho_gym.files import read_json_object, write_bytes_atomic, write_json_ato
 
 #: Columns that identify an episode, before the metrics.
 KEY_COLUMNS: tuple[str, ...] = ("env_id", "controller", "episode", "seed", "trial")
-#: Columns of ``episodes.csv``: the keys, every key of ``info["metrics"]``, the wall time.
-CSV_COLUMNS: tuple[str, ...] = (*KEY_COLUMNS, *METRIC_KEYS, "wall_time_s")
+#: Columns of ``episodes.csv``: the keys, every key of ``info["metrics"]``, the episode's plant
+#: (``info["plant"]`` as JSON: the perturbations that differ from the nominal plant), the
+#: wall time.
+CSV_COLUMNS: tuple[str, ...] = (*KEY_COLUMNS, *METRIC_KEYS, "plant", "wall_time_s")
 #: Columns that hold integers.
 INT_COLUMNS: frozenset[str] = frozenset({"episode", "seed", "trial"})
 #: Columns that hold text (the rest are numbers).
-TEXT_COLUMNS: frozenset[str] = frozenset({"env_id", "controller", "failure"})
+TEXT_COLUMNS: frozenset[str] = frozenset({"env_id", "controller", "failure", "plant"})
 
 EPISODES_FILE = "episodes.csv"
 SUMMARY_FILE = "summary.json"

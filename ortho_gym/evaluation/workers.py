@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import json
 import multiprocessing as mp
 import queue as queue_module
 import signal
 import threading
 import traceback
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -41,6 +42,7 @@ class EpisodeResult:
     wall_time_s: float
     replay: bool = False
     trace: Trace | None = None
+    plant: Mapping[str, Any] = field(default_factory=dict)
 
     def row(self) -> Row:
         """The ``episodes.csv`` row of this episode (``controller`` is the contender's label)."""
@@ -51,6 +53,7 @@ class EpisodeResult:
             "seed": self.seed,
             "trial": self.trial,
             **dict(self.metrics),
+            "plant": json.dumps(dict(self.plant), sort_keys=True),
             "wall_time_s": self.wall_time_s,
         }
 
@@ -106,8 +109,6 @@ def _policy_for(source: PolicySource | None) -> Policy | None:
     """The loaded policy of ``source`` (loaded once per process)."""
     if source is None:
         return None
-    import json
-
     key = json.dumps([source.name, dict(source.identity())], sort_keys=True)
     if key not in _policies:
         _policies[key] = source.load()
@@ -141,6 +142,7 @@ def run_one(env: gym.Env, job: EpisodeJob, spec: EpisodeSpec, first: bool) -> Ep
         wall_time_s=run.wall_time_s,
         replay=spec.replay,
         trace=trace,
+        plant=run.plant,
     )
 
 

@@ -314,6 +314,11 @@ class World:
             self._robot, joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * self._n
         )
 
+        # The nominal inertial parameters, for set_plant.
+        self._nominal_dynamics = [
+            (float(info[0]), [float(v) for v in info[2]])
+            for info in (c.getDynamicsInfo(self._robot, link) for link in range(-1, n_links))
+        ]
         # Plant-only perturbations of the inertial parameters.
         if pert.inertia_scale != 1.0:
             for link in range(-1, n_links):
@@ -357,6 +362,8 @@ class World:
             self._surface = create_body(c, body_spec)
             self._contact_body = self._surface
         self._body_pose = body_spec.pose
+        # The body's pose relative to the surface's own pose (moves with a set_plant).
+        self._body_in_surface = self._true_surface.pose.inverse().compose(body_spec.pose)
         k2, c2 = 2.0 * cfg.contact_stiffness, 0.5 * cfg.contact_damping
         for body, link, mu in (
             (self._robot, tool, cfg.lateral_friction),
@@ -450,6 +457,50 @@ class World:
         self._queue = deque(np.zeros(self._n) for _ in range(self._delay))
         self._applied = np.zeros(self._n)
         self._tick = 0
+        self._clear_cache()
+
+    def set_plant(self, perturbations: Perturbations, lateral_friction: float) -> None:
+        """Change the plant to ``perturbations`` and Coulomb μ ``lateral_friction`` (a new episode).
+
+        Every perturbation is set anew from the nominal plant: link masses and inertias
+        (``inertia_scale``, then the ``payload_mass`` at the tool), the tip's friction, the
+        true surface's pose, the sensor's noise and bias, the torque limits, the actuation
+        delay and the viscous tip friction. Call :meth:`reset` afterwards (the delay line is
+        refilled there). The world's configuration otherwise stays (one client, no reload).
+        """
+        self._require_open()
+        if not isinstance(perturbations, Perturbations):
+            raise ValueError(f"perturbations={perturbations!r} must be a Perturbations")
+        limit = perturbations.torque_limit
+        if limit is not None and len(limit) != self._n:
+            raise ValueError(
+                f"torque_limit has {len(limit)} entries; the robot has {self._n} joints"
+            )
+        c = self._client
+        for link, (mass, inertia) in zip(
+            range(-1, len(self._nominal_dynamics) - 1), self._nominal_dynamics, strict=True
+        ):
+            if mass <= 0.0:
+                continue
+            scale = perturbations.inertia_scale
+            mass, inertia = mass * scale, [v * scale for v in inertia]
+            if link == self._tool:
+                mass += perturbations.payload_mass
+            c.changeDynamics(self._robot, link, mass=mass, localInertiaDiagonal=inertia)
+        c.changeDynamics(self._robot, self._tool, lateralFriction=float(lateral_friction))
+        self._perturbations = perturbations
+        self._true_surface = perturbations.true_surface(self._nominal_surface)
+        self._project = self._true_surface.project
+        self._grad = self._true_surface.grad
+        pose = self._true_surface.pose.compose(self._body_in_surface)
+        self._body_pose = pose
+        if self._proxy:  # the visual body shows the true surface
+            c.resetBasePositionAndOrientation(
+                self._surface, list(pose.position), list(pose.orientation)
+            )
+        self._limit = None if limit is None else np.array(limit, dtype=float)
+        self._xi = perturbations.viscous_tip_friction
+        self._delay = perturbations.actuation_delay
         self._clear_cache()
 
     def _place_proxy(self) -> None:

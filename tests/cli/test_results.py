@@ -37,6 +37,7 @@ def make_row(env: str, controller: str, episode: int, **metrics: object) -> dict
         "episode": episode,
         "seed": 10 + episode,
         "trial": 0,
+        "plant": "{}",
         "wall_time_s": 0.5,
     }
     row.update({k: 1.0 + episode for k in METRIC_KEYS if k != "failure"})
