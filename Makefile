@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all lint format bench validation clean
+.PHONY: demo test test-all lint format bench validation docs clean
 
 $(PY):
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH (or make PYTHON=python3)"; exit 1; }
@@ -13,7 +13,7 @@ $(PY):
 
 $(STAMP): $(PY) pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet -c constraints.txt torch==2.13.0
-	$(PY) -m pip install --quiet -c constraints.txt -e ".[rl,dev]"
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[rl,dev,docs]"
 	@touch $(STAMP)
 
 demo: $(STAMP)
@@ -33,10 +33,14 @@ lint: $(STAMP)
 validation: $(STAMP)
 	$(PY) -m ortho_gym.validation
 
+docs: $(STAMP)
+	$(PY) -m ortho_gym.site docs
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
+
 bench: $(STAMP)
 	$(PY) benchmarks/model_functions.py
 	$(PY) benchmarks/reference_build.py
 	$(PY) benchmarks/env_step.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build site *.egg-info .pytest_cache .ruff_cache

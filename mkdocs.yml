@@ -1,0 +1,57 @@
+site_name: ortho-gym
+site_description: Gymnasium environments for contact-rich robot force control, with the orthogonalization-principle controllers as baselines
+repo_name: ortho-gym
+docs_dir: docs
+site_dir: site
+strict: true
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+markdown_extensions:
+  - tables
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          # the package laid out at its import names by `python -m ortho_gym.site`
+          # (envs/ and baselines/ are installed as ortho_gym.envs / ortho_gym.baselines)
+          paths: [build/docs_src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            heading_level: 2
+            members_order: source
+            show_if_no_docstring: false
+            docstring_options:
+              warn_unknown_params: false
+              warn_missing_types: false
+nav:
+  - Home: index.md
+  - Environments:
+      - envs/index.md
+      - PlanarCircle-v0: envs/PlanarCircle-v0.md
+      - PolishPlane-v0: envs/PolishPlane-v0.md
+      - PolishSphere-v0: envs/PolishSphere-v0.md
+      - GrindCylinder-v0: envs/GrindCylinder-v0.md
+      - PolishPanel-v0: envs/PolishPanel-v0.md
+      - WriteBoard-v0: envs/WriteBoard-v0.md
+      - Contact-v0: envs/Contact-v0.md
+  - Controllers:
+      - controllers.md
+      - Adaptive hybrid control: adaptive.md
+      - Iterative learning control: ilc.md
+      - Comparators: comparators.md
+  - Evaluation: evaluate.md
+  - Residual RL: residual_rl.md
+  - Validation: validation.md
+  - Notation: notation.md
+  - Simulator pitfalls: simulator_pitfalls.md
+  - API reference: api.md
