@@ -157,6 +157,8 @@ class ContactEnv(gym.Env):
     inertia_scale, surface_offset (m), surface_tilt (rad, rad), force_noise_std (N),
     force_bias (N), torque_limit (N·m, one value or one per joint), actuation_delay (ticks).
     render_mode: ``None``, ``"rgb_array"`` or ``"human"`` (PyBullet GUI).
+    use_cache: read and write the reference caches (:mod:`ortho_gym.reference.task`);
+        ``False`` computes the reference afresh and stores it nowhere.
 
     ## Version history
 
@@ -202,6 +204,7 @@ class ContactEnv(gym.Env):
         torque_limit: float | Sequence[float] | None = None,
         actuation_delay: int | None = None,
         render_mode: str | None = None,
+        use_cache: bool = True,
     ) -> None:
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -274,7 +277,10 @@ class ContactEnv(gym.Env):
             raise ValueError(f"task_variants must be an integer ≥ 1, got {task_variants!r}")
         self._variants = task_variants
         self._variant = 0
-        self._references: dict[int, Reference] = {0: build_reference(task, self.model)}
+        self._use_cache = use_cache
+        self._references: dict[int, Reference] = {
+            0: build_reference(task, self.model, use_cache=use_cache)
+        }
         self.reference: Reference = self._references[0]
         n = self.model.n
         self.n_joints = n
@@ -336,9 +342,7 @@ class ContactEnv(gym.Env):
             ),
             controller_params,
         )
-        self.world = World(
-            task.robot, task.surface, config, perturbations, render_mode=render_mode
-        )
+        self.world = World(task.robot, task.surface, config, perturbations, render_mode=render_mode)
         self._tip_surface = task.surface.offset(self.model.tool_radius)
         true_surface = self.world.true_surface
         self._true_tip_surface = (
@@ -556,7 +560,7 @@ class ContactEnv(gym.Env):
     def _select_variant(self, k: int) -> None:
         if k not in self._references:
             self._references[k] = build_reference(
-                task_variant(self.task, k, self._variants), self.model
+                task_variant(self.task, k, self._variants), self.model, use_cache=self._use_cache
             )
         self._variant = k
         self.reference = self._references[k]

@@ -21,17 +21,31 @@ turns it into a :class:`Reference`:
 
 References are cached in memory and on disk (``$ORTHO_GYM_CACHE`` or
 ``~/.cache/ortho_gym/references``, one ``.npz`` per task, written atomically), keyed by the
-task's ``repr`` and a hash of the source code of the reference, surface and robot packages (so
-editing them never serves a stale reference); a task whose repr is not reproducible (it contains
-an object address) is cached in memory only.
+*content* of every input (:func:`task_content_key`): the robot's URDF bytes and the meshes it
+names, the definition of the surface, path, timing and force (for an object of the user's own
+class: its ``cache_key()`` if it has one, else its repr and its class's source), and a hash of
+the source code of the reference, surface and robot packages — so editing any of them never
+serves a stale reference. A task part without a reproducible key (its repr holds an object
+address, or its class has no readable source) is cached in memory only.
+
+Both caches are least-recently-used with a size bound: ``$ORTHO_GYM_CACHE_MEMORY_MB`` (default
+256) and ``$ORTHO_GYM_CACHE_DISK_MB`` (default 1024). A cache file that cannot be read (a
+truncated or corrupted ``.npz``) is removed, logged once (``logging`` warning) and recomputed.
+``build_reference(..., use_cache=False)`` and ``gymnasium.make(..., use_cache=False)`` bypass
+both caches.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
+import inspect
+import logging
+import math
 import os
 import tempfile
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -183,7 +197,38 @@ class Reference:
         }  # fmt: skip
 
 
-_MEMORY_CACHE: dict[TaskSpec, Reference] = {}
+#: Default bound of the in-memory reference cache, MB (``$ORTHO_GYM_CACHE_MEMORY_MB``).
+DEFAULT_MEMORY_CACHE_MB = 256.0
+#: Default bound of the on-disk reference cache, MB (``$ORTHO_GYM_CACHE_DISK_MB``).
+DEFAULT_DISK_CACHE_MB = 1024.0
+
+_log = logging.getLogger(__name__)
+_MEMORY_CACHE: OrderedDict[object, Reference] = OrderedDict()
+_REPORTED: set[str] = set()
+
+
+def _limit_mb(variable: str, default: float) -> float:
+    """A cache bound (MB) from the environment variable ``variable``, else ``default``."""
+    text = os.environ.get(variable)
+    if text is None or not text.strip():
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"${variable}={text!r} must be a number of megabytes ≥ 0") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"${variable}={text!r} must be a number of megabytes ≥ 0")
+    return value
+
+
+def memory_cache_limit() -> int:
+    """Bound of the in-memory cache, bytes: ``$ORTHO_GYM_CACHE_MEMORY_MB`` (default 256 MB)."""
+    return int(_limit_mb("ORTHO_GYM_CACHE_MEMORY_MB", DEFAULT_MEMORY_CACHE_MB) * 1e6)
+
+
+def disk_cache_limit() -> int:
+    """Bound of the on-disk cache, bytes: ``$ORTHO_GYM_CACHE_DISK_MB`` (default 1024 MB)."""
+    return int(_limit_mb("ORTHO_GYM_CACHE_DISK_MB", DEFAULT_DISK_CACHE_MB) * 1e6)
 
 
 def _cache_dir() -> Path:
@@ -208,20 +253,119 @@ def _code_fingerprint() -> str:
     return digest.hexdigest()[:16]
 
 
-def _disk_key(task: TaskSpec) -> str | None:
-    text = repr(task)
+#: Modules whose classes carry no definition of their own worth hashing.
+_SKIPPED_MODULES = frozenset({"builtins", "typing", "abc", "collections.abc", "numbers"})
+
+
+@functools.lru_cache(maxsize=512)
+def _class_source_digest(cls: type) -> str | None:
+    """Hash of the source of ``cls`` and of every base class it inherits a definition from.
+
+    ``None`` when a source cannot be found (a class typed into an interactive session):
+    then no content key can be given and the object is not cached on disk.
+    """
+    digest = hashlib.sha256()
+    for klass in cls.__mro__:
+        if klass.__module__ in _SKIPPED_MODULES:
+            continue
+        try:
+            digest.update(inspect.getsource(klass).encode())
+        except (OSError, TypeError):
+            return None
+    return digest.hexdigest()
+
+
+def object_content_key(obj: object) -> str | None:
+    """What defines a task part (surface, path, time scaling, force profile), or ``None``.
+
+    * an object with a ``cache_key()`` method: its class's qualified name and that key (a
+      ``str``: the object's author promises it changes whenever the object's geometry does);
+    * otherwise its ``repr`` (a frozen dataclass's repr lists every field) and the source of
+      its class and base classes, so that editing a user's surface class — its chart, its
+      φ — gives another key;
+    * ``None`` (no disk caching) when the repr holds an object address, or the class source
+      cannot be read.
+    """
+    cls = type(obj)
+    name = f"{cls.__module__}.{cls.__qualname__}"
+    key_method = getattr(obj, "cache_key", None)
+    if callable(key_method):
+        key = key_method()
+        if not isinstance(key, str):
+            raise TypeError(
+                f"{name}.cache_key() must return a str, got {type(key).__name__} {key!r}"
+            )
+        return f"{name}|cache_key|{key}"
+    text = repr(obj)
     if " at 0x" in text:
         return None
-    key = f"{CACHE_FORMAT}|{_code_fingerprint()}|{text}"
-    return hashlib.sha256(key.encode()).hexdigest()[:32]
-
-
-def _load(path: Path, time_step: float) -> Reference | None:
-    try:
-        with np.load(path) as data:
-            return Reference(**{k: data[k] for k in data.files}, time_step=time_step)
-    except (OSError, ValueError, KeyError, TypeError):
+    source = _class_source_digest(cls)
+    if source is None:
         return None
+    return f"{name}|{source}|{text}"
+
+
+def task_content_key(task: TaskSpec) -> str | None:
+    """The disk-cache key of ``task``: a hash of the content of every input of its reference.
+
+    The robot's fields, URDF bytes and meshes (:func:`ortho_gym.robot.spec.content_digest`),
+    the key of the surface, path, timing and force (:func:`object_content_key`), the tick,
+    the posture, the cache format and the source of the reference, surface and robot
+    packages. ``None`` when one part has no reproducible key.
+    """
+    from ortho_gym.robot.spec import RobotSpec, content_digest
+
+    if not isinstance(task.robot, RobotSpec):
+        return None
+    parts = [str(CACHE_FORMAT), _code_fingerprint(), content_digest(task.robot)]
+    for part in (task.surface, task.path, task.timing, task.force):
+        key = object_content_key(part)
+        if key is None:
+            return None
+        parts.append(key)
+    parts.append(repr((float(task.time_step), task.posture)))
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:32]
+
+
+def _report_once(path: Path, problem: str) -> None:
+    """Log a discarded cache entry (once per file and process)."""
+    if str(path) in _REPORTED:
+        return
+    _REPORTED.add(str(path))
+    _log.warning("discarded the reference cache entry %s (%s); recomputing it", path, problem)
+
+
+def _load(path: Path, task: TaskSpec) -> Reference | None:
+    """The reference stored at ``path``; ``None`` (file removed, logged) when it is unusable."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            reference = Reference(
+                **{k: np.array(data[k]) for k in data.files}, time_step=task.time_step
+            )
+        _check_loaded(reference, task)
+    except FileNotFoundError:
+        return None
+    except Exception as err:  # BadZipFile, EOFError, zlib.error, ...: all mean corrupted
+        _report_once(path, f"{type(err).__name__}: {err}")
+        path.unlink(missing_ok=True)
+        return None
+    with contextlib.suppress(OSError):
+        os.utime(path)  # the disk cache evicts the least recently used entries first
+    return reference
+
+
+def _check_loaded(reference: Reference, task: TaskSpec) -> None:
+    """Raise ``ValueError`` unless ``reference`` has the shapes of ``task``'s and is finite."""
+    n_ticks = task.n_ticks
+    if reference.n_ticks != n_ticks:
+        raise ValueError(f"{reference.n_ticks} ticks, the task has {n_ticks}")
+    for name, value in reference.arrays().items():
+        if value.shape[:1] != (n_ticks,) or not np.all(np.isfinite(value)):
+            raise ValueError(f"array {name!r} has shape {value.shape} or non-finite entries")
+    n = reference.q.shape[1] if reference.q.ndim == 2 else -1
+    for name in ("q", "dq", "ddq"):
+        if getattr(reference, name).shape != (n_ticks, n):
+            raise ValueError(f"array {name!r} has shape {getattr(reference, name).shape}")
 
 
 def _save(path: Path, reference: Reference) -> None:
@@ -234,11 +378,53 @@ def _save(path: Path, reference: Reference) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    _evict_disk(path.parent, keep=path)
+
+
+def _evict_disk(directory: Path, keep: Path) -> None:
+    """Remove the least recently used ``.npz`` files until the directory fits its bound."""
+    limit = disk_cache_limit()
+    entries = []
+    for file in directory.glob("*.npz"):
+        with contextlib.suppress(OSError):
+            info = file.stat()
+            entries.append((info.st_mtime_ns, info.st_size, file))
+    total = sum(size for _, size, _ in entries)
+    for _, size, file in sorted(entries, key=lambda e: e[0]):
+        if total <= limit:
+            break
+        if file == keep:
+            continue
+        with contextlib.suppress(OSError):
+            file.unlink()
+            total -= size
+
+
+def _reference_bytes(reference: Reference) -> int:
+    return sum(value.nbytes for value in reference.arrays().values())
+
+
+def _remember(key: object, reference: Reference) -> None:
+    """Put ``reference`` in the in-memory LRU cache, dropping the oldest beyond its bound."""
+    limit = memory_cache_limit()
+    if _reference_bytes(reference) > limit:
+        return
+    _MEMORY_CACHE[key] = reference
+    _MEMORY_CACHE.move_to_end(key)
+    total = sum(_reference_bytes(r) for r in _MEMORY_CACHE.values())
+    while total > limit and len(_MEMORY_CACHE) > 1:
+        _, dropped = _MEMORY_CACHE.popitem(last=False)
+        total -= _reference_bytes(dropped)
 
 
 def cached_reference_count() -> int:
     """How many references this process holds in memory."""
     return len(_MEMORY_CACHE)
+
+
+def cached_reference_bytes() -> int:
+    """Bytes of the references this process holds in memory (bounded by the LRU limit)."""
+    return sum(_reference_bytes(r) for r in _MEMORY_CACHE.values())
 
 
 def clear_reference_cache(disk: bool = False) -> None:
@@ -255,31 +441,36 @@ def build_reference(
     """The reference of ``task`` (from the cache when it was built before).
 
     ``model`` is the :class:`~ortho_gym.robot.model.RobotModel` of ``task.robot``; it is built
-    when not given. Raises :class:`~ortho_gym.reference.ik.IKError` (a ``ValueError``) when
-    the path is not reachable.
+    when not given. ``use_cache=False`` neither reads nor writes a cache. Raises
+    :class:`~ortho_gym.reference.ik.IKError` (a ``ValueError``) when the path is not
+    reachable.
     """
+    if not use_cache:
+        return _compute(task, model)
+    content = task_content_key(task)
     try:
-        hash(task)
-        hashable = True
+        memory_key: object = ("content", content) if content is not None else ("task", task)
+        hash(memory_key)
     except TypeError:
-        hashable = False
-    if use_cache and hashable and task in _MEMORY_CACHE:
-        return _MEMORY_CACHE[task]
-    key = _disk_key(task) if (use_cache and hashable) else None
-    path = _cache_dir() / f"{key}.npz" if key else None
+        memory_key = None
+    if memory_key is not None and memory_key in _MEMORY_CACHE:
+        _MEMORY_CACHE.move_to_end(memory_key)
+        return _MEMORY_CACHE[memory_key]
+    path = _cache_dir() / f"{content}.npz" if content is not None else None
     if path is not None and path.exists():
-        loaded = _load(path, task.time_step)
-        if loaded is not None and loaded.n_ticks == task.n_ticks:
-            _MEMORY_CACHE[task] = loaded
+        loaded = _load(path, task)
+        if loaded is not None:
+            if memory_key is not None:
+                _remember(memory_key, loaded)
             return loaded
     reference = _compute(task, model)
-    if use_cache and hashable:
-        _MEMORY_CACHE[task] = reference
-        if path is not None:
-            try:
-                _save(path, reference)
-            except OSError:
-                pass  # a read-only cache directory only costs recomputation
+    if memory_key is not None:
+        _remember(memory_key, reference)
+    if path is not None:
+        try:
+            _save(path, reference)
+        except OSError:
+            pass  # a read-only cache directory only costs recomputation
     return reference
 
 
@@ -369,6 +560,11 @@ __all__ = [
     "ReferencePoint",
     "TaskSpec",
     "build_reference",
+    "cached_reference_bytes",
     "cached_reference_count",
     "clear_reference_cache",
+    "disk_cache_limit",
+    "memory_cache_limit",
+    "object_content_key",
+    "task_content_key",
 ]

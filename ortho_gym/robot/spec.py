@@ -212,14 +212,52 @@ def _resolve_source(urdf: str) -> Path:
     return path
 
 
-def _source_stamp(urdf: str) -> int:
-    """Modification time of a source file (invalidates the in-process cache), 0 for text."""
+def _source_stamp(urdf: str) -> str:
+    """SHA-256 of a source file's bytes (keys the in-process cache), ``""`` for URDF text.
+
+    The content, not the modification time, so that an edit is never missed (an edit within
+    the file system's time resolution, or a file copied over with its old time).
+    """
     if urdf.lstrip().startswith("<"):
-        return 0
+        return ""
     try:
-        return _resolve_source(urdf).stat().st_mtime_ns
+        return hashlib.sha256(_resolve_source(urdf).read_bytes()).hexdigest()
     except OSError:
-        return -1
+        return "unreadable"
+
+
+@functools.lru_cache(maxsize=1024)
+def _file_digest(path: str, mtime_ns: int, size: int) -> str:
+    """SHA-256 of a file's bytes (memoised by its path, modification time and size)."""
+    del mtime_ns, size
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _mesh_files(urdf_text: str) -> tuple[str, ...]:
+    """The (absolute) mesh file names a generated URDF refers to, sorted, without repeats."""
+    return tuple(sorted(set(re.findall(r'<mesh[^>]*filename="([^"]+)"', urdf_text))))
+
+
+def content_digest(spec: RobotSpec) -> str:
+    """A hash of everything that shapes the robot: its fields, URDF bytes and every mesh.
+
+    Keys the disk cache of references (:mod:`ortho_gym.reference.task`): editing a user's
+    URDF (a link length, an inertia) or a mesh it names gives another digest. A mesh that
+    cannot be read is hashed as missing (the simulator reports it when loading).
+    """
+    stamp = _source_stamp(spec.urdf)
+    text, _ = _generate(spec, stamp)
+    digest = hashlib.sha256(repr(spec).encode())
+    digest.update(stamp.encode())
+    digest.update(text.encode())
+    for mesh in _mesh_files(text):
+        digest.update(mesh.encode())
+        try:
+            info = os.stat(mesh)
+            digest.update(_file_digest(mesh, info.st_mtime_ns, info.st_size).encode())
+        except OSError:
+            digest.update(b"missing")
+    return digest.hexdigest()
 
 
 def _damping_values(spec: RobotSpec, n: int) -> tuple[float, ...]:
@@ -538,7 +576,7 @@ def _process(spec: RobotSpec) -> tuple[ET.Element, tuple[str, ...]]:
 
 
 @functools.lru_cache(maxsize=64)
-def _generate(spec: RobotSpec, stamp: int) -> tuple[str, tuple[str, ...]]:
+def _generate(spec: RobotSpec, stamp: str) -> tuple[str, tuple[str, ...]]:
     """The generated URDF text and the movable joint names (``stamp`` keys the cache)."""
     del stamp
     root, names = _process(spec)
