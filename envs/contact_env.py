@@ -54,7 +54,8 @@ class ContactEnv(gym.Env):
 
     ## Action space
 
-    ``Box(-1, 1, (n,), float32)``, n = number of arm joints. Action a gives the residual torque
+    ``Box(-1, 1, (n,), float32)``, n = number of arm joints; entries beyond ±1 (±∞ included)
+    are clipped, a NaN entry raises ``ValueError`` naming its index. Action a gives the residual torque
     τ_res = a ⊙ τ_scale (N·m) added to the base controller's torque at every tick of the
     policy step. A number ``action_scale`` = F (N, default 20) sets τ_scale,j = F·max(‖∂x/∂q_j‖,
     0.05 m) at the home posture: the torque a tip force F exerts at joint j through its moment
@@ -427,7 +428,7 @@ class ContactEnv(gym.Env):
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != (self.n_joints,):
             raise ValueError(f"action must have shape ({self.n_joints},), got {a.shape}")
-        a = np.clip(np.nan_to_num(a, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+        a = _checked_action(a)
         residual = a * self._action_scale
         w_t, w_f, w_a = self._weights
         action_cost = w_a * float(a @ a) / self.n_joints
@@ -630,6 +631,21 @@ class ContactEnv(gym.Env):
         if estimate is not None:
             info["parameter_error"] = float(np.linalg.norm(self.true_parameters - estimate()))
         return info
+
+
+def _checked_action(a: np.ndarray) -> np.ndarray:
+    """The action clipped to [−1, 1] (±∞ to ±1); ``ValueError`` naming the NaN entries.
+
+    A NaN action is the caller's bug (a diverged policy), not an instability of the
+    simulation: it stops training loudly instead of running as the zero action.
+    """
+    nan = np.flatnonzero(np.isnan(a))
+    if nan.size:
+        raise ValueError(
+            f"action has NaN at index {', '.join(str(i) for i in nan)} (action = {a.tolist()}); "
+            "every entry must be a number (entries beyond ±1, infinities included, are clipped)"
+        )
+    return np.clip(a, -1.0, 1.0)
 
 
 #: Shortest moment arm (m) used for the residual-torque scale of a joint.
