@@ -54,13 +54,14 @@ class ContactEnv(gym.Env):
 
     ## Action space
 
-    ``Box(-1, 1, (n,), float32)``, n = number of arm joints; entries beyond ±1 (±∞ included)
-    are clipped, a NaN entry raises ``ValueError`` naming its index. Action a gives the residual torque
-    τ_res = a ⊙ τ_scale (N·m) added to the base controller's torque at every tick of the
-    policy step. A number ``action_scale`` = F (N, default 20) sets τ_scale,j = F·max(‖∂x/∂q_j‖,
-    0.05 m) at the home posture: the torque a tip force F exerts at joint j through its moment
-    arm, so that every joint, the light wrist included, gets authority of the same physical
-    size. A sequence of n values sets τ_scale in N·m directly. With ``controller="none"`` the
+    ``Box(-1, 1, (n,), float32)``, n = number of arm joints; entries beyond ±1 (±∞
+    included) are clipped, a NaN entry raises ``ValueError`` naming its index. Action a
+    gives the residual torque τ_res = a ⊙ τ_scale (N·m) added to the base controller's
+    torque at every tick of the policy step. A number ``action_scale`` = F (N, default 20)
+    sets τ_scale,j = F·max(‖∂x/∂q_j‖, 0.05 m) at the home posture: the torque a tip force F
+    exerts at joint j through its moment arm, so that every joint, the light wrist included,
+    gets authority of the same physical size. A sequence of n values sets τ_scale in N·m
+    directly. With ``controller="none"`` the
     action is the whole torque and τ_scale is the effort limit.
 
     ## Observation space
@@ -130,6 +131,11 @@ class ContactEnv(gym.Env):
     diagnostics (for example ``lyapunov``, V of eq. 19), and ``parameter_error`` = ‖Θ − Θ̂‖
     for a controller that estimates the plant's parameters.
     ``reset(options={"reset_learning": True})`` clears the memory of a learning controller.
+
+    ## Copies
+
+    ``copy.deepcopy`` and ``pickle`` raise ``TypeError``: the env owns a PyBullet client,
+    which a copy would share. Make another env (vector envs pickle a factory, not an env).
     ``env.unwrapped.tip_positions()`` gives the measured and desired tip centre.
 
     ## Arguments
@@ -512,6 +518,14 @@ class ContactEnv(gym.Env):
         world = getattr(self, "world", None)
         if world is not None:
             world.close()
+
+    def __reduce_ex__(self, protocol: object) -> object:
+        """Refuse ``copy.deepcopy``/``pickle``: a copy would alias this env's PyBullet client."""
+        raise TypeError(
+            "a ContactEnv cannot be copied or pickled: it owns a PyBullet physics client, which "
+            "a copy would share (and another process does not have); make another env with "
+            "gymnasium.make(env.spec.id, **env.spec.kwargs), or pickle a factory that does"
+        )
 
     # ------------------------------------------------------------------ helpers
     @property

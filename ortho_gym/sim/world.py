@@ -77,7 +77,6 @@ def _tangent_quaternion(n: Vec3) -> list[float]:
     return [-y / norm, x / norm, 0.0, w / norm]
 
 
-
 @contextlib.contextmanager
 def _quiet_stdout() -> Iterator[None]:
     """Silence the C-level stdout while connecting (PyBullet prints ``argv[0]=`` there)."""
@@ -95,6 +94,7 @@ def _quiet_stdout() -> Iterator[None]:
     finally:
         os.dup2(saved, fd)
         os.close(saved)
+
 
 @dataclass(frozen=True)
 class ContactReading:
@@ -609,6 +609,14 @@ class World:
                 client.disconnect()  # BulletClient forgets its id, so its __del__ is a no-op
             except pybullet.error:
                 pass
+
+    def __reduce_ex__(self, protocol: object) -> object:
+        """Refuse to be copied or pickled: a copy would share (alias) this PyBullet client."""
+        raise TypeError(
+            "a World owns a PyBullet physics client and cannot be copied or pickled (a copy "
+            "would share the client, and another process has no such client); build another "
+            "World from the same robot, surface, config and perturbations instead"
+        )
 
     def __del__(self) -> None:
         try:
