@@ -16,6 +16,7 @@ from ortho_gym.baselines.registry import controller_entry
 from ortho_gym.reference.task import Reference, build_reference
 from ortho_gym.robot.model import RobotModel
 from ortho_gym.sim.config import Perturbations, WorldConfig
+from ortho_gym.sim.display import ALL_RENDER_MODES, available_render_modes, require_display
 from ortho_gym.sim.world import World
 from ortho_gym.surfaces.base import Pose
 
@@ -163,7 +164,10 @@ class ContactEnv(gym.Env):
     ``"nominal"``) and, overriding its values, lateral_friction (Coulomb μ), payload_mass (kg),
     inertia_scale, surface_offset (m), surface_tilt (rad, rad), force_noise_std (N),
     force_bias (N), torque_limit (N·m, one value or one per joint), actuation_delay (ticks).
-    render_mode: ``None``, ``"rgb_array"`` or ``"human"`` (PyBullet GUI).
+    render_mode: ``None``, ``"rgb_array"`` (software renderer, works headless) or ``"human"``
+        (PyBullet GUI; ``ValueError`` at make time when no display is available, and such an
+        instance's ``metadata["render_modes"]`` lists ``"rgb_array"`` only). ``reset()``
+        after ``close()`` opens a new world.
     use_cache: read and write the reference caches (:mod:`ortho_gym.reference.task`);
         ``False`` computes the reference afresh and stores it nowhere.
 
@@ -214,11 +218,9 @@ class ContactEnv(gym.Env):
         use_cache: bool = True,
     ) -> None:
         super().__init__()
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode {render_mode!r} is not supported; valid: None, "
-                + ", ".join(repr(m) for m in self.metadata["render_modes"])
-            )
+        # Per instance: without a display "human" is not offered (the class keeps both).
+        self.metadata = {**type(self).metadata, "render_modes": available_render_modes()}
+        _check_render_mode(render_mode)
         controller_entry(controller)  # fail fast on an unknown name, before any heavy work
         chosen = get_scenario(scenario)
 
@@ -349,7 +351,8 @@ class ContactEnv(gym.Env):
             ),
             controller_params,
         )
-        self.world = World(task.robot, task.surface, config, perturbations, render_mode=render_mode)
+        self._world_parts = (task.robot, task.surface, config, perturbations)
+        self.world = World(*self._world_parts, render_mode=render_mode)
         self._tip_surface = task.surface.offset(self.model.tool_radius)
         true_surface = self.world.true_surface
         self._true_tip_surface = (
@@ -401,6 +404,8 @@ class ContactEnv(gym.Env):
             # a memory loaded from a file carries its trial count with it
             self._trial = controller_trial
         self._episode_started = True
+        if self.world.closed:  # reset() after close() starts over in a new world
+            self.world = World(*self._world_parts, render_mode=self.render_mode)
         if self._randomize and self._variants > 1:
             self._select_variant(int(self.np_random.integers(self._variants)))
         else:
@@ -645,6 +650,16 @@ class ContactEnv(gym.Env):
         if estimate is not None:
             info["parameter_error"] = float(np.linalg.norm(self.true_parameters - estimate()))
         return info
+
+
+def _check_render_mode(render_mode: object) -> None:
+    """``ValueError`` for an unknown mode, or ``"human"`` without a display (make time)."""
+    if render_mode is not None and render_mode not in ALL_RENDER_MODES:
+        raise ValueError(
+            f"render_mode={render_mode!r} is not supported; valid: None, "
+            + ", ".join(repr(m) for m in ALL_RENDER_MODES)
+        )
+    require_display(render_mode)  # PyBullet's GUI would end the process without a display
 
 
 def _checked_action(a: np.ndarray) -> np.ndarray:

@@ -56,6 +56,7 @@ from pybullet_utils.bullet_client import BulletClient
 from ortho_gym.robot.spec import TOOL_LINK, RobotSpec
 from ortho_gym.sim.collision import create_body
 from ortho_gym.sim.config import RENDER_MODES, Perturbations, WorldConfig
+from ortho_gym.sim.display import require_display
 from ortho_gym.surfaces.base import CollisionSpec, Pose, Surface
 from ortho_gym.type_aliases import JointVector, Vec3
 
@@ -221,6 +222,7 @@ class World:
             raise ValueError(f"config={config!r} must be a WorldConfig")
         if not isinstance(perturbations, Perturbations):
             raise ValueError(f"perturbations={perturbations!r} must be a Perturbations")
+        require_display(render_mode)  # PyBullet's GUI would end the process without one
         self._robot_spec = robot
         self._nominal_surface = surface
         self._true_surface = perturbations.true_surface(surface)
@@ -661,6 +663,11 @@ class World:
     def applied_torque(self) -> JointVector:
         """The torque PyBullet applied in the last tick (after clipping and delay), N·m."""
         return self._applied
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called (the client is gone)."""
+        return self._closed
 
     @property
     def is_connected(self) -> bool:
