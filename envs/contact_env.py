@@ -17,6 +17,7 @@ from ortho_gym.reference.task import Reference, build_reference
 from ortho_gym.robot.model import RobotModel
 from ortho_gym.sim.config import Perturbations, WorldConfig
 from ortho_gym.sim.display import ALL_RENDER_MODES, available_render_modes, require_display
+from ortho_gym.sim.stability import MAX_JOINT_VELOCITY, check_plant_stability
 from ortho_gym.sim.world import World
 from ortho_gym.surfaces.base import Pose
 
@@ -31,6 +32,9 @@ FORCE_SCALE = 10.0
 OBS_CLIP = 1e4
 #: Force below which the tip counts as out of contact (N).
 CONTACT_THRESHOLD = 1e-3
+#: Joint speed (rad/s) that ends the episode (``"velocity_limit"``): 99% of the simulator's
+#: clamp, where the joint is no longer simulated faithfully.
+VELOCITY_LIMIT = 0.99 * MAX_JOINT_VELOCITY
 #: Contact loss counts towards termination only while f_d is at least this fraction of its
 #: peak: not while the force is still rising from zero at the start, when the tip is barely
 #: pressed and may lift off for a few ticks while the initial error converges.
@@ -112,12 +116,23 @@ class ContactEnv(gym.Env):
     defaults to True, except with a controller that learns across episodes (``ilc``), whose
     method assumes identical resets: there it defaults to False and turning it on warns.
 
+    ## Checks at make time
+
+    The plant must be simulable at ``time_step``: PyBullet applies the joint damping B₀
+    explicitly, so Δt·λ_max(H(q)⁻¹B₀) must stay ≤ 1 over the postures of the task
+    (:func:`ortho_gym.sim.stability.check_plant_stability`; a light wrist behind a damped
+    joint fails it, with a message naming the joint and the largest time step that works),
+    and no joint of the reference may reach the simulator's velocity clamp. The URDF's
+    inertials are validated when the robot spec is read (positive mass of every moving body,
+    positive definite inertias obeying the triangle inequality).
+
     ## Episode end
 
     Truncation when the task's time is over (``duration`` seconds). Termination, with
     ``info["metrics"]["failure"]`` set, on: contact lost for longer than ``contact_loss_time``
     while f_d is at least 20% of its peak (``"contact_lost"``), a force above ``max_force``
-    (``"force_limit"``), a joint outside its limits (``"joint_limit"``), a tangential error
+    (``"force_limit"``), a joint outside its limits (``"joint_limit"``), a joint at 99% of the
+    simulator's velocity clamp of 100 rad/s (``"velocity_limit"``), a tangential error
     above ``max_tracking_error`` (``"tracking_lost"``), or a non-finite state or torque
     (``"unstable"``). The episode's figures are in ``info["metrics"]`` on its last step (keys
     in :data:`ortho_gym.envs.metrics.METRIC_KEYS`), taken over every physics tick after
@@ -174,6 +189,14 @@ class ContactEnv(gym.Env):
     ## Version history
 
     * v0: initial release.
+    * v1 (draft, for the round's one version bump): a joint at the simulator's velocity clamp
+      ends the episode with ``failure="velocity_limit"``; a plant that is numerically unstable
+      at the chosen time step (Δt·λ_max(H⁻¹B₀) > 1 over the task's postures) and URDF
+      inertials that no rigid body has are refused at make time; a NaN action raises
+      ``ValueError``; bad arguments raise instead of being coerced (``randomize="no"``,
+      ``actuation_delay=2.7``, ``policy_rate`` above 1/``time_step``, strings for numbers);
+      ``duration`` is bounded; ``render_mode="human"`` without a display raises ``ValueError``;
+      ``info`` reports the true and the measured force; new argument ``use_cache``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}  # noqa: RUF012
@@ -320,6 +343,7 @@ class ContactEnv(gym.Env):
         self._max_tracking_error = float(max_tracking_error)
 
         self._action_scale = _action_scale(self.model, action_scale, controller == "none")
+        check_plant_stability(self.model, self.reference, self._dt)
 
         config = WorldConfig(
             time_step=self._dt,
@@ -495,7 +519,7 @@ class ContactEnv(gym.Env):
             scale = min(1.0, self._cost_cap / (c_t + c_f)) if c_t + c_f > 0 else 1.0
             sum_t += c_t * scale
             sum_f += c_f * scale
-            failure = self._check_failure(q, contact.force, tangential)
+            failure = self._check_failure(q, dq, contact.force, tangential)
             if failure is not None:
                 break
         ticks = max(ticks, 1)
@@ -585,11 +609,15 @@ class ContactEnv(gym.Env):
         self._variant = k
         self.reference = self._references[k]
 
-    def _check_failure(self, q: np.ndarray, force: float, tangential: float) -> str | None:
+    def _check_failure(
+        self, q: np.ndarray, dq: np.ndarray, force: float, tangential: float
+    ) -> str | None:
         if force > self._max_force:
             return "force_limit"
         if (q < self._lower).any() or (q > self._upper).any():
             return "joint_limit"
+        if float(np.max(np.abs(dq))) >= VELOCITY_LIMIT:
+            return "velocity_limit"
         if tangential > self._max_tracking_error:
             return "tracking_lost"
         if self._in_contact:
@@ -656,7 +684,7 @@ def _check_render_mode(render_mode: object) -> None:
     """``ValueError`` for an unknown mode, or ``"human"`` without a display (make time)."""
     if render_mode is not None and render_mode not in ALL_RENDER_MODES:
         raise ValueError(
-            f"render_mode={render_mode!r} is not supported; valid: None, "
+            f"render_mode {render_mode!r} is not supported; valid: None, "
             + ", ".join(repr(m) for m in ALL_RENDER_MODES)
         )
     require_display(render_mode)  # PyBullet's GUI would end the process without a display

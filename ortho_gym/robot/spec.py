@@ -491,6 +491,90 @@ def _chain(
     return tuple(path), links
 
 
+def _link_inertial(link: ET.Element, source: str) -> tuple[float, list[list[float]]]:
+    """(mass kg, 3×3 rotational inertia kg·m²) of a link; zeros without ``<inertial>``."""
+    name = link.get("name")
+    inertial = link.find("inertial")
+    if inertial is None:
+        return 0.0, [[0.0] * 3 for _ in range(3)]
+    mass_elem = inertial.find("mass")
+    inertia_elem = inertial.find("inertia")
+    try:
+        mass = float(mass_elem.get("value", "0")) if mass_elem is not None else 0.0
+        values = {
+            key: float(inertia_elem.get(key, "0")) if inertia_elem is not None else 0.0
+            for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        }
+    except ValueError as err:
+        raise ValueError(f"link {name!r} of {source} has a non-numeric inertial: {err}") from None
+    if not (math.isfinite(mass) and mass >= 0.0):
+        raise ValueError(f"link {name!r} of {source} has mass {mass!r}; it must be ≥ 0 (kg)")
+    if not all(math.isfinite(v) for v in values.values()):
+        raise ValueError(f"link {name!r} of {source} has a non-finite inertia {values}")
+    matrix = [
+        [values["ixx"], values["ixy"], values["ixz"]],
+        [values["ixy"], values["iyy"], values["iyz"]],
+        [values["ixz"], values["iyz"], values["izz"]],
+    ]
+    return mass, matrix
+
+
+def _check_inertials(root: ET.Element, source: str) -> None:
+    """Validate every link's ``<inertial>``, naming the link (``ValueError``).
+
+    A link with mass > 0 needs a positive definite rotational inertia whose principal
+    moments satisfy the triangle inequality I₁ + I₂ ≥ I₃ (every physical body does;
+    PyBullet silently replaces a violating tensor). A massless link is allowed only where it
+    moves with a massive one: the root (the fixed base) and links fixed to their parent; the
+    body that a movable joint turns (its child link and the links fixed to it) must have mass.
+    """
+    import numpy as np  # local: the spec module is imported by light tools
+
+    links = {str(e.get("name")): e for e in root.findall("link")}
+    masses: dict[str, float] = {}
+    for name, link in links.items():
+        mass, matrix = _link_inertial(link, source)
+        masses[name] = mass
+        if mass == 0.0:
+            continue
+        moments = np.linalg.eigvalsh(np.array(matrix))
+        scale = max(float(np.max(np.abs(moments))), 1e-300)
+        if moments[0] <= 1e-12 * scale or moments[0] <= 0.0:
+            raise ValueError(
+                f"link {name!r} of {source} has an inertia that is not positive definite "
+                f"(principal moments {moments.tolist()} kg·m²); every moment must be > 0"
+            )
+        if moments[0] + moments[1] < moments[2] * (1.0 - 1e-9):
+            raise ValueError(
+                f"link {name!r} of {source} has principal moments {moments.tolist()} kg·m² "
+                "that violate the triangle inequality I₁ + I₂ ≥ I₃ (no rigid body has them; "
+                "PyBullet would replace the tensor)"
+            )
+    fixed_children: dict[str, list[str]] = {}
+    movable_children: list[tuple[str, str]] = []
+    for joint in root.findall("joint"):
+        parent, child = joint.find("parent"), joint.find("child")
+        if parent is None or child is None:
+            continue  # reported by _chain
+        if joint.get("type") == "fixed":
+            fixed_children.setdefault(str(parent.get("link")), []).append(str(child.get("link")))
+        else:
+            movable_children.append((str(joint.get("name")), str(child.get("link"))))
+
+    def body_mass(link: str, depth: int = 0) -> float:
+        if depth > len(links):
+            return 0.0
+        children = fixed_children.get(link, [])
+        return masses.get(link, 0.0) + sum(body_mass(c, depth + 1) for c in children)
+
+    for joint_name, child in movable_children:
+        if body_mass(child) <= 0.0:
+            raise ValueError(
+                f"link {child!r} of {source}, moved by joint {joint_name!r}, has no mass (nor "
+                "do the links fixed to it); every moving body needs a mass > 0 (kg)"
+            )
+
+
 def _process(spec: RobotSpec) -> tuple[ET.Element, tuple[str, ...]]:
     source_is_text = spec.urdf.lstrip().startswith("<")
     base: Path | None = None
@@ -541,6 +625,7 @@ def _process(spec: RobotSpec) -> tuple[ET.Element, tuple[str, ...]]:
         if jtype != "fixed" and joint.find("mimic") is not None:
             raise ValueError(f"joint {name!r} of {source} is a mimic joint: lock it instead")
 
+    _check_inertials(root, source)
     path, _ = _chain(root, spec.tool_link, source)
     chain = [j for j in path if j.get("type") in MOVABLE_JOINT_TYPES]
     on_chain = {id(j) for j in chain}

@@ -22,7 +22,10 @@ with B₀ the joint damping written into the URDF:
   :attr:`World.joint_damping` reports the values PyBullet read;
 * the default velocity motors are disabled, and torques are sent with ``TORQUE_CONTROL``
   on every tick (a torque command lasts one tick);
-* sleeping (deactivation) of the robot is disabled so that a slow arm keeps simulating.
+* sleeping (deactivation) of the robot is disabled so that a slow arm keeps simulating;
+* every joint speed is clamped at :data:`~ortho_gym.sim.stability.MAX_JOINT_VELOCITY`
+  (100 rad/s, PyBullet's default, set explicitly); a joint at the clamp is no longer
+  simulated faithfully, and the environments end the episode there (``"velocity_limit"``).
 
 The joint position limits of the URDF remain active in the plant (PyBullet enforces them as
 constraints); controllers must keep away from them.
@@ -57,6 +60,7 @@ from ortho_gym.robot.spec import TOOL_LINK, RobotSpec
 from ortho_gym.sim.collision import create_body
 from ortho_gym.sim.config import RENDER_MODES, Perturbations, WorldConfig
 from ortho_gym.sim.display import require_display
+from ortho_gym.sim.stability import MAX_JOINT_VELOCITY
 from ortho_gym.surfaces.base import CollisionSpec, Pose, Surface
 from ortho_gym.type_aliases import JointVector, Vec3
 
@@ -309,6 +313,8 @@ class World:
         # Plant == model: no link damping, no velocity motors, no sleeping.
         for link in range(-1, n_links):
             c.changeDynamics(self._robot, link, linearDamping=0.0, angularDamping=0.0)
+        for link in range(n_links):  # PyBullet's default clamp, set so that it is known
+            c.changeDynamics(self._robot, link, maxJointVelocity=MAX_JOINT_VELOCITY)
         c.changeDynamics(
             self._robot, -1, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING
         )

@@ -167,8 +167,10 @@ def test_large_actions_never_produce_nan() -> None:
         assert all(np.isfinite(r) for r in rewards)
         assert "metrics" in info
         env.reset(seed=0)
-        obs, reward, *_ = env.step(np.array([np.nan, np.inf]))
+        obs, reward, *_ = env.step(np.array([-np.inf, np.inf]))
         assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        with pytest.raises(ValueError, match="NaN at index 0"):  # the caller's bug: loud
+            env.step(np.array([np.nan, np.inf]))
     finally:
         env.close()
 
