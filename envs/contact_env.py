@@ -21,6 +21,7 @@ from ortho_gym.sim.stability import MAX_JOINT_VELOCITY, check_plant_stability
 from ortho_gym.sim.world import World
 from ortho_gym.surfaces.base import Pose
 
+from .arguments import check_arguments, check_policy_rate
 from .metrics import EpisodeAccumulator, split_error
 from .scenarios import Scenario, get_scenario
 from .tasks import Placement, TaskChoice, resolve_task
@@ -156,16 +157,23 @@ class ContactEnv(gym.Env):
 
     ## Arguments
 
+    Every argument is checked at make time (:mod:`ortho_gym.envs.arguments`): a value of the
+    wrong kind raises ``TypeError`` (a string for a number, ``randomize="no"``), one out of
+    range ``ValueError`` (``actuation_delay=2.7``); nothing is coerced silently.
+
     robot, surface, path, force: a name or an object (``RobotSpec``, ``Surface``, ``Path2D``,
         force profile or a number of newtons for a constant force). Named surfaces are placed
         in the robot's workspace by :func:`ortho_gym.envs.tasks.resolve_task`.
     controller: base controller name (:func:`ortho_gym.baselines.controller_names`);
         ``controller_params`` overrides its config fields.
-    duration: task length (s); ``surface_pose``: pose of a named surface, or ``placement``
+    duration: task length (s), at most :data:`~ortho_gym.envs.arguments.MAX_DURATION` = 600 s
+        (the reference holds every tick in memory).
+    surface_pose: pose of a named surface, or ``placement``
         (:class:`~ortho_gym.envs.tasks.Placement`): its orientation and offset relative to
         the tool tip at the robot's home posture (the default puts the chart origin under the
         home tip, normal up).
-    time_step: physics tick (s); ``policy_rate``: policy steps per second.
+    time_step: physics tick (s); ``policy_rate``: policy steps per second, a divisor of the
+        physics rate 1/time_step (a policy step is a whole number of ticks).
     settle_time: seconds excluded from the metrics at the start.
     randomize, initial_joint_noise: per-episode initial offset.
     task_variants: K ≥ 1 variants of the task (:mod:`ortho_gym.envs.variation`: the path run
@@ -240,6 +248,7 @@ class ContactEnv(gym.Env):
         render_mode: str | None = None,
         use_cache: bool = True,
     ) -> None:
+        check_arguments(locals())  # kinds and ranges of every argument, before any work
         super().__init__()
         # Per instance: without a display "human" is not offered (the class keeps both).
         self.metadata = {**type(self).metadata, "render_modes": available_render_modes()}
@@ -317,7 +326,7 @@ class ContactEnv(gym.Env):
         n = self.model.n
         self.n_joints = n
         self._dt = task.time_step
-        self._ticks_per_step = max(1, round(1.0 / (policy_rate * self._dt)))
+        self._ticks_per_step = check_policy_rate(policy_rate, self._dt)
         self._last_tick = self.reference.n_ticks - 1
         self._settle_ticks = round(settle_time / self._dt)
         learns = bool(getattr(controller_entry(controller), "learns_across_episodes", False))
