@@ -105,6 +105,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -443,11 +444,12 @@ class LearningController:
                 rms_force_signal=float(np.sqrt(np.mean(self._rec_f[:ticks] ** 2))),
             )
         )
+        before = (self._u, self._sigma, self._trial)
         self._u, self._sigma = u, sigma
         self._trial += 1
         self.reset()
         if cfg.memory_file is not None:
-            self.save(cfg.memory_file)
+            self._save_or_roll_back(cfg.memory_file, before)
 
     def diagnostics(self) -> dict[str, float]:
         """σ_k(t) and ‖u_k(t)‖ (N·m), ‖PΔq‖ (rad) and Δf_φ + γΔF_φ (N·m) at the last tick."""
@@ -519,6 +521,33 @@ class LearningController:
         return np.asarray(sosfiltfilt(self._sos, values, axis=0, padtype="even"))
 
     # ------------------------------------------------------------------ persistence
+    #: Why the last automatic save to ``memory_file`` failed (None after a successful one).
+    save_error: str | None = None
+
+    def _save_or_roll_back(self, path: str, before: tuple[Array, Array, int]) -> None:
+        """Save after a trial; if that fails, keep the memory the file still holds.
+
+        A full disk or a read-only directory must not end the episode with an exception
+        (its metrics would be lost): the update of this trial is undone instead, so that the
+        trial count and memories in the controller equal those on disk, and the error is
+        kept in :attr:`save_error` (the env puts it in ``info["memory_save_error"]``) and
+        issued as a ``RuntimeWarning``.
+        """
+        try:
+            self.save(path)
+        except OSError as err:
+            self._u, self._sigma, self._trial = before
+            if self.history:
+                self.history.pop()
+            self.save_error = (
+                f"cannot save the learning memory to {path!r} ({type(err).__name__}: {err}); "
+                f"the update of trial {self._trial} was undone, so the controller and the file "
+                "agree"
+            )
+            warnings.warn(self.save_error, RuntimeWarning, stacklevel=3)
+        else:
+            self.save_error = None
+
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the memories, trial count and task identity to ``path`` (``.npz``).
 
@@ -561,8 +590,11 @@ class LearningController:
         try:
             with np.load(Path(path), allow_pickle=False) as data:
                 saved = {key: data[key] for key in data.files}
-        except (OSError, ValueError) as err:
-            raise ValueError(f"cannot read a learning memory from {name!r}: {err}") from err
+        except Exception as err:  # BadZipFile, EOFError, zlib.error...: not a readable memory
+            raise ValueError(
+                f"cannot read a learning memory from {name!r} ({type(err).__name__}: {err}); "
+                "delete the file to start learning afresh"
+            ) from err
         required = {
             "format", "task_id", "n", "n_ticks", "time_step", "gains", "inertia_scale",
             "trial", "torque_memory", "force_memory",

@@ -148,6 +148,9 @@ class ContactEnv(gym.Env):
     diagnostics (for example ``lyapunov``, V of eq. 19), and ``parameter_error`` = ‖Θ − Θ̂‖
     for a controller that estimates the plant's parameters.
     ``reset(options={"reset_learning": True})`` clears the memory of a learning controller.
+    When a learning controller cannot write its ``memory_file`` after an episode, the last
+    step's info carries ``memory_save_error`` (the trial's update is undone, so memory and
+    file agree; a ``RuntimeWarning`` is issued too) and the episode's metrics are kept.
 
     ## Copies
 
@@ -545,6 +548,9 @@ class ContactEnv(gym.Env):
             self._done = True
             self.controller.end_episode()
             info["metrics"] = self._acc.metrics(failure)
+            save_error = getattr(self.controller, "save_error", None)
+            if save_error:  # a learning memory that could not be written (see ilc.py)
+                info["memory_save_error"] = save_error
         return self._observation(), -float(cost), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
