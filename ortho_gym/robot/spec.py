@@ -238,6 +238,27 @@ def _mesh_files(urdf_text: str) -> tuple[str, ...]:
     return tuple(sorted(set(re.findall(r'<mesh[^>]*filename="([^"]+)"', urdf_text))))
 
 
+def missing_meshes(spec: RobotSpec) -> tuple[str, ...]:
+    """The mesh files the spec's URDF names (resolved to absolute paths) that do not exist."""
+    text, _ = _generate(spec, _source_stamp(spec.urdf))
+    return tuple(mesh for mesh in _mesh_files(text) if not os.path.isfile(mesh))
+
+
+def urdf_load_error(spec: RobotSpec, generated: Path, reason: str) -> str:
+    """A message for a URDF the simulator refused, naming the user's file, not the generated one."""
+    source = (
+        f"the URDF text of robot {spec.name!r}"
+        if spec.urdf.lstrip().startswith("<")
+        else f"the URDF file {str(_resolve_source(spec.urdf))!r} of robot {spec.name!r}"
+    )
+    missing = missing_meshes(spec)
+    if missing:
+        why = "it names mesh files that do not exist: " + ", ".join(repr(m) for m in missing)
+    else:
+        why = f"PyBullet says: {reason}"
+    return f"cannot load {source} (generated as {str(generated)!r}): {why}"
+
+
 def content_digest(spec: RobotSpec) -> str:
     """A hash of everything that shapes the robot: its fields, URDF bytes and every mesh.
 

@@ -56,7 +56,7 @@ import pybullet
 from numpy.typing import NDArray
 from pybullet_utils.bullet_client import BulletClient
 
-from ortho_gym.robot.spec import TOOL_LINK, RobotSpec
+from ortho_gym.robot.spec import TOOL_LINK, RobotSpec, urdf_load_error
 from ortho_gym.sim.collision import create_body
 from ortho_gym.sim.config import RENDER_MODES, Perturbations, WorldConfig
 from ortho_gym.sim.display import require_display
@@ -266,15 +266,18 @@ class World:
             c.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
 
         urdf = self._robot_spec.build_urdf()
-        self._robot = int(
-            c.loadURDF(
-                str(urdf),
-                basePosition=[0.0, 0.0, 0.0],
-                baseOrientation=[0.0, 0.0, 0.0, 1.0],
-                useFixedBase=True,
-                flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+        try:
+            self._robot = int(
+                c.loadURDF(
+                    str(urdf),
+                    basePosition=[0.0, 0.0, 0.0],
+                    baseOrientation=[0.0, 0.0, 0.0, 1.0],
+                    useFixedBase=True,
+                    flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                )
             )
-        )
+        except pybullet.error as err:
+            raise ValueError(urdf_load_error(self._robot_spec, urdf, str(err))) from None
         joints: list[int] = []
         names: list[str] = []
         damping: list[float] = []

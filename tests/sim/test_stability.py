@@ -94,3 +94,14 @@ def test_bad_inertials_are_refused_naming_the_link(
     urdf.write_text(text.replace('<mass value="0.05"/>', f'<mass value="{mass}"/>'))
     with pytest.raises(ValueError, match=match):
         robot_from_urdf(urdf, tool_link="link3", tool_offset=(0.02, 0.0, 0.0))
+
+
+def test_a_urdf_with_a_missing_mesh_names_the_users_file(tmp_path: Path) -> None:
+    urdf = tmp_path / "arm.urdf"
+    head, tail = _PLANAR2_URDF.rsplit('<box size="0.4 0.03 0.03"/>', 1)  # link2's collision
+    urdf.write_text(head + '<mesh filename="meshes/gone.stl"/>' + tail)
+    assert "gone.stl" in urdf.read_text()
+    robot = robot_from_urdf(urdf, tool_link="link2", tool_offset=(0.42, 0.0, 0.0), home=(-0.4, 1.4))
+    # before the fix: "Cannot load URDF file" naming the generated file in the cache
+    with pytest.raises(ValueError, match=rf"cannot load the URDF file '{urdf}'.*gone\.stl"):
+        _make(robot).close()
