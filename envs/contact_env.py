@@ -141,8 +141,13 @@ class ContactEnv(gym.Env):
 
     ## Info
 
-    Every step: ``tangential_error_mm``, ``normal_offset_mm``, ``force_N`` (measured),
-    ``force_desired_N``, ``force_error_N``, ``in_contact``, the cost terms, ``time``,
+    Every step: ``tangential_error_mm``, ``normal_offset_mm``, ``force_desired_N``, the
+    force both as the sensor measures it (``force_measured_N``, ``force_error_measured_N``;
+    with ``force_noise_std``/``force_bias`` it carries the noise and bias, and it is what the
+    controllers and the observation see) and as it truly acts (``force_true_N``,
+    ``force_error_true_N``: the contact force of the simulator); ``force_N`` and
+    ``force_error_N`` are the measured ones (kept for compatibility). The episode metrics
+    and the reward use the *true* force. Then ``in_contact``, the cost terms, ``time``,
     ``trial`` (for a learning controller, episodes since its memory was last cleared; 0 for
     the others, whose episodes are independent), the base controller's
     diagnostics (for example ``lyapunov``, V of eq. 19), and ``parameter_error`` = ‖Θ − Θ̂‖
@@ -410,6 +415,7 @@ class ContactEnv(gym.Env):
         self._q = np.zeros(n)
         self._dq = np.zeros(n)
         self._force = 0.0
+        self._true_force = 0.0
         self._impulse = 0.0
         self._in_contact = False
         self._last_torque = np.zeros(n)
@@ -460,6 +466,7 @@ class ContactEnv(gym.Env):
         contact = self.world.contact()
         self._in_contact = bool(contact.in_contact)
         self._force = self.world.measured_force(self.np_random)
+        self._true_force = float(contact.force)
         self._impulse = 0.0
         self._acc = EpisodeAccumulator(self._settle_ticks, self._dt)
         self._no_contact_ticks = 0
@@ -513,6 +520,7 @@ class ContactEnv(gym.Env):
             force = self.world.measured_force(self.np_random)
             self._impulse += 0.5 * (self._force + force) * self._dt
             self._force = force
+            self._true_force = contact.force
             self._in_contact = bool(contact.in_contact) and contact.force > CONTACT_THRESHOLD
             ref = self.reference.point(self._tick)
             x = self.model.tip_position(q)
@@ -680,6 +688,10 @@ class ContactEnv(gym.Env):
             "force_N": float(self._force),
             "force_desired_N": ref_force,
             "force_error_N": float(self._force - ref_force),
+            "force_measured_N": float(self._force),
+            "force_true_N": float(self._true_force),
+            "force_error_measured_N": float(self._force - ref_force),
+            "force_error_true_N": float(self._true_force - ref_force),
             "in_contact": bool(self._in_contact),
             "cost_tangential": costs[0],
             "cost_force": costs[1],

@@ -111,3 +111,26 @@ def test_full_gymnasium_and_sb3_checks_pass_headless(
         sb3_check_env(env.unwrapped, warn=True, skip_render_check=False)  # resets after close
     finally:
         env.close()
+
+
+def test_under_sensor_noise_info_reports_the_measured_and_the_true_force() -> None:
+    env = gym.make("OrthoGym/PlanarCircle-v0", force_noise_std=2.0, force_bias=0.5, **SHORT)
+    try:
+        env.reset(seed=0)
+        gaps, done = [], False
+        while not done:
+            _, _, terminated, truncated, info = env.step(np.zeros(2))
+            done = terminated or truncated
+            assert info["force_N"] == info["force_measured_N"]
+            desired = info["force_desired_N"]
+            assert info["force_error_true_N"] == pytest.approx(info["force_true_N"] - desired)
+            assert info["force_error_measured_N"] == pytest.approx(
+                info["force_measured_N"] - desired
+            )
+            gaps.append(info["force_measured_N"] - info["force_true_N"])
+        # the gap is the sensor's bias plus its noise (σ = 2 N over 25 steps: mean within ±1.2)
+        assert abs(np.mean(gaps) - 0.5) < 1.2 and 1.0 < np.std(gaps) < 3.0
+        # the metrics use the true force: the largest true force, not a noisy reading
+        assert info["metrics"]["max_force_N"] >= max(0.0, info["force_true_N"])
+    finally:
+        env.close()
