@@ -16,6 +16,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from tqdm import tqdm
 
+from .checkpoints import CHECKPOINT_PREFIX, write_checkpoint
 from .residual import VECNORMALIZE_FILE
 
 #: Episode metrics averaged over the validation episodes and logged (``eval/<name>``).
@@ -27,8 +28,6 @@ LOGGED_METRICS: tuple[str, ...] = (
 )
 #: File (next to ``evaluations.npz``) with the validation metrics of every evaluation.
 EVAL_METRICS_FILE = "metrics.json"
-#: Checkpoint file prefix: ``rl_model_<steps>_steps.zip``.
-CHECKPOINT_PREFIX = "rl_model"
 
 
 def _mean(values: Sequence[float]) -> float | None:
@@ -196,9 +195,10 @@ class ResumableCheckpoint(CheckpointCallback):
     A checkpoint is written at the end of the rollout in which the step count crosses a
     multiple of ``save_freq`` (N is the step count then): ``rl_model_<N>_steps.zip`` with, for
     off-policy algorithms, the replay buffer ``rl_model_replay_buffer_<N>_steps.pkl`` and,
-    with normalisation, ``rl_model_vecnormalize_<N>_steps.pkl``. Only the newest replay
-    buffer is kept (they are large). :meth:`save_now` writes one at the current step (the
-    end of a run).
+    with normalisation, ``rl_model_vecnormalize_<N>_steps.pkl``, then the manifest that makes
+    it complete (:mod:`ortho_gym.rl.checkpoints`). The replay buffers of the two newest
+    complete checkpoints are kept (they are large). :meth:`save_now` writes one at the
+    current step (the end of a run).
     """
 
     def __init__(self, save_freq: int, save_dir: Path) -> None:
@@ -227,21 +227,17 @@ class ResumableCheckpoint(CheckpointCallback):
             self._due = False
 
     def save_now(self) -> None:
-        """Write a checkpoint at the current step (once per step)."""
+        """Write a checkpoint at the current step (once per step), atomically.
+
+        See :mod:`ortho_gym.rl.checkpoints`: every file goes under a temporary name first and
+        the manifest last, and the previous checkpoint's replay buffer stays until this one
+        is complete.
+        """
         self.num_timesteps = self.model.num_timesteps
         if self.last_saved == self.num_timesteps:
             return
-        saved_freq, saved_calls = self.save_freq, self.n_calls
-        self.save_freq, self.n_calls = 1, 0
-        try:
-            super()._on_step()
-        finally:
-            self.save_freq, self.n_calls = saved_freq, saved_calls
+        write_checkpoint(self.model, Path(self.save_path))
         self.last_saved = self.num_timesteps
-        keep = Path(self._checkpoint_path("replay_buffer_", extension="pkl"))
-        for old in Path(self.save_path).glob(f"{CHECKPOINT_PREFIX}_replay_buffer_*_steps.pkl"):
-            if old != keep:
-                old.unlink(missing_ok=True)
 
 
 class ProgressBar(BaseCallback):

@@ -14,9 +14,11 @@ directory holds::
                            validation metrics (RMS errors, contact ratio, failures)
     tb/                    TensorBoard logs (``tensorboard --logdir DIR/tb``)
 
-``--resume`` continues from the newest checkpoint: the step count, the replay buffer (off-policy
-algorithms), the normalisation statistics, the TensorBoard curve and the validation history
-continue; the training seeds continue on a new stream (``seed + segment``).
+``--resume`` continues from the newest *complete* checkpoint (checkpoints are written
+atomically, :mod:`ortho_gym.rl.checkpoints`; a damaged newest one is skipped): the step
+count, the replay buffer (off-policy algorithms), the normalisation statistics, the
+TensorBoard curve and the validation history continue; the training seeds continue on a new
+stream (``seed + segment``).
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from .checkpoints import resumable_checkpoints
 from .envs import (
     TRAIN_SEED_LIMIT,
     VALIDATION_SEED_START,
@@ -196,6 +199,32 @@ def latest_checkpoint(out_dir: Path) -> tuple[int, Path] | None:
     return max(found) if found else None
 
 
+def _resumable(
+    out_dir: Path, algo: str, params: Hyperparams, newest: tuple[int, Path]
+) -> tuple[int, Path]:
+    """The newest *complete* checkpoint with what ``algo`` needs to resume (a fallback).
+
+    A damaged or partly written newest checkpoint (see :mod:`ortho_gym.rl.checkpoints`) is
+    skipped with a warning on stderr; ``ValueError`` when none is complete.
+    """
+    needs = (("replay_buffer",) if algo in OFF_POLICY else ()) + (
+        ("vecnormalize",) if params.normalize is not None else ()
+    )
+    usable = resumable_checkpoints(out_dir / CHECKPOINT_DIR, needs)
+    if not usable:
+        raise ValueError(
+            f"--resume: {out_dir / CHECKPOINT_DIR} holds no complete checkpoint (with "
+            f"{', '.join(needs) or 'its model'}); start again with --overwrite"
+        )
+    if usable[0][0] != newest[0]:
+        print(
+            f"--resume: the checkpoint at step {newest[0]} is incomplete or damaged; "
+            f"resuming from step {usable[0][0]}, the newest complete one",
+            file=sys.stderr,
+        )
+    return usable[0]
+
+
 def checkpoint_companion(checkpoint: Path, kind: str) -> Path:
     """The ``replay_buffer`` or ``vecnormalize`` file of a checkpoint."""
     steps = _CHECKPOINT.match(checkpoint.name)
@@ -348,6 +377,7 @@ def train(config: TrainConfig, resume: bool = False, overwrite: bool = False) ->
         _check_resume(previous, record, out_dir)
         if checkpoint is None:
             raise ValueError(f"--resume: {out_dir / CHECKPOINT_DIR} holds no checkpoint")
+        checkpoint = _resumable(out_dir, algo, params, checkpoint)
         record["segments"] = list(previous.get("segments", []))
     elif (out_dir / CONFIG_FILE).exists() or checkpoint is not None:
         if not overwrite:

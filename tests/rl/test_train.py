@@ -304,3 +304,26 @@ def test_commands_are_wired_into_the_cli() -> None:
     parser = build_parser()
     choices = next(a for a in parser._actions if a.dest == "command").choices
     assert {"train", "compare"} <= set(choices)
+
+
+def test_resume_falls_back_from_a_truncated_newest_checkpoint(
+    trained: Path, tiny_hyperparams: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import shutil
+
+    from stable_baselines3 import SAC
+
+    run = tmp_path / "run"
+    shutil.copytree(trained, run)
+    checkpoints = run / "checkpoints"
+    # the previous checkpoint's replay buffer is kept for the fallback (before: newest only)
+    assert (checkpoints / "rl_model_replay_buffer_200_steps.pkl").is_file()
+    newest = checkpoints / "rl_model_400_steps.zip"
+    newest.write_bytes(newest.read_bytes()[:1000])  # a kill or a full disk while it was written
+    # before the fix: AssertionError "No data found" from SB3's load
+    assert main(train_args(run, tiny_hyperparams, "--resume", "--timesteps", "600")) == 0
+    assert "resuming from step 200" in capsys.readouterr().err
+    model = SAC.load(run / "model.zip", device="cpu")
+    assert model.num_timesteps == 600
+    config = json.loads((run / "config.json").read_text())
+    assert [s["start_steps"] for s in config["segments"]] == [0, 200]
