@@ -16,7 +16,7 @@ their own environments (a live env is never sent to a worker).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
@@ -159,6 +159,9 @@ class EnvFactory:
         Wrap in SB3's ``Monitor`` (episode returns and lengths in ``info["episode"]``).
     shaped_reward
         Train on :class:`ShapedReward` (the env is then built with ``cost_cap=UNCAPPED``).
+    end_with_parent
+        Called in a worker process: make it end when its parent does, on any signal,
+        ``kill -9`` included (:func:`ortho_gym.processes.end_with_parent`).
     """
 
     env_id: str
@@ -167,8 +170,13 @@ class EnvFactory:
     seeds: tuple[Any, ...] = ()
     monitor: bool = True
     shaped_reward: ShapedRewardConfig | None = None
+    end_with_parent: bool = False
 
     def __call__(self) -> gym.Env[Any, Any]:
+        if self.end_with_parent:  # a SubprocVecEnv worker: never outlive the trainer
+            from ortho_gym.processes import end_with_parent
+
+            end_with_parent()
         import ortho_gym  # noqa: F401  (registers the ids in a fresh worker process)
 
         kwargs = dict(self.env_kwargs)
@@ -217,7 +225,10 @@ def make_training_vec_env(
     seed: int,
     shaped_reward: ShapedRewardConfig | None = None,
 ) -> Any:
-    """``n_envs`` training envs: ``DummyVecEnv`` for one, ``SubprocVecEnv`` above one."""
+    """``n_envs`` training envs: ``DummyVecEnv`` for one, ``SubprocVecEnv`` above one.
+
+    The ``SubprocVecEnv`` workers end when the training process does, however it ends.
+    """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     factories = [
@@ -232,7 +243,9 @@ def make_training_vec_env(
     ]
     if n_envs == 1:
         return DummyVecEnv(factories)
-    return SubprocVecEnv(factories, start_method="spawn")
+    # Workers end with the trainer, even when it is killed (timeout, a batch scheduler).
+    workers = [replace(factory, end_with_parent=True) for factory in factories]
+    return SubprocVecEnv(workers, start_method="spawn")
 
 
 def make_validation_vec_env(

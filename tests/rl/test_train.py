@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import gymnasium as gym
@@ -327,3 +328,67 @@ def test_resume_falls_back_from_a_truncated_newest_checkpoint(
     assert model.num_timesteps == 600
     config = json.loads((run / "config.json").read_text())
     assert [s["start_steps"] for s in config["segments"]] == [0, 200]
+
+
+@pytest.mark.slow  # ~20 s, two workers busy for 6 s each
+def test_subprocess_training_workers_end_when_the_trainer_is_killed() -> None:
+    """SIGKILL the trainer while its two workers build their envs (a 120 s reference, ~30 s).
+
+    An idle SubprocVecEnv worker ends at the closed pipe anyway; a busy one, before the fix,
+    ran on orphaned until its work was done (measured: ~30 s here, without end).
+    """
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = (
+        "from ortho_gym.rl.envs import make_training_vec_env\n"
+        "make_training_vec_env('OrthoGym/PolishSphere-v0', 'hybrid', "
+        "{'duration': 120.0, 'use_cache': False}, 2, 0)\n"
+    )
+    trainer = subprocess.Popen([sys.executable, "-c", script])
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 60.0
+        while len(workers) < 2 and time.monotonic() < deadline:
+            time.sleep(0.2)
+            workers = _spawned_children(trainer.pid)
+        assert len(workers) == 2
+        time.sleep(6.0)  # imports done: the workers are building the reference
+        assert not any(map(_process_ended, workers))
+        trainer.send_signal(signal.SIGKILL)
+        trainer.wait(timeout=10)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and not all(map(_process_ended, workers)):
+            time.sleep(0.1)
+        assert all(map(_process_ended, workers)), workers
+    finally:
+        trainer.kill()
+        for pid in workers:
+            if not _process_ended(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
+def _spawned_children(pid: int) -> list[int]:
+    """The multiprocessing (spawn) worker processes whose parent is ``pid``."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (entry / "cmdline").read_bytes()
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == pid and b"spawn_main" in cmdline:
+            found.append(int(entry.name))
+    return found
+
+
+def _process_ended(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return True
+    return state in ("Z", "X")
