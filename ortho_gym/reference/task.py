@@ -29,7 +29,7 @@ serves a stale reference. A task part without a reproducible key (its repr holds
 address, or its class has no readable source) is cached in memory only.
 
 Both caches are least-recently-used with a size bound: ``$ORTHO_GYM_CACHE_MEMORY_MB`` (default
-256) and ``$ORTHO_GYM_CACHE_DISK_MB`` (default 1024). A cache file that cannot be read (a
+128) and ``$ORTHO_GYM_CACHE_DISK_MB`` (default 512). A cache file that cannot be read (a
 truncated or corrupted ``.npz``) is removed, logged once (``logging`` warning) and recomputed.
 ``build_reference(..., use_cache=False)`` and ``gymnasium.make(..., use_cache=False)`` bypass
 both caches.
@@ -198,9 +198,9 @@ class Reference:
 
 
 #: Default bound of the in-memory reference cache, MB (``$ORTHO_GYM_CACHE_MEMORY_MB``).
-DEFAULT_MEMORY_CACHE_MB = 256.0
+DEFAULT_MEMORY_CACHE_MB = 128.0
 #: Default bound of the on-disk reference cache, MB (``$ORTHO_GYM_CACHE_DISK_MB``).
-DEFAULT_DISK_CACHE_MB = 1024.0
+DEFAULT_DISK_CACHE_MB = 512.0
 
 _log = logging.getLogger(__name__)
 _MEMORY_CACHE: OrderedDict[object, Reference] = OrderedDict()
@@ -222,12 +222,12 @@ def _limit_mb(variable: str, default: float) -> float:
 
 
 def memory_cache_limit() -> int:
-    """Bound of the in-memory cache, bytes: ``$ORTHO_GYM_CACHE_MEMORY_MB`` (default 256 MB)."""
+    """Bound of the in-memory cache, bytes: ``$ORTHO_GYM_CACHE_MEMORY_MB`` (default 128 MB)."""
     return int(_limit_mb("ORTHO_GYM_CACHE_MEMORY_MB", DEFAULT_MEMORY_CACHE_MB) * 1e6)
 
 
 def disk_cache_limit() -> int:
-    """Bound of the on-disk cache, bytes: ``$ORTHO_GYM_CACHE_DISK_MB`` (default 1024 MB)."""
+    """Bound of the on-disk cache, bytes: ``$ORTHO_GYM_CACHE_DISK_MB`` (default 512 MB)."""
     return int(_limit_mb("ORTHO_GYM_CACHE_DISK_MB", DEFAULT_DISK_CACHE_MB) * 1e6)
 
 
