@@ -14,9 +14,10 @@ import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-#: Longest task (s): the reference holds every tick in memory (about 0.3 MB per simulated
-#: second for a 7-joint arm at 1 kHz, plus its cached copy), so a bound keeps an episode's
-#: memory known. Measured: a 60 s PolishSphere episode adds ~40 MB to the process.
+#: Longest task (s). An episode's memory grows with its length (the reference holds every
+#: tick): measured on PolishSphere-v0 (iiwa7, 1 kHz), a 60 s episode adds 70 MB to the
+#: process (its reference arrays are 19 MB of it), about 1.2 MB per simulated second, so the
+#: longest task stays under 1 GB. Longer work is several episodes.
 MAX_DURATION = 600.0
 
 
