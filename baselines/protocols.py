@@ -86,6 +86,11 @@ class LearningController(Protocol):
         """Trials since the memory was last cleared (a loaded memory brings its count)."""
         ...
 
+    @property
+    def save_error(self) -> str | None:
+        """Why the memory could not be written after the last trial (None when it was)."""
+        ...
+
     def reset_learning(self) -> None:
         """Clear the memory: the next episode is trial 0."""
         ...

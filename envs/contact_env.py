@@ -14,6 +14,7 @@ from ortho_gym.baselines import ControllerContext, ControlState, make_controller
 from ortho_gym.baselines.protocols import EstimatingController, LearningController
 from ortho_gym.reference.task import Reference, build_reference
 from ortho_gym.sim.config import Perturbations
+from ortho_gym.sim.display import available_render_modes
 from ortho_gym.sim.world import World
 from ortho_gym.surfaces.base import Pose, Surface
 
@@ -43,12 +44,14 @@ class ContactEnv(gym.Env):
 
     ## Action space
 
-    ``Box(-1, 1, (n,), float32)``, n = number of arm joints. Action a gives the residual torque
-    τ_res = a ⊙ τ_scale (N·m) added to the base controller's torque at every tick of the
-    policy step. A number ``action_scale`` = F (N, default 20) sets τ_scale,j = F·max(‖∂x/∂q_j‖,
-    0.05 m) at the home posture: the torque a tip force F exerts at joint j through its moment
-    arm, so that every joint, the light wrist included, gets authority of the same physical
-    size. A sequence of n values sets τ_scale in N·m directly. With ``controller="none"`` the
+    ``Box(-1, 1, (n,), float32)``, n = number of arm joints; entries beyond ±1 (±∞
+    included) are clipped, a NaN entry raises ``ValueError`` naming its index. Action a
+    gives the residual torque τ_res = a ⊙ τ_scale (N·m) added to the base controller's
+    torque at every tick of the policy step. A number ``action_scale`` = F (N, default 20)
+    sets τ_scale,j = F·max(‖∂x/∂q_j‖, 0.05 m) at the home posture: the torque a tip force F
+    exerts at joint j through its moment arm, so that every joint, the light wrist included,
+    gets authority of the same physical size. A sequence of n values sets τ_scale in N·m
+    directly. With ``controller="none"`` the
     action is the whole torque and τ_scale is the effort limit.
 
     ## Observation space
@@ -98,12 +101,23 @@ class ContactEnv(gym.Env):
     defaults to True, except with a controller that learns across episodes (``ilc``), whose
     method assumes identical resets: there it defaults to False and turning it on warns.
 
+    ## Checks at make time
+
+    The plant must be simulable at ``time_step``: PyBullet applies the joint damping B₀
+    explicitly, so Δt·λ_max(H(q)⁻¹B₀) must stay ≤ 1 over the postures of the task
+    (:func:`ortho_gym.sim.stability.check_plant_stability`; a light wrist behind a damped
+    joint fails it, with a message naming the joint and the largest time step that works),
+    and no joint of the reference may reach the simulator's velocity clamp. The URDF's
+    inertials are validated when the robot spec is read (positive mass of every moving body,
+    positive definite inertias obeying the triangle inequality).
+
     ## Episode end
 
     Truncation when the task's time is over (``duration`` seconds). Termination, with
     ``info["metrics"]["failure"]`` set, on: contact lost for longer than ``contact_loss_time``
     while f_d is at least 20% of its peak (``"contact_lost"``), a force above ``max_force``
-    (``"force_limit"``), a joint outside its limits (``"joint_limit"``), a tangential error
+    (``"force_limit"``), a joint outside its limits (``"joint_limit"``), a joint at 99% of the
+    simulator's velocity clamp of 100 rad/s (``"velocity_limit"``), a tangential error
     above ``max_tracking_error`` (``"tracking_lost"``), or a non-finite state or torque
     (``"unstable"``). The episode's figures are in ``info["metrics"]`` on its last step (keys
     in :data:`ortho_gym.envs.metrics.METRIC_KEYS`), taken over every physics tick after
@@ -111,8 +125,13 @@ class ContactEnv(gym.Env):
 
     ## Info
 
-    Every step: ``tangential_error_mm``, ``normal_offset_mm``, ``force_N`` (measured),
-    ``force_desired_N``, ``force_error_N``, ``in_contact``, the cost terms, ``time``,
+    Every step: ``tangential_error_mm``, ``normal_offset_mm``, ``force_desired_N``, the
+    force both as the sensor measures it (``force_measured_N``, ``force_error_measured_N``;
+    with ``force_noise_std``/``force_bias`` it carries the noise and bias, and it is what the
+    controllers and the observation see) and as it truly acts (``force_true_N``,
+    ``force_error_true_N``: the contact force of the simulator); ``force_N`` and
+    ``force_error_N`` are the measured ones (kept for compatibility). The episode metrics
+    and the reward use the *true* force. Then ``in_contact``, the cost terms, ``time``,
     ``trial`` (for a learning controller, episodes since its memory was last cleared; 0 for
     the others, whose episodes are independent), the base controller's
     diagnostics (for example ``lyapunov``, V of eq. 19), and ``parameter_error`` = ‖Θ − Θ̂‖
@@ -120,20 +139,35 @@ class ContactEnv(gym.Env):
     this episode's plant that differ from the nominal one (drawn at the reset for a
     randomized family, fixed otherwise; ``{}`` for the nominal plant).
     ``reset(options={"reset_learning": True})`` clears the memory of a learning controller.
+    When a learning controller cannot write its ``memory_file`` after an episode, the last
+    step's info carries ``memory_save_error`` (the trial's update is undone, so memory and
+    file agree; a ``RuntimeWarning`` is issued too) and the episode's metrics are kept.
     ``env.unwrapped.tip_positions()`` gives the measured and desired tip centre.
 
+    ## Copies
+
+    ``copy.deepcopy`` and ``pickle`` raise ``TypeError``: the env owns a PyBullet client,
+    which a copy would share. Make another env (vector envs pickle a factory, not an env).
+
     ## Arguments
+
+    Every argument is checked at make time (:mod:`ortho_gym.envs.arguments`): a value of the
+    wrong kind raises ``TypeError`` (a string for a number, ``randomize="no"``), one out of
+    range ``ValueError`` (``actuation_delay=2.7``); nothing is coerced silently.
 
     robot, surface, path, force: a name or an object (``RobotSpec``, ``Surface``, ``Path2D``,
         force profile or a number of newtons for a constant force). Named surfaces are placed
         in the robot's workspace by :func:`ortho_gym.envs.tasks.resolve_task`.
     controller: base controller name (:func:`ortho_gym.baselines.controller_names`);
         ``controller_params`` overrides its config fields.
-    duration: task length (s); ``surface_pose``: pose of a named surface, or ``placement``
+    duration: task length (s), at most :data:`~ortho_gym.envs.arguments.MAX_DURATION` = 600 s
+        (the reference holds every tick in memory).
+    surface_pose: pose of a named surface, or ``placement``
         (:class:`~ortho_gym.envs.tasks.Placement`): its orientation and offset relative to
         the tool tip at the robot's home posture (the default puts the chart origin under the
         home tip, normal up).
-    time_step: physics tick (s); ``policy_rate``: policy steps per second.
+    time_step: physics tick (s); ``policy_rate``: policy steps per second, a divisor of the
+        physics rate 1/time_step (a policy step is a whole number of ticks).
     settle_time: seconds excluded from the metrics at the start.
     randomize, initial_joint_noise: per-episode initial offset.
     task_variants: K ≥ 1 variants of the task (:mod:`ortho_gym.envs.variation`: the path run
@@ -152,11 +186,25 @@ class ContactEnv(gym.Env):
     :mod:`ortho_gym.envs.plants`) draws its perturbations from ``np_random`` at every
     ``reset()``; ``plant_ranges`` = {quantity: (low, high)} overrides its ranges, and an
     explicit perturbation argument fixes that quantity instead.
-    render_mode: ``None``, ``"rgb_array"`` or ``"human"`` (PyBullet GUI).
+    render_mode: ``None``, ``"rgb_array"`` (software renderer, works headless) or ``"human"``
+        (PyBullet GUI; ``ValueError`` at make time when no display is available, and such an
+        instance's ``metadata["render_modes"]`` lists ``"rgb_array"`` only). ``reset()``
+        after ``close()`` opens a new world.
+    use_cache: read and write the reference caches (:mod:`ortho_gym.reference.task`);
+        ``False`` computes the reference afresh and stores it nowhere.
 
     ## Version history
 
     * v0: initial release.
+    * v1 (draft, for the round's one version bump): a joint at the simulator's velocity clamp
+      ends the episode with ``failure="velocity_limit"``; a plant that is numerically unstable
+      at the chosen time step (Δt·λ_max(H⁻¹B₀) > 1 over the task's postures) and URDF
+      inertials that no rigid body has are refused at make time; a NaN action raises
+      ``ValueError``; bad arguments raise instead of being coerced (``randomize="no"``,
+      ``actuation_delay=2.7``, ``policy_rate`` not dividing 1/``time_step``, strings for
+      numbers); ``duration`` is bounded; ``render_mode="human"`` without a display raises
+      ``ValueError``; ``info`` reports the true and the measured force and the episode's
+      ``plant``; new arguments ``use_cache`` and ``plant_ranges``, randomized scenario families.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 30}  # noqa: RUF012
@@ -199,6 +247,7 @@ class ContactEnv(gym.Env):
         actuation_delay: int | None = None,
         plant_ranges: Mapping[str, tuple[float, float]] | None = None,
         render_mode: str | None = None,
+        use_cache: bool = True,
     ) -> None:
         super().__init__()
         setup = resolve_setup(
@@ -238,7 +287,10 @@ class ContactEnv(gym.Env):
             actuation_delay=actuation_delay,
             plant_ranges=plant_ranges,
             render_mode=render_mode,
+            use_cache=use_cache,
         )
+        # Per instance: without a display "human" is not offered (the class keeps both).
+        self.metadata = {**type(self).metadata, "render_modes": available_render_modes()}
         self.setup = setup
         self.render_mode = render_mode
         self.scenario = setup.scenario
@@ -272,9 +324,7 @@ class ContactEnv(gym.Env):
         self._estimating = (
             controller_object if isinstance(controller_object, EstimatingController) else None
         )
-        self.world = World(
-            task.robot, task.surface, setup.world, setup.perturbations, render_mode=render_mode
-        )
+        self.world = self._new_world()
         self._tip_surface = task.surface.offset(model.tool_radius)
         self._plant_changed(setup.perturbations, setup.world.lateral_friction)
 
@@ -287,6 +337,7 @@ class ContactEnv(gym.Env):
         self._q = np.zeros(n)
         self._dq = np.zeros(n)
         self._force = 0.0
+        self._true_force = 0.0
         self._impulse = 0.0
         self._in_contact = False
         self._last_torque = np.zeros(n)
@@ -305,6 +356,9 @@ class ContactEnv(gym.Env):
             raise ValueError(f"unknown reset option(s) {unknown}; valid: ['reset_learning']")
         self._start_trial(bool(options.get("reset_learning")))
         setup = self.setup
+        if self.world.closed:  # reset() after close() starts over in a new world
+            self.world = self._new_world()
+            self._plant_changed(setup.perturbations, setup.world.lateral_friction)
         if setup.plant_ranges:  # a randomized family: this episode's plant
             plant, friction = setup.episode_plant(sample_plant(setup.plant_ranges, self.np_random))
             self.world.set_plant(plant, friction)
@@ -329,6 +383,7 @@ class ContactEnv(gym.Env):
         contact = self.world.contact()
         self._in_contact = bool(contact.in_contact)
         self._force = self.world.measured_force(self.np_random)
+        self._true_force = float(contact.force)
         self._impulse = 0.0
         self._acc = EpisodeAccumulator(setup.settle_ticks, self._dt)
         self._failures.reset()
@@ -372,7 +427,7 @@ class ContactEnv(gym.Env):
             )
             step_cost.add_tick(tangential, force_error)
             failure = self._failures.after_tick(
-                self._q, true_force, tangential, self._in_contact, ref.force
+                self._q, self._dq, true_force, tangential, self._in_contact, ref.force
             )
             if failure is not None:
                 break
@@ -389,6 +444,9 @@ class ContactEnv(gym.Env):
             self._done = True
             self.controller.end_episode()
             info["metrics"] = self._acc.metrics(failure)
+            save_error = self._learning.save_error if self._learning is not None else None
+            if save_error:  # a learning memory that could not be written (see ilc.py)
+                info["memory_save_error"] = save_error
         return self._observation(), -float(cost), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
@@ -401,13 +459,43 @@ class ContactEnv(gym.Env):
         if world is not None:
             world.close()
 
+    def __reduce_ex__(self, protocol: object) -> object:
+        """Refuse ``copy.deepcopy``/``pickle``: a copy would alias this env's PyBullet client."""
+        raise TypeError(
+            "a ContactEnv cannot be copied or pickled: it owns a PyBullet physics client, which "
+            "a copy would share (and another process does not have); make another env with "
+            "gymnasium.make(env.spec.id, **env.spec.kwargs), or pickle a factory that does"
+        )
+
     # ------------------------------------------------------------------ the tick
     def _checked_action(self, action: np.ndarray) -> np.ndarray:
-        """The action as float64 (n,), non-finite entries replaced, clipped to [−1, 1]."""
+        """The action as float64 (n,) clipped to [−1, 1] (±∞ to ±1); NaN is a ``ValueError``.
+
+        A NaN action is the caller's bug (a diverged policy), not an instability of the
+        simulation: it stops training loudly instead of running as the zero action.
+        """
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != (self.n_joints,):
             raise ValueError(f"action must have shape ({self.n_joints},), got {a.shape}")
-        return np.clip(np.nan_to_num(a, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+        nan = np.flatnonzero(np.isnan(a))
+        if nan.size:
+            raise ValueError(
+                f"action has NaN at index {', '.join(str(i) for i in nan)} (action = "
+                f"{a.tolist()}); every entry must be a number (entries beyond ±1, infinities "
+                "included, are clipped)"
+            )
+        return np.clip(a, -1.0, 1.0)
+
+    def _new_world(self) -> World:
+        """A world of this env's plant (at construction, and after ``close()``)."""
+        setup = self.setup
+        return World(
+            self.task.robot,
+            self.task.surface,
+            setup.world,
+            setup.perturbations,
+            render_mode=self.render_mode,
+        )
 
     def _base_torque(self) -> np.ndarray:
         """The base controller's torque at the current tick (NaN when it cannot compute)."""
@@ -440,6 +528,7 @@ class ContactEnv(gym.Env):
         force = self.world.measured_force(self.np_random)
         self._impulse += 0.5 * (self._force + force) * self._dt
         self._force = force
+        self._true_force = contact.force
         self._in_contact = bool(contact.in_contact) and contact.force > CONTACT_THRESHOLD
         return True
 
@@ -530,7 +619,9 @@ class ContactEnv(gym.Env):
     def _select_variant(self, k: int) -> None:
         if k not in self._references:
             self._references[k] = build_reference(
-                task_variant(self.task, k, self.setup.task_variants), self.model
+                task_variant(self.task, k, self.setup.task_variants),
+                self.model,
+                use_cache=self.setup.use_cache,
             )
         self._variant = k
         self.reference = self._references[k]
@@ -557,6 +648,10 @@ class ContactEnv(gym.Env):
             "force_N": float(self._force),
             "force_desired_N": ref_force,
             "force_error_N": float(self._force - ref_force),
+            "force_measured_N": float(self._force),
+            "force_true_N": float(self._true_force),
+            "force_error_measured_N": float(self._force - ref_force),
+            "force_error_true_N": float(self._true_force - ref_force),
             "in_contact": bool(self._in_contact),
             "cost_tangential": costs[0],
             "cost_force": costs[1],

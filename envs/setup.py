@@ -21,8 +21,11 @@ from ortho_gym.baselines.registry import controller_entry
 from ortho_gym.reference.task import Reference, TaskSpec, build_reference
 from ortho_gym.robot.model import RobotModel
 from ortho_gym.sim.config import Perturbations, WorldConfig
+from ortho_gym.sim.display import ALL_RENDER_MODES, require_display
+from ortho_gym.sim.stability import check_plant_stability
 from ortho_gym.surfaces.base import Pose
 
+from .arguments import check_arguments, check_policy_rate
 from .plants import FAMILIES, family_ranges
 from .reward import RewardConfig
 from .scenarios import Scenario, get_scenario
@@ -30,8 +33,8 @@ from .tasks import Placement, TaskChoice, resolve_task
 from .termination import TerminationLimits
 from .variation import peak_force_factor
 
-#: Render modes an env may be made with.
-RENDER_MODES: tuple[str, ...] = ("rgb_array", "human")
+#: Render modes an env may be made with (``"human"`` only where a display is available).
+RENDER_MODES: tuple[str, ...] = ALL_RENDER_MODES
 #: Shortest moment arm (m) used for the residual-torque scale of a joint.
 MIN_MOMENT_ARM = 0.05
 
@@ -48,6 +51,8 @@ class EnvSetup:
     the per-episode start. action_scale: τ_scale (N·m per unit action, per joint). reward,
     limits: the cost and the failure limits. world, perturbations: the simulated plant.
     tip_friction: the viscous ξ (N·s/m) the controllers are told. scenario: the named one.
+    use_cache: whether references are read from and written to the caches. plant_ranges: the
+    quantities a randomized family draws at every reset, and their ranges.
     """
 
     task: TaskSpec
@@ -70,6 +75,7 @@ class EnvSetup:
     tip_friction: float
     scenario: Scenario
     render_mode: str | None
+    use_cache: bool = True
     plant_ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
     def episode_plant(self, sample: Mapping[str, float]) -> tuple[Perturbations, float]:
@@ -179,13 +185,11 @@ def resolve_setup(
     actuation_delay: int | None,
     plant_ranges: Mapping[str, tuple[float, float]] | None,
     render_mode: str | None,
+    use_cache: bool,
 ) -> EnvSetup:
     """The :class:`EnvSetup` of the env arguments (see the env manual for each)."""
-    if render_mode is not None and render_mode not in RENDER_MODES:
-        raise ValueError(
-            f"render_mode {render_mode!r} is not supported; valid: None, "
-            + ", ".join(repr(m) for m in RENDER_MODES)
-        )
+    check_arguments(locals())  # kinds and ranges of every argument, before any work
+    check_render_mode(render_mode)
     entry = controller_entry(controller)  # fail fast on an unknown name, before heavy work
     chosen = get_scenario(scenario)
 
@@ -220,7 +224,7 @@ def resolve_setup(
         isinstance(task_variants, int) and task_variants >= 1
     ):
         raise ValueError(f"task_variants must be an integer ≥ 1, got {task_variants!r}")
-    reference = build_reference(task, model)
+    reference = build_reference(task, model, use_cache=use_cache)
     dt = task.time_step
     learns = entry.learns_across_episodes
     if randomize is None:
@@ -277,6 +281,8 @@ def resolve_setup(
             f"plant_ranges needs a randomized scenario family ({', '.join(FAMILIES)}), "
             f"got scenario {scenario!r}"
         )
+    action = action_scale_of(model, action_scale, controller == "none")
+    check_plant_stability(model, reference, dt)
     return EnvSetup(
         task=task,
         model=model,
@@ -285,12 +291,12 @@ def resolve_setup(
         controller_params=controller_params,
         learns=learns,
         time_step=dt,
-        ticks_per_step=max(1, round(1.0 / (policy_rate * dt))),
+        ticks_per_step=check_policy_rate(policy_rate, dt),
         settle_ticks=round(settle_time / dt),
         randomize=bool(randomize),
         initial_joint_noise=float(initial_joint_noise),
         task_variants=task_variants,
-        action_scale=action_scale_of(model, action_scale, controller == "none"),
+        action_scale=action,
         reward=reward,
         limits=limits,
         world=world,
@@ -298,8 +304,19 @@ def resolve_setup(
         tip_friction=float(tip_friction),
         scenario=chosen,
         render_mode=render_mode,
+        use_cache=bool(use_cache),
         plant_ranges=ranges,
     )
+
+
+def check_render_mode(render_mode: object) -> None:
+    """``ValueError`` for an unknown mode, or ``"human"`` without a display (make time)."""
+    if render_mode is not None and render_mode not in ALL_RENDER_MODES:
+        raise ValueError(
+            f"render_mode {render_mode!r} is not supported; valid: None, "
+            + ", ".join(repr(m) for m in ALL_RENDER_MODES)
+        )
+    require_display(render_mode)  # PyBullet's GUI would end the process without a display
 
 
 def plant_of(

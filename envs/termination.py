@@ -1,7 +1,9 @@
 """When an episode ends early: the failure checks run after every physics tick.
 
 In order: a force above ``max_force`` (``"force_limit"``), a joint outside its limits
-(``"joint_limit"``), a tangential error above ``max_tracking_error`` (``"tracking_lost"``), and
+(``"joint_limit"``), a joint at :data:`VELOCITY_LIMIT` (``"velocity_limit"``: 99 % of the
+simulator's velocity clamp, where the joint is no longer simulated faithfully), a tangential
+error above ``max_tracking_error`` (``"tracking_lost"``), and
 contact lost for longer than ``contact_loss_time`` while the desired force is at least
 :data:`CONTACT_WANTED_FRACTION` of its peak (``"contact_lost"``). A non-finite torque or state
 (``"unstable"``) is caught by the tick loop itself.
@@ -14,7 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ortho_gym.sim.stability import MAX_JOINT_VELOCITY
 from ortho_gym.type_aliases import JointVector
+
+#: Joint speed (rad/s) that ends the episode (``"velocity_limit"``): 99% of the simulator's
+#: clamp, where the joint is no longer simulated faithfully.
+VELOCITY_LIMIT = 0.99 * MAX_JOINT_VELOCITY
 
 #: Contact loss counts towards termination only while f_d is at least this fraction of its
 #: peak: not while the force is still rising from zero at the start, when the tip is barely
@@ -78,17 +85,23 @@ class FailureCheck:
     def after_tick(
         self,
         q: JointVector,
+        dq: JointVector,
         force: float,
         tangential: float,
         in_contact: bool,
         force_desired: float,
     ) -> str | None:
-        """The failure of this tick, or None (force N, tangential error m, f_d N)."""
+        """The failure of this tick, or None.
+
+        q (rad), q̇ (rad/s), the true force (N), the tangential error (m), f_d (N).
+        """
         limits = self.limits
         if force > limits.max_force:
             return "force_limit"
         if (q < limits.lower).any() or (q > limits.upper).any():
             return "joint_limit"
+        if float(np.max(np.abs(dq))) >= VELOCITY_LIMIT:
+            return "velocity_limit"
         if tangential > limits.max_tracking_error:
             return "tracking_lost"
         if in_contact:

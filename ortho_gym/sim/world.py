@@ -22,7 +22,10 @@ with B₀ the joint damping written into the URDF:
   :attr:`World.joint_damping` reports the values PyBullet read;
 * the default velocity motors are disabled, and torques are sent with ``TORQUE_CONTROL``
   on every tick (a torque command lasts one tick);
-* sleeping (deactivation) of the robot is disabled so that a slow arm keeps simulating.
+* sleeping (deactivation) of the robot is disabled so that a slow arm keeps simulating;
+* every joint speed is clamped at :data:`~ortho_gym.sim.stability.MAX_JOINT_VELOCITY`
+  (100 rad/s, PyBullet's default, set explicitly); a joint at the clamp is no longer
+  simulated faithfully, and the environments end the episode there (``"velocity_limit"``).
 
 The joint position limits of the URDF remain active in the plant (PyBullet enforces them as
 constraints); controllers must keep away from them.
@@ -53,9 +56,11 @@ import pybullet
 from numpy.typing import NDArray
 from pybullet_utils.bullet_client import BulletClient
 
-from ortho_gym.robot.spec import TOOL_LINK, RobotSpec
+from ortho_gym.robot.spec import TOOL_LINK, RobotSpec, urdf_load_error
 from ortho_gym.sim.collision import create_body
 from ortho_gym.sim.config import RENDER_MODES, Perturbations, WorldConfig
+from ortho_gym.sim.display import require_display
+from ortho_gym.sim.stability import MAX_JOINT_VELOCITY
 from ortho_gym.surfaces.base import CollisionSpec, Pose, Surface
 from ortho_gym.type_aliases import JointVector, Vec3
 
@@ -221,6 +226,7 @@ class World:
             raise ValueError(f"config={config!r} must be a WorldConfig")
         if not isinstance(perturbations, Perturbations):
             raise ValueError(f"perturbations={perturbations!r} must be a Perturbations")
+        require_display(render_mode)  # PyBullet's GUI would end the process without one
         self._robot_spec = robot
         self._nominal_surface = surface
         self._true_surface = perturbations.true_surface(surface)
@@ -260,15 +266,18 @@ class World:
             c.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
 
         urdf = self._robot_spec.build_urdf()
-        self._robot = int(
-            c.loadURDF(
-                str(urdf),
-                basePosition=[0.0, 0.0, 0.0],
-                baseOrientation=[0.0, 0.0, 0.0, 1.0],
-                useFixedBase=True,
-                flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+        try:
+            self._robot = int(
+                c.loadURDF(
+                    str(urdf),
+                    basePosition=[0.0, 0.0, 0.0],
+                    baseOrientation=[0.0, 0.0, 0.0, 1.0],
+                    useFixedBase=True,
+                    flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                )
             )
-        )
+        except pybullet.error as err:
+            raise ValueError(urdf_load_error(self._robot_spec, urdf, str(err))) from None
         joints: list[int] = []
         names: list[str] = []
         damping: list[float] = []
@@ -307,6 +316,8 @@ class World:
         # Plant == model: no link damping, no velocity motors, no sleeping.
         for link in range(-1, n_links):
             c.changeDynamics(self._robot, link, linearDamping=0.0, angularDamping=0.0)
+        for link in range(n_links):  # PyBullet's default clamp, set so that it is known
+            c.changeDynamics(self._robot, link, maxJointVelocity=MAX_JOINT_VELOCITY)
         c.changeDynamics(
             self._robot, -1, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING
         )
@@ -661,6 +672,14 @@ class World:
             except pybullet.error:
                 pass
 
+    def __reduce_ex__(self, protocol: object) -> object:
+        """Refuse to be copied or pickled: a copy would share (alias) this PyBullet client."""
+        raise TypeError(
+            "a World owns a PyBullet physics client and cannot be copied or pickled (a copy "
+            "would share the client, and another process has no such client); build another "
+            "World from the same robot, surface, config and perturbations instead"
+        )
+
     def __del__(self) -> None:
         try:
             self.close()
@@ -704,6 +723,11 @@ class World:
     def applied_torque(self) -> JointVector:
         """The torque PyBullet applied in the last tick (after clipping and delay), N·m."""
         return self._applied
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called (the client is gone)."""
+        return self._closed
 
     @property
     def is_connected(self) -> bool:

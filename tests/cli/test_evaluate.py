@@ -271,6 +271,7 @@ class _CountingLearner(HybridController):
 
     name = "counting_learner"
     trials_seen = 0
+    save_error = None
 
     @property
     def trial(self) -> int:

@@ -24,6 +24,7 @@ SOURCES = {
 LAYERS: dict[str, int] = {
     "type_aliases": 0,
     "files": 0,
+    "processes": 0,
     "constraint": 0,
     "surfaces": 0,
     "robot": 0,
@@ -37,6 +38,7 @@ LAYERS: dict[str, int] = {
     "validation": 5,
     "demo": 5,
     "ilc_curves": 5,
+    "site": 5,
 }
 
 
