@@ -360,7 +360,9 @@ class ContactEnv(gym.Env):
         self._max_tracking_error = float(max_tracking_error)
 
         self._action_scale = _action_scale(self.model, action_scale, controller == "none")
-        check_plant_stability(self.model, self.reference, self._dt)
+        # the plant PyBullet integrates: with the payload and inertia scaling it is given
+        plant = self.model.perturbed(payload_mass=payload_mass, inertia_scale=inertia_scale)
+        check_plant_stability(plant, self.reference, self._dt)
 
         config = WorldConfig(
             time_step=self._dt,
@@ -401,9 +403,7 @@ class ContactEnv(gym.Env):
             if true_surface is task.surface
             else true_surface.offset(self.model.tool_radius)
         )
-        self._true_parameters = self.model.perturbed(
-            payload_mass=payload_mass, inertia_scale=inertia_scale
-        ).parameters()
+        self._true_parameters = plant.parameters()
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self.observation_space = spaces.Box(

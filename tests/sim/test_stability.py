@@ -105,3 +105,10 @@ def test_a_urdf_with_a_missing_mesh_names_the_users_file(tmp_path: Path) -> None
     # before the fix: "Cannot load URDF file" naming the generated file in the cache
     with pytest.raises(ValueError, match=rf"cannot load the URDF file '{urdf}'.*gone\.stl"):
         _make(robot).close()
+
+
+def test_the_check_is_on_the_plant_with_its_inertia_scaling(tmp_path: Path) -> None:
+    # planar2's own ratio is 0.012 (measured); a plant with 1/200 of its inertias has 2.4
+    with pytest.raises(ValueError, match="numerically unstable"):
+        gym.make("OrthoGym/PlanarCircle-v0", inertia_scale=0.005, duration=0.5).close()
+    gym.make("OrthoGym/PlanarCircle-v0", inertia_scale=0.5, duration=0.5).close()
