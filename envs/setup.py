@@ -272,17 +272,17 @@ def resolve_setup(
         }
         fixed = {name for name, value in given.items() if value is not None}
         ranges = family_ranges(family, plant_ranges, fixed)
-        for end in (0, 1):  # both ends valid: every draw between them is too
-            plant_of(
-                perturbations, world.lateral_friction, {k: v[end] for k, v in ranges.items()}, model
-            )
+        for end in (0, 1):  # both ends valid (and stable): every draw between them is too
+            ends = {name: bounds[end] for name, bounds in ranges.items()}
+            drawn, _ = plant_of(perturbations, world.lateral_friction, ends, model)
+            check_plant_stability(plant_model(model, drawn), reference, dt)
     elif plant_ranges:
         raise ValueError(
             f"plant_ranges needs a randomized scenario family ({', '.join(FAMILIES)}), "
             f"got scenario {scenario!r}"
         )
     action = action_scale_of(model, action_scale, controller == "none")
-    check_plant_stability(model, reference, dt)
+    check_plant_stability(plant_model(model, perturbations), reference, dt)
     return EnvSetup(
         task=task,
         model=model,
@@ -357,6 +357,15 @@ def plant_of(
         return replace(base, **changes), friction
     except ValueError as exc:
         raise ValueError(f"plant {dict(sample)!r}: {exc}") from exc
+
+
+def plant_model(model: RobotModel, perturbations: Perturbations) -> RobotModel:
+    """The rigid-body model of the plant PyBullet integrates (payload and inertia scaling)."""
+    if perturbations.payload_mass == 0.0 and perturbations.inertia_scale == 1.0:
+        return model
+    return model.perturbed(
+        payload_mass=perturbations.payload_mass, inertia_scale=perturbations.inertia_scale
+    )
 
 
 def plant_description(perturbations: Perturbations, lateral_friction: float) -> dict[str, Any]:
