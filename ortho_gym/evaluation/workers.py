@@ -167,6 +167,9 @@ _worker_queue: Any = None
 
 
 def _init_worker(results: Any) -> None:
+    from ortho_gym.processes import end_with_parent
+
+    end_with_parent()  # never outlive the parent, however it ends (kill -9 and SIGTERM too)
     global _worker_queue
     _worker_queue = results
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
