@@ -432,3 +432,36 @@ def test_acceptance_planar_circle() -> None:
 @pytest.mark.slow
 def test_acceptance_polish_sphere() -> None:
     _acceptance(SPHERE)
+
+
+# ---------------------------------------------------------------------------- lead δ
+def _memories_after_a_partial_trial(lead: int) -> tuple[np.ndarray, np.ndarray]:
+    """(u₁, σ₁) after 200 ticks of trial 0 (empty memories, no filter, the given lead δ)."""
+    env = _env(params={"lead": lead, "filter_cutoff": 0.0})
+    try:
+        controller = _controller(env)
+        env.reset(seed=1)
+        for _ in range(10):  # 200 ticks
+            env.step(np.zeros(2))
+        env.reset(seed=1)  # ends trial 0: one update from its 200 ticks
+        return controller.torque_memory.copy(), controller.force_memory.copy()
+    finally:
+        env.close()
+
+
+def test_the_update_at_tick_t_uses_the_errors_recorded_at_t_plus_lead() -> None:
+    """u₁(t) = u₁⁽δ=0⁾(t + δ): the learning signal is read δ ticks ahead, never behind.
+
+    Trial 0 runs on empty memories, so it is the same trial for every δ; only the update
+    differs. The last δ recorded ticks hold the last recorded value; later ticks stay zero.
+    """
+    delta, ticks = 3, 200
+    u0, s0 = _memories_after_a_partial_trial(0)
+    u, s = _memories_after_a_partial_trial(delta)
+    assert np.abs(u0[:ticks]).max() > 0.1 and np.abs(s0[:ticks]).max() > 0.0
+    assert np.abs(np.diff(u0[:ticks], axis=0)).max() > 0.0  # a shift is visible
+    np.testing.assert_allclose(u[: ticks - delta], u0[delta:ticks], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s[: ticks - delta], s0[delta:ticks], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(u[ticks - delta : ticks], np.repeat(u0[ticks - 1 : ticks], delta, 0))
+    np.testing.assert_allclose(s[ticks - delta : ticks], s0[ticks - 1])
+    assert not u[ticks:].any() and not s[ticks:].any()
