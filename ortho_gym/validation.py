@@ -1,7 +1,8 @@
 """The paper's claims, measured: regenerates ``docs/validation.md`` and its figures.
 
 Run ``python -m ortho_gym.validation`` (or ``make validation``); ``--out DIR`` writes elsewhere,
-``--quick`` shortens every experiment (used by the tests). Each claim of the paper becomes one
+``--quick`` shortens the experiments whose claims a shorter run still tests (about 1 min, run by
+the default tests). The exit status is 1 when a claim fails. Each claim of the paper becomes one
 experiment, one row of the table and one figure:
 
 1. V(s, ΔF) of eq. (19) decays exponentially under eq. (16) (fitted rate against the design
@@ -246,9 +247,17 @@ def claim_basin(figures: Path, quick: bool) -> list[Claim]:
     ]
 
 
+#: Episode length (s) of the adaptive claims, also with ``--quick``: under the 1.5 kg payload
+#: Θ̂ needs about 15-20 s to converge at the default rate ρ, so a shorter episode measures the
+#: transient, not the claim (at 6 s the last-quarter force error is 0.0126 N, 20× that of
+#: hybrid with the exact model; at 20 s 0.0012 N, 1.6×).
+ADAPTIVE_DURATION = 20.0
+
+
 def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
-    """Claim 4: the adaptive controller under parameter error."""
-    duration = 6.0 if quick else 20.0
+    """Claim 4: the adaptive controller under parameter error (20 s episodes, quick or not)."""
+    del quick  # see ADAPTIVE_DURATION: the claim needs the full episode
+    duration = ADAPTIVE_DURATION
     rows: list[Claim] = []
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     exact = episode(SPHERE, "hybrid", randomize=False, duration=duration)
@@ -294,7 +303,7 @@ def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
 
 def claim_learning(figures: Path, quick: bool) -> list[Claim]:
     """Claim 5: the learning controller over trials."""
-    trials = 8 if quick else 30
+    trials = 6 if quick else 30
     rows: list[Claim] = []
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, env_id in zip(axes, (PLANAR, SPHERE), strict=True):
@@ -396,6 +405,15 @@ EXPERIMENTS: tuple[Callable[[Path, bool], list[Claim]], ...] = (
 )
 
 
+def run_claims(figures: Path, quick: bool) -> list[Claim]:
+    """Every experiment of :data:`EXPERIMENTS`, in order, its figures written to ``figures``."""
+    claims: list[Claim] = []
+    for experiment in EXPERIMENTS:
+        print(f"running {experiment.__name__} …", flush=True)
+        claims.extend(experiment(figures, quick))
+    return claims
+
+
 def render(claims: Sequence[Claim], seconds: float, quick: bool) -> str:
     lines = [
         "# The paper's claims, measured",
@@ -404,6 +422,16 @@ def render(claims: Sequence[Claim], seconds: float, quick: bool) -> str:
         + (" with `--quick`" if quick else "")
         + f" in {seconds:.0f} s. Do not edit by hand: rerun the command.",
         "",
+        *(
+            [
+                f"`--quick` shortens every experiment except the adaptive claims, which run "
+                f"{ADAPTIVE_DURATION:g} s episodes as the full report does: Θ̂ converges over "
+                "about 15-20 s under the payload, so a shorter episode would test the transient.",
+                "",
+            ]
+            if quick
+            else []
+        ),
         "| # | claim | measured | holds | figure |",
         "|---|---|---|---|---|",
     ]
@@ -429,17 +457,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="shorter experiments")
     args = parser.parse_args(argv)
     start = time.perf_counter()
-    claims: list[Claim] = []
-    figures = args.out / "figures"
-    for experiment in EXPERIMENTS:
-        print(f"running {experiment.__name__} …", flush=True)
-        claims.extend(experiment(figures, args.quick))
+    claims = run_claims(args.out / "figures", args.quick)
     text = render(claims, time.perf_counter() - start, args.quick)
     args.out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(args.out / "validation.md", text + "\n")
     for c in claims:
         print(f"[{'holds' if c.holds else 'FAILS'}] {c.claim}: {c.measured}")
     print(f"wrote {args.out / 'validation.md'}")
+    failed = [c.claim for c in claims if not c.holds]
+    if failed:
+        print(f"{len(failed)} of {len(claims)} claims FAIL", file=sys.stderr)
+        return 1
     return 0
 
 

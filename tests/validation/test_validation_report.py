@@ -1,4 +1,7 @@
-"""The validation report: its pieces, and (slow) a quick regeneration end to end."""
+"""The validation report: its pieces, the exit status, and the quick report end to end.
+
+The quick report runs in the default run (about 1 min): every claim must hold in it.
+"""
 
 from __future__ import annotations
 
@@ -26,10 +29,41 @@ def test_render_marks_failed_claims() -> None:
     assert "**no**" in text and "![b.png](figures/b.png)" in text
 
 
-@pytest.mark.slow
-def test_quick_report_is_written(tmp_path: Path) -> None:
-    assert validation.main(["--quick", "--out", str(tmp_path)]) == 0
+#: Claims of the report: decay, Δq → 0, Δf → 0, eq. (31), basin, adaptive ×2, learning ×2,
+#: Raibert-Craig.
+N_CLAIMS = 10
+
+
+def _table_rows(text: str) -> list[list[str]]:
+    """The cells of the claims table (rows that start with a claim number)."""
+    rows = [line.strip("|").split(" | ") for line in text.splitlines() if line.startswith("| ")]
+    return [[cell.strip() for cell in row] for row in rows if row[0].strip().isdigit()]
+
+
+def test_main_exits_non_zero_when_a_claim_fails(tmp_path: Path, monkeypatch) -> None:
+    def holds(figures: Path, quick: bool) -> list[validation.Claim]:
+        return [validation.Claim("holds", "1", True, "a.png")]
+
+    def fails(figures: Path, quick: bool) -> list[validation.Claim]:
+        return [validation.Claim("fails", "2", False, "b.png")]
+
+    monkeypatch.setattr(validation, "EXPERIMENTS", (holds,))
+    assert validation.main(["--quick", "--out", str(tmp_path / "ok")]) == 0
+    monkeypatch.setattr(validation, "EXPERIMENTS", (holds, fails))
+    assert validation.main(["--quick", "--out", str(tmp_path / "bad")]) == 1
+    rows = _table_rows((tmp_path / "bad" / "validation.md").read_text())
+    assert [(r[1], r[3]) for r in rows] == [("holds", "yes"), ("fails", "**no**")]
+
+
+def test_quick_report_holds_every_claim(tmp_path: Path) -> None:
+    status = validation.main(["--quick", "--out", str(tmp_path)])
     text = (tmp_path / "validation.md").read_text()
-    assert text.count("| yes |") + text.count("| **no** |") >= 8
-    for png in (tmp_path / "figures").glob("*.png"):
+    rows = _table_rows(text)
+    assert len(rows) == N_CLAIMS, text
+    failing = [f"{r[1]}: {r[2]}" for r in rows if r[3] != "yes"]
+    assert not failing, "\n".join(failing)
+    assert status == 0
+    figures = sorted((tmp_path / "figures").glob("*.png"))
+    assert len(figures) == 5
+    for png in figures:
         assert png.stat().st_size > 10_000
