@@ -396,8 +396,9 @@ def test_iiwa_with_unknown_payload_is_stable_at_1khz() -> None:
     assert info["metrics"]["failure"] is None
     for key in ("lyapunov_s", "residual_norm", "parameter_deviation", "parameter_error"):
         assert math.isfinite(info[key])
-    assert info["parameter_error"] < first
-    assert info["residual_norm"] < 1e-2
+    # Measured: ‖ΔΘ‖ 1.501 → 1.064 over 3 s (ratio 0.709); residual 3.0e-4.
+    assert info["parameter_error"] < 0.8 * first
+    assert info["residual_norm"] < 1e-3
     env.close()
 
 

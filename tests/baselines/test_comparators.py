@@ -40,29 +40,35 @@ def _run(env_id: str, controller: str, params: dict | None = None) -> dict:
 # On the planar cylinder the path sweeps 86° of arc: a frame fixed at its start ends up pushing
 # the tool almost tangentially, so there Raibert–Craig runs with the rotating frame (the fixed
 # frame's failure is a separate test below).
+# The last two numbers are the measured RMS force error (N) and RMS tangential error (mm) of
+# the episode (seed 0); the test allows 3× each.
 CASES = [
-    ("OrthoGym/PlanarCircle-v0", "computed_torque", None),
-    ("OrthoGym/PlanarCircle-v0", "raibert_craig", {"rotate_frame": True}),
-    ("OrthoGym/PlanarCircle-v0", "impedance", None),
-    ("OrthoGym/PolishSphere-v0", "computed_torque", None),
-    ("OrthoGym/PolishSphere-v0", "raibert_craig", None),
-    ("OrthoGym/PolishSphere-v0", "raibert_craig", {"rotate_frame": True}),
-    ("OrthoGym/PolishSphere-v0", "impedance", None),
+    ("OrthoGym/PlanarCircle-v0", "computed_torque", None, 0.0314, 0.0397),
+    ("OrthoGym/PlanarCircle-v0", "raibert_craig", {"rotate_frame": True}, 0.0119, 0.119),
+    ("OrthoGym/PlanarCircle-v0", "impedance", None, 0.382, 0.0790),
+    ("OrthoGym/PolishSphere-v0", "computed_torque", None, 0.102, 0.172),
+    ("OrthoGym/PolishSphere-v0", "raibert_craig", None, 1.16, 10.3),
+    ("OrthoGym/PolishSphere-v0", "raibert_craig", {"rotate_frame": True}, 0.0945, 0.648),
+    ("OrthoGym/PolishSphere-v0", "impedance", None, 0.446, 0.266),
 ]
 
 
-@pytest.mark.parametrize(("env_id", "controller", "params"), CASES)
-def test_keeps_contact_at_zero_action(env_id: str, controller: str, params: dict | None) -> None:
+@pytest.mark.parametrize(("env_id", "controller", "params", "force_N", "tangential_mm"), CASES)
+def test_keeps_contact_at_zero_action(
+    env_id: str, controller: str, params: dict | None, force_N: float, tangential_mm: float
+) -> None:
     metrics = _run(env_id, controller, params)
     assert metrics["failure"] is None
     assert metrics["contact_ratio"] == pytest.approx(1.0)
-    assert metrics["rms_force_error_N"] < 2.0
+    assert metrics["rms_force_error_N"] < 3 * force_N
+    assert metrics["rms_tangential_error_mm"] < 3 * tangential_mm
 
 
 def test_fixed_frame_degrades_on_curved_surfaces() -> None:
     """The point of the comparison: the frame fixed at x_d(0) loses the path on a curve."""
     rotating = _run("OrthoGym/PolishSphere-v0", "raibert_craig", {"rotate_frame": True})
     fixed = _run("OrthoGym/PolishSphere-v0", "raibert_craig", None)
+    # Measured 10.3 mm against 0.648 mm (16×).
     assert fixed["rms_tangential_error_mm"] > 5.0 * rotating["rms_tangential_error_mm"]
     planar = _run("OrthoGym/PlanarCircle-v0", "raibert_craig", None)
     assert planar["failure"] is not None or planar["rms_tangential_error_mm"] > 5.0

@@ -17,6 +17,13 @@ from ortho_gym.baselines import HybridConfig
 
 CLAIM_IDS = ("OrthoGym/PlanarCircle-v0", "OrthoGym/PolishSphere-v0")
 
+#: Measured (seed 1, 3 s): V(3 s)/V(0), max e_t(t > 2 s)/e_t(0), RMS Δf(t > 2 s) (N),
+#: max |ΔF|(t > 2 s) (N·s). The limits below are 3× these.
+MEASURED = {
+    "OrthoGym/PlanarCircle-v0": (6.0e-9, 0.0033, 0.00060, 1.19e-5),
+    "OrthoGym/PolishSphere-v0": (4.3e-8, 0.0032, 0.00054, 1.60e-4),
+}
+
 
 def _trace(env_id: str, controller: str, duration: float) -> dict[str, np.ndarray]:
     """Run one episode at a policy rate of 1 kHz (one record per physics tick)."""
@@ -68,16 +75,18 @@ def test_lyapunov_function_decays_exponentially_and_errors_vanish(env_id: str) -
     rate = fitted_decay_rate(trace["t"], trace["V"])
     # The continuous-time bound is dV/dt ≤ −cV with c ≥ 2 min(λ, γ); allow for discretisation
     # and the compliant contact.
+    # Measured 43.0 1/s (PlanarCircle) and 41.0 1/s (PolishSphere) for a design 40 1/s.
     assert rate >= 0.8 * design, f"fitted rate {rate:.1f} 1/s against design {design:.1f} 1/s"
-    assert trace["V"][-1] < 1e-4 * trace["V"][0]
+    v_ratio, e_ratio, df_rms, dF_max = MEASURED[env_id]
+    assert trace["V"][-1] < 3 * v_ratio * trace["V"][0]
     # Δq → 0 (tangentially: the normal part is the contact's static penetration f/k)
     # and Δf, ΔF → 0.
     e_t, df = trace["e_t"], trace["df"]
-    assert e_t[0] > 2.0  # mm: the initial error is real
+    assert e_t[0] > 2.0  # mm: the initial error is real (measured 10.9 mm and 11.9 mm)
     late = trace["t"] > 2.0
-    assert np.max(e_t[late]) < 0.02 * e_t[0]
-    assert np.sqrt(np.mean(df[late] ** 2)) < 0.1
-    assert np.max(np.abs(trace["dF"][late])) < 1e-3
+    assert np.max(e_t[late]) < 3 * e_ratio * e_t[0]
+    assert np.sqrt(np.mean(df[late] ** 2)) < 3 * df_rms
+    assert np.max(np.abs(trace["dF"][late])) < 3 * dF_max
 
 
 @pytest.mark.parametrize("env_id", CLAIM_IDS)

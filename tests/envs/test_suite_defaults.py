@@ -33,5 +33,5 @@ def test_hybrid_keeps_contact_on_every_id(env_id: str) -> None:
 
 def test_polish_sphere_accuracy() -> None:
     metrics = _episode_metrics("OrthoGym/PolishSphere-v0")
-    assert metrics["rms_tangential_error_mm"] <= 0.2
-    assert metrics["rms_force_error_N"] <= 0.1
+    assert metrics["rms_tangential_error_mm"] <= 0.08  # measured 0.0268 mm (seed 0)
+    assert metrics["rms_force_error_N"] <= 0.0035  # measured 0.00113 N

@@ -299,9 +299,13 @@ def test_pressing_a_plane_gives_the_commanded_force_and_f_over_k(
     assert _angle_deg(reading.normal, np.array([0.0, 0.0, 1.0])) < 1e-6
 
 
+#: Worst angle (deg) between the contact normal and ∇φ over the four pressing points, measured.
+MEASURED_NORMAL_ANGLE_DEG = {"sphere": 4.09e-6, "cylinder": 1.21e-6, "panel": 1.21e-6}
+
+
 @pytest.mark.parametrize("surface_name", list(_CURVED))
 def test_contact_normal_on_curved_surfaces_is_the_analytic_normal(surface_name: str) -> None:
-    """Pressing 10 N at several points: normal within 1° (measured ≤ 0.01°), force, f/k."""
+    """Pressing 10 N at several points: normal within 3× the measured angle, force, f/k."""
     base, geometry = _CURVED[surface_name]
     worst = 0.0
     for u, v in ((0.0, 0.0), (0.04, -0.03), (-0.06, 0.05), (0.1, 0.08)):
@@ -316,7 +320,7 @@ def test_contact_normal_on_curved_surfaces_is_the_analytic_normal(surface_name: 
         assert reading.force == pytest.approx(10.0, abs=0.02)
         assert gap == pytest.approx(-1e-4, rel=0.01)
     print(f"{surface_name}: worst contact-normal angle {worst:.2e} deg")
-    assert worst < 1.0
+    assert worst < 3 * MEASURED_NORMAL_ANGLE_DEG[surface_name]
 
 
 def test_sliding_on_the_panel_keeps_the_analytic_normal_and_a_smooth_force() -> None:
@@ -336,8 +340,8 @@ def test_sliding_on_the_panel_keeps_the_analytic_normal_and_a_smooth_force() -> 
                 forces.append(reading.force)
     print(f"panel sliding: worst angle {max(angles):.3f} deg, force {min(forces):.2f}", end="")
     print(f"..{max(forces):.2f} N")
-    assert max(angles) < 1.0
-    assert 8.0 < min(forces) and max(forces) < 12.0
+    assert max(angles) < 0.08  # measured 0.026°
+    assert 9.0 < min(forces) and max(forces) < 11.0  # measured 9.64 … 10.28 N
 
 
 # ------------------------------------------------------------------------------- perturbations
