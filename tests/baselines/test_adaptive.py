@@ -402,6 +402,25 @@ def test_iiwa_with_unknown_payload_is_stable_at_1khz() -> None:
     env.close()
 
 
+def test_under_a_payload_improves_on_hybrid_with_the_wrong_model() -> None:
+    """Reduced form of the 20 s acceptance run below: one default 8 s PolishSphere episode.
+
+    Last quarter under the unknown 1.5 kg payload, measured: adaptive 0.0212 mm / 0.00567 N,
+    hybrid (same wrong model) 5.26 mm / 0.0687 N (248× and 12× worse).
+    """
+    out = {}
+    for name in ("hybrid", "adaptive"):
+        env = _make(SPHERE, name, duration=8.0, payload_mass=1.5)
+        episode = _episode(env)
+        env.close()
+        assert episode.metrics["failure"] is None, name
+        out[name] = episode.last_quarter()
+    assert out["adaptive"][0] < 3 * 0.0212
+    assert out["adaptive"][1] < 3 * 0.00567
+    assert out["hybrid"][0] > (248 / 3) * out["adaptive"][0]
+    assert out["hybrid"][1] > (12 / 3) * out["adaptive"][1]
+
+
 # ---------------------------------------------------------------------------- slow: figures
 
 

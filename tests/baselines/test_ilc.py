@@ -424,6 +424,23 @@ def _acceptance(env_id: str) -> None:
     assert figures[-1].rms_force_error_N <= 3.0 * hybrid.rms_force_error_N
 
 
+def test_errors_fall_over_four_trials_on_polish_sphere() -> None:
+    """Reduced form of the 30-trial acceptance run: 4 trials of PolishSphere-v0 from u₀ = 0.
+
+    Measured: RMS e_t 5.10 → 0.858 → 0.104 → 0.0082 mm, RMS Δf 0.566 → 0.238 → 0.163 →
+    0.0948 N (about 11 s).
+    """
+    from ortho_gym.baselines.ilc_plots import run_trials
+
+    figures = run_trials(SPHERE, 4)
+    assert all(f.failure is None for f in figures), [f.failure for f in figures]
+    for key, last in (("rms_tangential_error_mm", 0.0082), ("rms_force_error_N", 0.0948)):
+        values = [getattr(f, key) for f in figures]
+        assert np.all(np.diff(values) < 0), (key, values)
+        assert values[-1] < 3 * last, (key, values)
+    assert figures[0].rms_tangential_error_mm > 2.0  # the first trial has much to learn
+
+
 @pytest.mark.slow
 def test_acceptance_planar_circle() -> None:
     _acceptance(PLANAR)
