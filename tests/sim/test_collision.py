@@ -1,4 +1,9 @@
-"""Bodies built from CollisionSpec, and how exact PyBullet's own contact normals are.
+"""Bodies built from CollisionSpec, and the primitives whose PyBullet contact normals are exact.
+
+Only the sphere and the box (planes) are checked for exact normals: the world's
+``contact_geometry="auto"`` collides with those bodies directly and with a tangent-plane proxy
+box for every other surface (cylinders, meshes), whose normal is then ∇φ by construction
+(``tests/sim/test_world.py``), whatever PyBullet's cylinder or mesh normals are.
 
 The normal checks use a free probe sphere the size of the tool tip, placed 0.1 mm deep at
 points along a grid of surface coordinates (``resetBasePositionAndOrientation``), then
@@ -16,7 +21,7 @@ import pytest
 from pybullet_utils.bullet_client import BulletClient
 
 from ortho_gym.sim.collision import MAX_MESH_INDICES, create_body
-from ortho_gym.surfaces import CollisionSpec, Cylinder, Panel, Plane, Pose, Sphere
+from ortho_gym.surfaces import CollisionSpec, Panel, Plane, Pose, Sphere
 
 TIP_RADIUS = 0.01
 DEPTH = 1e-4
@@ -130,30 +135,3 @@ def test_sphere_and_plane_contact_normals_are_exact(client: BulletClient) -> Non
         print(f"{surface.name}: worst normal angle {angle:.2e} deg, depth error {depth:.1e} m")
         assert angle < 1e-3
         assert depth < 1e-9
-
-
-def test_cylinder_contact_normals_within_one_degree(client: BulletClient) -> None:
-    """PyBullet's GJK cylinder contact: measured 0.70° and 7.5 µm at worst."""
-    pipe = Cylinder(Pose.from_rotation(_PIPE_ROTATION, np.array([0.5, 0.0, 0.2])), 0.08, 0.6)
-    angle, depth = _probe_normals(client, pipe, _grid(0.2, 9))
-    print(f"cylinder: worst normal angle {angle:.3f} deg, depth error {depth * 1e6:.1f} um")
-    assert angle < 1.0
-    assert depth < 2e-5
-
-
-def test_mesh_contact_normals_of_pybullet_are_not_within_one_degree(
-    client: BulletClient,
-) -> None:
-    """Why meshes use the tangent-plane proxy (``contact_geometry="auto"``).
-
-    On the default 2 mm panel mesh PyBullet reports, at the worst of 400 points, a normal
-    2.7° off (median 0.4°): a contact with an edge of a neighbouring triangle replaces the
-    face contact in the manifold. This test pins that figure down (it is not a requirement;
-    the world's contact on meshes is checked in ``test_world.py``).
-    """
-    panel = Panel(Pose((0.5, 0.0, 0.2)))
-    uv = np.random.default_rng(0).uniform(-0.2, 0.2, size=(400, 2))
-    angle, depth = _probe_normals(client, panel, uv)
-    print(f"panel mesh (PyBullet): worst normal angle {angle:.2f} deg, depth {depth * 1e6:.1f} um")
-    assert 1.0 < angle < 4.0
-    assert depth < 2e-5

@@ -323,6 +323,63 @@ def test_contact_normal_on_curved_surfaces_is_the_analytic_normal(surface_name: 
     assert worst < 3 * MEASURED_NORMAL_ANGLE_DEG[surface_name]
 
 
+@pytest.mark.parametrize("surface_name", ["cylinder", "panel"])
+def test_proxy_box_top_face_is_the_tangent_plane_at_the_closest_point(surface_name: str) -> None:
+    """Each tick the proxy's top face is the tangent plane of the true surface at π(x).
+
+    Before every tick the box is placed from the tip centre x: its local z axis is ∇φ(π(x))
+    and its top face passes through π(x), the closest surface point; both to 1e-9 while the
+    tip slides across the surface (so π(x) moves over the curvature).
+    """
+    base, _ = _CURVED[surface_name]
+    surface = _under_tip(base, 0.02, -0.01)
+    r = _spec("iiwa7").tool_radius
+    config = WorldConfig(contact_geometry="tangent_plane")
+    with World(_spec("iiwa7"), surface, config) as world:
+        assert world.contact_body_id != world.surface_id
+        shape = world.client.getCollisionShapeData(world.contact_body_id, -1)[0]
+        half_depth = 0.5 * shape[3][2]  # box dimensions (full extents)
+        for i in range(300):
+            s = max(0.0, i * 1e-3 - 0.1) * 0.075  # 7.5 cm/s after 0.1 s
+            target = surface.chart(0.02 + s, -0.01 + 0.5 * s)
+            x = world.tip_position().copy()
+            world.step(_press_torque(world, surface, 10.0, target + r * surface.grad(target)))
+            centre, orientation = world.client.getBasePositionAndOrientation(world.contact_body_id)
+            axes = np.array(pybullet.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+            closest = np.asarray(surface.project(x))
+            normal = surface.grad(closest)
+            np.testing.assert_allclose(axes[:, 2], normal, atol=1e-9)
+            np.testing.assert_allclose(np.array(centre) + half_depth * normal, closest, atol=1e-9)
+        assert world.contact().in_contact
+        moved = np.linalg.norm(world.tip_position() - np.array(_home_tip("iiwa7")))
+        assert moved > 0.005  # measured 8.7 mm
+
+
+def test_body_mode_collides_with_the_surface_body_itself() -> None:
+    """``contact_geometry="body"``: the reading is PyBullet's contact with the mesh body.
+
+    No figure of PyBullet's mesh normals is pinned here: the reading must be the summary of
+    the raw tip–mesh contact points (one point: its own normal, depth and force).
+    """
+    panel = _under_tip(Panel(Pose()), 0.03, -0.02)
+    config = WorldConfig(contact_geometry="body")
+    with World(_spec("iiwa7"), panel, config) as world:
+        assert world.contact_geometry == "body"
+        assert world.contact_body_id == world.surface_id
+        _press(world, panel, 10.0, 800)
+        reading = world.contact()
+        points = world.client.getContactPoints(
+            world.robot_id, world.surface_id, world.tool_link, -1
+        )
+    assert points and reading.in_contact
+    forces = np.array([p[9] for p in points])
+    resultant = forces @ np.array([p[7] for p in points])
+    assert reading.force == pytest.approx(float(np.linalg.norm(resultant)), rel=1e-12)
+    np.testing.assert_allclose(reading.normal, resultant / np.linalg.norm(resultant), atol=1e-12)
+    assert reading.distance == pytest.approx(min(p[8] for p in points), abs=1e-15)
+    assert reading.force > 0.0
+
+
 def test_sliding_on_the_panel_keeps_the_analytic_normal_and_a_smooth_force() -> None:
     panel = _under_tip(Panel(Pose()), 0.03, -0.02)
     r = _spec("iiwa7").tool_radius

@@ -23,9 +23,6 @@ from ortho_gym.surfaces import (
 )
 
 POSE = Pose((0.45, -0.12, 0.31), (0.21, 0.33, -0.12, 0.91))
-#: Worst angle (deg) between a face normal of the default panel mesh and the analytic normal
-#: at the face centroid, computed once for resolution = 2 mm (250 × 250 cells).
-PANEL_WORST_ANGLE_DEG = 0.4738
 
 quaternions = st.tuples(*(st.floats(-1.0, 1.0),) * 4).filter(
     lambda q: math.sqrt(sum(c * c for c in q)) > 0.1
@@ -141,9 +138,13 @@ def test_panel_mesh_is_well_formed() -> None:
     np.testing.assert_allclose(v[::997, 2], heights, atol=1e-15)
     world = [spec.pose.to_world(p) for p in v[::4999]]
     assert max(abs(panel.phi(p)) for p in world) < 1e-12
+    # Face normals against the analytic normal: first order in the cell size h (the chord of
+    # a curved surface tilts by about κh), measured 0.474° at 2 mm and 1.18° at 5 mm.
     angles = _face_normal_angles(panel, spec)
     assert angles.max() < 0.5
-    assert angles.max() == pytest.approx(PANEL_WORST_ANGLE_DEG, abs=1e-3)
+    coarse = Panel(POSE, resolution=0.005)
+    coarse_angles = _face_normal_angles(coarse, coarse.collision())
+    assert coarse_angles.max() / angles.max() == pytest.approx(0.005 / 0.002, rel=0.05)
     # Winding: every face normal points up (local +z).
     tri = idx.reshape(-1, 3)
     face = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])

@@ -35,8 +35,9 @@ FD_STEP_GRAD = 1e-5
 GRAD_TOL = 1e-7
 HESS_RTOL = 1e-5
 
-settings.register_profile("surfaces", max_examples=40, deadline=None, derandomize=True)
-settings.load_profile("surfaces")
+#: Examples per property (the suite's profile in ``conftest.py`` sets everything else:
+#: derandomized, no deadline).
+EXAMPLES = settings(max_examples=40)
 
 
 def _surface(name: str) -> Surface:
@@ -78,6 +79,7 @@ def test_registry_rejects_unknown_name() -> None:
 
 
 @names
+@EXAMPLES
 @given(fu=unit, fv=unit, w=near)
 def test_grad_matches_finite_differences(name: str, fu: float, fv: float, w: tuple) -> None:
     s = _surface(name)
@@ -88,6 +90,7 @@ def test_grad_matches_finite_differences(name: str, fu: float, fv: float, w: tup
 
 
 @names
+@EXAMPLES
 @given(fu=unit, fv=unit, w=near)
 def test_hess_matches_finite_differences(name: str, fu: float, fv: float, w: tuple) -> None:
     s = _surface(name)
@@ -101,6 +104,7 @@ def test_hess_matches_finite_differences(name: str, fu: float, fv: float, w: tup
 
 
 @names
+@EXAMPLES
 @given(fu=unit, fv=unit, w=near)
 def test_project_is_closest_point(name: str, fu: float, fv: float, w: tuple) -> None:
     s = _surface(name)
@@ -114,6 +118,7 @@ def test_project_is_closest_point(name: str, fu: float, fv: float, w: tuple) -> 
 
 
 @names
+@EXAMPLES
 @given(fu=unit, fv=unit, d=st.floats(-NEAR, NEAR))
 def test_signed_distance_along_normal(name: str, fu: float, fv: float, d: float) -> None:
     s = _surface(name)
@@ -125,6 +130,7 @@ def test_signed_distance_along_normal(name: str, fu: float, fv: float, d: float)
 
 
 @names
+@EXAMPLES
 @given(fu=unit, fv=unit)
 def test_chart_points_lie_on_surface(name: str, fu: float, fv: float) -> None:
     s = _surface(name)
@@ -159,6 +165,7 @@ def test_panel_chart_metric_is_first_fundamental_form() -> None:
 
 
 @pytest.mark.parametrize("name", ["plane", "sphere", "cylinder"])
+@EXAMPLES
 @given(fu=unit, fv=unit)
 def test_primitive_charts_are_isometries(name: str, fu: float, fv: float) -> None:
     s = _surface(name)
@@ -178,6 +185,7 @@ def test_primitive_charts_are_isometries(name: str, fu: float, fv: float) -> Non
 
 
 @names
+@EXAMPLES
 @given(fu=unit, fv=unit, w=near, d=st.floats(0.001, 0.02))
 def test_offset_surface(name: str, fu: float, fv: float, w: tuple, d: float) -> None:
     s = _surface(name)
@@ -221,6 +229,7 @@ def test_with_pose_copies_surface(name: str) -> None:
 
 
 @names
+@EXAMPLES
 @given(fu=unit, fv=unit, w=near)
 def test_tangent_basis(name: str, fu: float, fv: float, w: tuple) -> None:
     s = _surface(name)
