@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all lint format bench validation clean
+.PHONY: demo test test-all lint format bench validation mutation clean
 
 $(PY):
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH (or make PYTHON=python3)"; exit 1; }
@@ -33,10 +33,13 @@ lint: $(STAMP)
 validation: $(STAMP)
 	$(PY) -m ortho_gym.validation
 
+mutation: $(STAMP)
+	$(PY) tools/mutation.py
+
 bench: $(STAMP)
 	$(PY) benchmarks/model_functions.py
 	$(PY) benchmarks/reference_build.py
 	$(PY) benchmarks/env_step.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache .mutation
