@@ -7,6 +7,7 @@ Usage (``make mutation`` runs every target)::
     python tools/mutation.py ilc --sample 0.25     # a seeded random quarter of the mutants
     python tools/mutation.py --list                # the targets and their test commands
     python tools/mutation.py --report metrics      # the last run's table and survivors again
+    python tools/mutation.py --survivors results   # only the last run's survivors (new tests)
 
 cosmic-ray mutates the module file in place (one mutant at a time: an operator swapped, a
 number changed, a condition negated ...) and runs the target's fast tests; a mutant is killed
@@ -87,7 +88,34 @@ TARGETS: tuple[Target, ...] = (
 )
 
 #: Surviving mutants read and found equivalent: (target, operator, source line) → why.
+_MISSING_RANGE = "for i in range(max(set(range(n)) - finished) + 1)"
+_TEXT_CELL = 'row[column] = cell if (cell or column != "failure") else None'
+_NUMBER_CELL = 'row[column] = float(cell) if cell != "" else math.nan'
+
 EQUIVALENT: dict[tuple[str, str, str], str] = {
+    ("resume", "core/ReplaceBinaryOperator_Sub_BitXor", _MISSING_RANGE): (
+        "finished is built as a subset of range(n): the symmetric difference is the difference"
+    ),
+    ("resume", "core/ReplaceComparisonOperator_Eq_GtE", "if len(finished) == n:"): (
+        "finished ⊆ range(n), so len(finished) ≤ n and >= n holds exactly when == n does"
+    ),
+    ("results", "core/ReplaceComparisonOperator_NotEq_Lt", _TEXT_CELL): (
+        "of the text columns only 'failure' is not < 'failure' ('controller', 'env_id' are): "
+        "the same truth values as != on every text column"
+    ),
+    ("results", "core/ReplaceComparisonOperator_NotEq_Gt", _TEXT_CELL): (
+        "differs from != only for an empty env_id or controller (None instead of ''), and "
+        "parse_row drops such a row either way"
+    ),
+    ("results", "core/ReplaceComparisonOperator_NotEq_IsNot", _TEXT_CELL): (
+        "column comes from the CSV_COLUMNS literals, interned: identity is equality here"
+    ),
+    ("results", "core/ReplaceComparisonOperator_NotEq_Gt", _NUMBER_CELL): (
+        "every non-empty string is > '': the same truth values as != ''"
+    ),
+    ("results", "core/ReplaceComparisonOperator_NotEq_IsNot", _NUMBER_CELL): (
+        "the empty string is a singleton in CPython: identity is equality with ''"
+    ),
     ("metrics", "core/RemoveDecorator", "@dataclass"): (
         "_Sums without @dataclass: its fields become class attributes with the same immutable "
         "defaults, `+=` creates the instance attributes, and _Sums() takes no argument"
@@ -253,11 +281,30 @@ def report(target: Target, session: Path) -> str:
     return "\n".join(text)
 
 
-def run(target: Target, sample: float, seed: int) -> str:
+def reopen_survivors(target: Target, session: Path) -> int:
+    """Make the last run's surviving mutants pending again (after new tests); their number."""
+    from cosmic_ray.work_db import WorkDB, WorkResultStorage, use_db
+    from cosmic_ray.work_item import TestOutcome
+
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        ids = [
+            item.job_id
+            for item, result in db.completed_work_items
+            if result.test_outcome == TestOutcome.SURVIVED
+        ]
+        with db._session_maker.begin() as transaction:  # no public API removes a result
+            transaction.query(WorkResultStorage).filter(WorkResultStorage.job_id.in_(ids)).delete()
+    return len(ids)
+
+
+def run(target: Target, sample: float, seed: int, survivors_only: bool = False) -> str:
     directory = WORK / target.name
     directory.mkdir(parents=True, exist_ok=True)
     session = directory / "session.sqlite"
-    session.unlink(missing_ok=True)
+    if survivors_only and not session.exists():
+        raise SystemExit(f"{target.name}: no session yet; run it first")
+    if not survivors_only:
+        session.unlink(missing_ok=True)
     config = write_config(target, directory)
     module = ROOT / target.module
     original = module.read_bytes()
@@ -265,9 +312,12 @@ def run(target: Target, sample: float, seed: int) -> str:
         baseline = subprocess.run(shlex.split(test_command(target)), cwd=ROOT, check=False)
         if baseline.returncode != 0:
             raise SystemExit(f"{target.name}: the tests fail on the unmutated code")
-        cosmic_ray("init", str(config), str(session))
-        inside, kept = select(target, session, sample, seed)
-        print(f"{target.name}: {inside} mutants in the target, running {kept}", flush=True)
+        if survivors_only:
+            print(f"{target.name}: running the {reopen_survivors(target, session)} survivors")
+        else:
+            cosmic_ray("init", str(config), str(session))
+            inside, kept = select(target, session, sample, seed)
+            print(f"{target.name}: {inside} mutants in the target, running {kept}", flush=True)
         cosmic_ray("exec", str(config), str(session))
     finally:
         if module.read_bytes() != original:
@@ -285,6 +335,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the sample")
     parser.add_argument("--list", action="store_true", help="print the targets and exit")
     parser.add_argument("--report", action="store_true", help="print the last run's report")
+    parser.add_argument(
+        "--survivors", action="store_true", help="run the last run's surviving mutants again"
+    )
     args = parser.parse_args(argv)
     if not 0.0 < args.sample <= 1.0:
         parser.error(f"--sample must be in (0, 1], got {args.sample}")
@@ -302,7 +355,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise SystemExit(f"{target.name}: no session yet; run it first")
             texts.append(report(target, session))
         else:
-            texts.append(run(target, args.sample, args.seed))
+            texts.append(run(target, args.sample, args.seed, args.survivors))
     print("\n\n".join(texts))
     return 0
 

@@ -10,18 +10,23 @@ from __future__ import annotations
 import csv
 from collections import Counter
 from pathlib import Path
+from typing import ClassVar
 
 import pytest
 
+from ortho_gym.baselines import evaluation
 from ortho_gym.baselines.evaluation import EvaluationConfig, RunOptions, run_evaluation
+from ortho_gym.baselines.results import trace_path
 
 ENV = "OrthoGym/PlanarCircle-v0"
 SEED = 1  # episodes of seeds 1 … 3 keep contact under hybrid and ilc
 
 
-def config(episodes: int, trials: int | None = None, controllers=("hybrid",)) -> EvaluationConfig:
+def config(
+    episodes: int, trials: int | None = None, controllers=("hybrid",), env_ids=(ENV,)
+) -> EvaluationConfig:
     return EvaluationConfig(
-        env_ids=(ENV,),
+        env_ids=tuple(env_ids),
         controllers=tuple(controllers),
         episodes=episodes,
         seed=SEED,
@@ -30,8 +35,13 @@ def config(episodes: int, trials: int | None = None, controllers=("hybrid",)) ->
     )
 
 
-def run(out: Path, cfg: EvaluationConfig):
-    return run_evaluation(cfg, RunOptions(out_dir=out, plots=False, progress=False))
+def run(out: Path, cfg: EvaluationConfig, progress: bool = False):
+    return run_evaluation(cfg, RunOptions(out_dir=out, plots=False, progress=progress))
+
+
+def traces(out: Path) -> dict[str, int]:
+    """Trace file name → modification time (ns), every env."""
+    return {p.name: p.stat().st_mtime_ns for p in sorted((out / "traces").rglob("*.npz"))}
 
 
 def raw_rows(out: Path) -> list[dict[str, str]]:
@@ -105,3 +115,88 @@ def test_learning_controller_resume_replays_the_finished_trials(tmp_path) -> Non
     assert float(rows[2]["rms_tangential_error_mm"]) != pytest.approx(
         float(rows[0]["rms_tangential_error_mm"]), rel=1e-3
     )
+
+
+def test_seeds_and_recorded_traces_of_a_resumed_learning_run(tmp_path) -> None:
+    """Episode i runs reset(seed=seed + i); traces: the first episode of each controller and
+    the last trial of a learning one, recorded once (a resume records only its new ones)."""
+    cfg = config(episodes=2, trials=2, controllers=("hybrid", "ilc"))
+    run(tmp_path, cfg)
+    rows = raw_rows(tmp_path)
+    assert sorted((r["controller"], int(r["episode"]), int(r["seed"])) for r in rows) == [
+        ("hybrid", 0, SEED),
+        ("hybrid", 1, SEED + 1),
+        ("ilc", 0, SEED),
+        ("ilc", 1, SEED + 1),
+    ]
+    first = traces(tmp_path)
+    assert sorted(first) == ["hybrid_ep0000.npz", "ilc_ep0000.npz", "ilc_ep0001.npz"]
+    run(tmp_path, config(episodes=3, trials=3, controllers=("hybrid", "ilc")))
+    second = traces(tmp_path)
+    assert sorted(second) == sorted([*first, "ilc_ep0002.npz"])  # not hybrid_ep0002
+    assert all(second[name] == mtime for name, mtime in first.items())  # not written again
+    rows = raw_rows(tmp_path)
+    assert all(int(r["seed"]) == SEED + int(r["episode"]) for r in rows)
+    assert trace_path(tmp_path, ENV, "ilc", 2).exists()
+
+
+def test_ran_and_skipped_count_every_env(tmp_path) -> None:
+    envs = (ENV, "OrthoGym/PolishPlane-v0")
+    first = run(tmp_path, config(episodes=1, env_ids=envs))
+    assert (first.ran, first.skipped) == (2, 0)
+    second = run(tmp_path, config(episodes=2, env_ids=envs))
+    assert (second.ran, second.skipped) == (2, 2)
+    assert isinstance(second.skipped, int)
+    rows = raw_rows(tmp_path)
+    assert len(rows) == 4
+    assert_no_duplicates(rows)
+
+
+class _RecordingBar:
+    """Stands in for tqdm: records how it was made and every update."""
+
+    made: ClassVar[list[dict]] = []
+    updates: ClassVar[list[int]] = []
+
+    def __init__(self, **kwargs) -> None:
+        type(self).made.append(kwargs)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def update(self, n: int) -> None:
+        type(self).updates.append(n)
+
+    def set_postfix_str(self, text: str, refresh: bool = True) -> None:
+        pass
+
+    @staticmethod
+    def write(text: str) -> None:
+        print(text)
+
+
+def test_progress_counts_every_episode_replays_included(tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(evaluation, "tqdm", _RecordingBar)
+    _RecordingBar.made, _RecordingBar.updates = [], []
+    run(tmp_path, config(episodes=1, trials=2, controllers=("ilc",)), progress=True)
+    run(tmp_path, config(episodes=1, trials=3, controllers=("ilc",)), progress=False)
+    assert [m["total"] for m in _RecordingBar.made] == [2, 3]  # 2 trials, then 2 replays + 1
+    assert [m["disable"] for m in _RecordingBar.made] == [None, True]
+    assert _RecordingBar.updates == [1] * 5
+
+
+def test_an_error_in_a_job_is_reported_with_its_last_traceback_line(
+    tmp_path, monkeypatch, capsys
+) -> None:
+    def failing(env, job, spec, first):
+        raise RuntimeError("the arm fell off")
+
+    monkeypatch.setattr(evaluation, "run_episode", failing)
+    outcome = run(tmp_path, config(episodes=1))
+    assert len(outcome.errors) == 1 and "RuntimeError: the arm fell off" in outcome.errors[0]
+    assert outcome.errors[0].startswith(f"{ENV} / hybrid raised:\n")
+    printed = capsys.readouterr().out
+    assert f"error: {ENV} / hybrid raised RuntimeError: the arm fell off" in printed

@@ -127,6 +127,71 @@ def test_a_row_cut_short_by_a_crash_is_dropped(tmp_path) -> None:
     assert [r["episode"] for r in read_episodes(path)] == [0, 1]
 
 
+def _write_raw(path, lines: list[str]) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as handle:
+        handle.write(",".join(CSV_COLUMNS) + "\n")
+        for line in lines:
+            handle.write(line + "\n")
+
+
+def _raw_line(row: dict[str, object], **cells: str) -> str:
+    values = {k: ("" if v is None else str(v)) for k, v in row.items()}
+    values.update(cells)
+    return ",".join(values[c] for c in CSV_COLUMNS)
+
+
+def test_rows_read_back_with_their_values_and_types(tmp_path) -> None:
+    path = tmp_path / EPISODES_FILE
+    written = [make_row("E", "a", 0, rms_force_error_N=0.125), make_row("E", "b", 3)]
+    with EpisodeWriter(path) as writer:
+        for row in written:
+            writer.write(row)
+    rows = read_episodes(path)
+    assert rows == written
+    assert rows[0]["rms_force_error_N"] == 0.125 and rows[1]["episode"] == 3
+
+
+def test_empty_cells_are_nan_numbers_and_no_failure(tmp_path) -> None:
+    path = tmp_path / EPISODES_FILE
+    _write_raw(path, [_raw_line(make_row("E", "a", 0), max_force_N="", failure="")])
+    (row,) = read_episodes(path)
+    assert math.isnan(row["max_force_N"]) and row["failure"] is None
+    assert row["rms_force_error_N"] == 1.0
+
+
+@pytest.mark.parametrize(
+    "cells",
+    [
+        {"env_id": ""},
+        {"controller": ""},
+        {"max_force_N": "abc"},
+        {"episode": "1.5"},
+        {"seed": ""},
+    ],
+)
+def test_a_malformed_row_is_dropped_and_the_rows_after_it_are_read(tmp_path, cells) -> None:
+    path = tmp_path / EPISODES_FILE
+    good = [make_row("E", "a", 0), make_row("E", "a", 2)]
+    _write_raw(
+        path,
+        [_raw_line(good[0]), _raw_line(make_row("E", "a", 1), **cells), _raw_line(good[1])],
+    )
+    assert read_episodes(path) == good
+
+
+def test_a_duplicate_row_keeps_the_first_and_the_rows_after_it_are_read(tmp_path) -> None:
+    path = tmp_path / EPISODES_FILE
+    first, later = make_row("E", "a", 0), make_row("E", "a", 1)
+    again = make_row("E", "a", 0, rms_force_error_N=9.0)
+    _write_raw(path, [_raw_line(first), _raw_line(again), _raw_line(later)])
+    assert read_episodes(path) == [first, later]
+    # The same episode of another env or controller is another row.
+    _write_raw(
+        path, [_raw_line(first), _raw_line(make_row("F", "a", 0)), _raw_line(make_row("E", "b", 0))]
+    )
+    assert len(read_episodes(path)) == 3
+
+
 def test_writer_rejects_an_incomplete_row(tmp_path) -> None:
     with EpisodeWriter(tmp_path / EPISODES_FILE) as writer, pytest.raises(ValueError):
         writer.write({"env_id": "E"})

@@ -58,6 +58,12 @@ def test_gains_validation() -> None:
         Gains(alpha=0.0)
     with pytest.raises(ValueError, match="beta"):
         Gains(beta=-1.0)
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ValueError, match="alpha"):
+            Gains(alpha=bad)
+        with pytest.raises(ValueError, match="beta"):
+            Gains(beta=bad)
+    assert Gains(alpha=1e-6, beta=0.0).beta == 0.0  # β = 0: the paper's remark, allowed
 
 
 def _trajectory(model: RobotModel, t: float):
