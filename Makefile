@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all lint format bench validation docs clean
+.PHONY: demo test test-all lint format bench validation docs mutation clean
 
 $(PY):
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH (or make PYTHON=python3)"; exit 1; }
@@ -37,10 +37,13 @@ docs: $(STAMP)
 	$(PY) -m ortho_gym.site docs
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
 
+mutation: $(STAMP)
+	$(PY) tools/mutation.py
+
 bench: $(STAMP)
 	$(PY) benchmarks/model_functions.py
 	$(PY) benchmarks/reference_build.py
 	$(PY) benchmarks/env_step.py
 
 clean:
-	rm -rf $(VENV) build site *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build site *.egg-info .pytest_cache .ruff_cache .mutation

@@ -424,6 +424,23 @@ def _acceptance(env_id: str) -> None:
     assert figures[-1].rms_force_error_N <= 3.0 * hybrid.rms_force_error_N
 
 
+def test_errors_fall_over_four_trials_on_polish_sphere() -> None:
+    """Reduced form of the 30-trial acceptance run: 4 trials of PolishSphere-v0 from u₀ = 0.
+
+    Measured: RMS e_t 5.10 → 0.858 → 0.104 → 0.0082 mm, RMS Δf 0.566 → 0.238 → 0.163 →
+    0.0948 N (about 11 s).
+    """
+    from ortho_gym.ilc_curves import run_trials
+
+    figures = run_trials(SPHERE, 4)
+    assert all(f.failure is None for f in figures), [f.failure for f in figures]
+    for key, last in (("rms_tangential_error_mm", 0.0082), ("rms_force_error_N", 0.0948)):
+        values = [getattr(f, key) for f in figures]
+        assert np.all(np.diff(values) < 0), (key, values)
+        assert values[-1] < 3 * last, (key, values)
+    assert figures[0].rms_tangential_error_mm > 2.0  # the first trial has much to learn
+
+
 @pytest.mark.slow
 def test_acceptance_planar_circle() -> None:
     _acceptance(PLANAR)
@@ -432,3 +449,36 @@ def test_acceptance_planar_circle() -> None:
 @pytest.mark.slow
 def test_acceptance_polish_sphere() -> None:
     _acceptance(SPHERE)
+
+
+# ---------------------------------------------------------------------------- lead δ
+def _memories_after_a_partial_trial(lead: int) -> tuple[np.ndarray, np.ndarray]:
+    """(u₁, σ₁) after 200 ticks of trial 0 (empty memories, no filter, the given lead δ)."""
+    env = _env(params={"lead": lead, "filter_cutoff": 0.0})
+    try:
+        controller = _controller(env)
+        env.reset(seed=1)
+        for _ in range(10):  # 200 ticks
+            env.step(np.zeros(2))
+        env.reset(seed=1)  # ends trial 0: one update from its 200 ticks
+        return controller.torque_memory.copy(), controller.force_memory.copy()
+    finally:
+        env.close()
+
+
+def test_the_update_at_tick_t_uses_the_errors_recorded_at_t_plus_lead() -> None:
+    """u₁(t) = u₁⁽δ=0⁾(t + δ): the learning signal is read δ ticks ahead, never behind.
+
+    Trial 0 runs on empty memories, so it is the same trial for every δ; only the update
+    differs. The last δ recorded ticks hold the last recorded value; later ticks stay zero.
+    """
+    delta, ticks = 3, 200
+    u0, s0 = _memories_after_a_partial_trial(0)
+    u, s = _memories_after_a_partial_trial(delta)
+    assert np.abs(u0[:ticks]).max() > 0.1 and np.abs(s0[:ticks]).max() > 0.0
+    assert np.abs(np.diff(u0[:ticks], axis=0)).max() > 0.0  # a shift is visible
+    np.testing.assert_allclose(u[: ticks - delta], u0[delta:ticks], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s[: ticks - delta], s0[delta:ticks], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(u[ticks - delta : ticks], np.repeat(u0[ticks - 1 : ticks], delta, 0))
+    np.testing.assert_allclose(s[ticks - delta : ticks], s0[ticks - 1])
+    assert not u[ticks:].any() and not s[ticks:].any()
