@@ -132,6 +132,34 @@ register_controller(
 )
 register_controller(
     ControllerEntry(
+        "hybrid_paper",
+        "ortho_gym.baselines.hybrid_paper:HybridPaperController",
+        "ortho_gym.baselines.hybrid_paper:HybridPaperConfig",
+        "orthogonalization (paper)",
+        "eq. (16) exactly: modified hybrid computed torque, no added damping (λ = 0)",
+    )
+)
+register_controller(
+    ControllerEntry(
+        "adaptive_paper",
+        "ortho_gym.baselines.adaptive_paper:AdaptivePaperController",
+        "ortho_gym.baselines.adaptive_paper:AdaptivePaperConfig",
+        "orthogonalization (paper)",
+        "eqs. (35), (39) exactly: adaptive hybrid control, no damping, warm-up or projection",
+    )
+)
+register_controller(
+    ControllerEntry(
+        "ilc_paper",
+        "ortho_gym.baselines.ilc_paper:PaperLearningController",
+        "ortho_gym.baselines.ilc_paper:PaperLearningConfig",
+        "orthogonalization (paper)",
+        "eqs. (46)-(49) exactly: D-type learning of torque and force memories",
+        learns_across_episodes=True,
+    )
+)
+register_controller(
+    ControllerEntry(
         "computed_torque",
         "ortho_gym.baselines.computed_torque:ComputedTorqueController",
         "ortho_gym.baselines.computed_torque:ComputedTorqueConfig",
