@@ -145,7 +145,8 @@ class AdaptiveConfig:
     """Gains of the adaptive hybrid controller.
 
     alpha: α (1/s) of the nominal reference, eq. (9).
-    beta: β (rad/(N·s²)) of the nominal reference, eq. (9).
+    beta: β (rad/(N·m·s²)) of the nominal reference, eq. (9) (ΔF is the joint-space
+        impulse, N·m·s).
     gamma: γ (1/s), impulse-error gain of the force term, eq. (35).
     damping: λ (1/s) of the inertia-shaped damping −λ H₀(q) s, H₀ the nominal inertia
         (0 = the paper exactly).

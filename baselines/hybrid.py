@@ -42,7 +42,8 @@ class HybridConfig:
     """Gains of the modified hybrid computed-torque controller.
 
     alpha: α (1/s) of the nominal reference, eq. (9).
-    beta: β (rad/(N·s²)) of the nominal reference, eq. (9).
+    beta: β (rad/(N·m·s²)) of the nominal reference, eq. (9) (ΔF is the joint-space
+        impulse, N·m·s).
     gamma: γ (1/s), impulse-error gain of the force term, eq. (16).
     damping: λ (1/s) of the inertia-shaped damping −λ H s (0 = the paper exactly).
     compensate_friction: use the tip-friction coefficient ξ of the context in eq. (16).

@@ -40,8 +40,15 @@ records read δ ticks ahead (``lead``)::
     u_{k+1}(t) = 𝒬[(1 − ε) u_k(t) − Q_S(q_k) (Φ ė_k + Φ_p e_k)(t + δ)]                   (46′)
     σ_{k+1}(t) = 𝒬[(1 − ε) σ_k(t) + ψ (Δf_φ,k + γ ΔF_φ,k)(t + δ)]                         (47′)
 
-P = Q, ė = QΔq̇, Φ_p = 0, γ = 0, ε = 0, δ = 0, 𝒬 = identity and no outer Q_S is eqs. (46)–(47)
-exactly. The extensions, each measured in ``docs/ilc.md``:
+No setting of this controller is eqs. (46)–(47) exactly: ė is always the derivative of the
+recorded PΔq (central differences), not the measured Q(q_k)Δq̇_k, the outer projection
+(``"inertia"`` or ``"euclidean"``) is always applied, and −J_φᵀf_φ,d is a feedforward
+outside σ. The closest settings (``tangent_error="joint"``, ``position_learning=0``,
+``impulse_feedback=0``, ``forgetting=0``, ``lead=0``, ``filter_cutoff=0``,
+``update_projection="euclidean"``) differ from eq. (46) by the term ṖΔq and from eq. (49)
+by the force feedforward and, with ``force_direction="desired"``, by the direction of σ.
+The paper's law exactly is ``ilc_paper`` (:mod:`ortho_gym.baselines.ilc_paper`, measured in
+``docs/paper_laws.md``). The extensions, each measured in ``docs/ilc.md``:
 
 * **PD-type update Φ_p.** QΔq̇ cannot see a constant error (the gravity sag). For one mode of
   the linearised plant G(s) = (H s² + B s + A)⁻¹ (torque → Δq), Φ = B₁ and Φ_p = A map the

@@ -27,8 +27,9 @@ the tip radius, so that x below is the tip centre):
       q̇_r = Q (q̇_d − α Δq) + β J_φᵀ ΔF
       q̈_r = Q̇ (q̇_d − α Δq) + Q (q̈_d − α Δq̇) + β (J̇_φᵀ ΔF + J_φᵀ Δf)
 
-  with Δq = q − q_d, Δq̇ = q̇ − q̇_d, ΔF = F − F_d (N·s), Δf = f − f_d (N), eq. (10). Δf comes
-  from the force sensor, as the paper says in section 3; q̈ is never needed.
+  with Δq = q − q_d, Δq̇ = q̇ − q̇_d, ΔF = F − F_d (N·m·s), Δf = f − f_d (N·m), eq. (10); F
+  and f are the joint-space impulse and force (f = ν(q) f_tip, see ``baselines/orthogonal.py``).
+  Δf comes from the force sensor, as the paper says in section 3; q̈ is never needed.
 
 * Residual, eqs. (14)–(15)::
 
@@ -38,7 +39,8 @@ the tip radius, so that x below is the tip centre):
   tip moves slightly along the normal, and in general s = s₀ + s₁ + J_φᵀ(J_φ q̇); the code
   computes s from its definition s = q̇ − q̇_r and reports s₀ and s₁ as defined.
 
-Units: α in 1/s; β in rad/(N·s²) (it turns an impulse error ΔF in N·s into a joint velocity).
+Units: α in 1/s; β in rad/(N·m·s²) (it turns a joint-space impulse error ΔF in N·m·s into a
+joint velocity).
 """
 
 from __future__ import annotations
@@ -110,8 +112,8 @@ class Gains:
     alpha:
         α > 0 (1/s), the rate at which the projected position error decays once s = 0.
     beta:
-        β ≥ 0 (rad/(N·s²)), weight of the impulse error ΔF in q̇_r; β = 0 removes the force
-        terms from s, as the paper remarks after Theorem 1.
+        β ≥ 0 (rad/(N·m·s²)), weight of the joint-space impulse error ΔF in q̇_r; β = 0
+        removes the force terms from s, as the paper remarks after Theorem 1.
     """
 
     alpha: float = 20.0
@@ -138,8 +140,8 @@ class Decomposition:
     projector_dot: JointMatrix  #: Q̇
     delta_q: JointVector  #: Δq = q − q_d (rad)
     delta_dq: JointVector  #: Δq̇ = q̇ − q̇_d (rad/s)
-    delta_impulse: float  #: ΔF = F − F_d (N·s)
-    delta_force: float  #: Δf = f − f_d (N)
+    delta_impulse: float  #: ΔF = F − F_d (N·m·s, joint-space impulse)
+    delta_force: float  #: Δf = f − f_d (N·m, joint-space force)
     nominal_velocity: JointVector  #: q̇_r, eq. (9)
     nominal_acceleration: JointVector  #: q̈_r (analytic)
     residual: JointVector  #: s = q̇ − q̇_r, eq. (14)
