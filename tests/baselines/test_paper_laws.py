@@ -363,3 +363,45 @@ def test_runs_through_gym_make_on_planar_circle(name: str) -> None:
         assert trials == ([0, 1] if name == "ilc_paper" else [0])
     finally:
         env.close()
+
+
+# ---------------------------------------------------------------------------- the paper's claims
+# Figures of docs/paper_laws.md (``python -m ortho_gym.paper_laws``); limits within 3× of them.
+
+
+def test_hybrid_paper_decays_at_least_at_the_b0_bound_on_planar_circle() -> None:
+    from ortho_gym.paper_laws import PLANAR as TASK
+    from ortho_gym.paper_laws import hybrid_convergence
+
+    r = hybrid_convergence(TASK)
+    assert r.paper.metrics["failure"] is None
+    assert r.bound == pytest.approx(1.695, rel=1e-3)  # 2·0.5 / 0.590
+    assert r.rate >= r.bound  # eq. (20) with c the bound; measured 7.82 1/s
+    assert 7.82 / 3 < r.rate < 7.82 * 3
+    assert r.paper.tangential_mm[-1] < 0.1  # measured 0.032 mm, from 0.81 mm
+    assert r.extended_rate > 2 * r.rate  # −λHs: measured 29.4 against 7.82 1/s
+
+
+@pytest.mark.slow
+def test_adaptive_paper_converges_under_the_payload_given_20_s() -> None:
+    from ortho_gym.paper_laws import SPHERE as TASK
+    from ortho_gym.paper_laws import run_trace
+
+    trace = run_trace(TASK, "adaptive_paper", params={"rho": 50.0}, payload_mass=1.5,
+                      randomize=False, duration=20.0)  # fmt: skip
+    assert trace.metrics["failure"] is None
+    rms_t, rms_f = trace.last_quarter()
+    assert rms_t < 3 * 0.0194 and rms_f < 3 * 0.0088  # measured 0.0194 mm, 0.0088 N
+
+
+@pytest.mark.slow
+def test_ilc_paper_learns_then_its_high_frequencies_grow() -> None:
+    from ortho_gym.paper_laws import PLANAR as TASK
+    from ortho_gym.paper_laws import band_growth, ilc_trials
+
+    r = ilc_trials(TASK, 45, {"phi": 360.0})
+    assert all(f is None for f in r.failures)
+    best = float(np.min(r.rms_tangential_mm))
+    assert best < 3 * 0.0589 and r.rms_tangential_mm[0] > 10 * best  # 2.44 → 0.0589 mm
+    low, high = band_growth(r, (0, 27), ((0.0, 1.0), (100.0, 500.0)))
+    assert low < 1.0 and high > 1.02  # measured 0.97 and 1.06 per trial
