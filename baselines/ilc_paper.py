@@ -300,12 +300,6 @@ class PaperLearningController:
         if self.config.memory_file is not None:
             self.save(self.config.memory_file)
 
-    def last_trial_records(self) -> tuple[Array, Array, Array]:
-        """Q(q)Δq̇ (m, n), Δq (m, n) and Δf (m,) of the trial in progress (recorded prefix)."""
-        unseen = np.flatnonzero(~self._seen)
-        ticks = int(unseen[0]) if unseen.size else self._n_ticks
-        return self._rec_y[:ticks].copy(), self._rec_dq[:ticks].copy(), self._rec_df[:ticks].copy()
-
     def diagnostics(self) -> dict[str, float]:
         """σ_k(t), ‖u_k(t)‖ (N·m), ‖Q(q)Δq̇‖ (rad/s) and Δf (N·m) at the last tick."""
         return dict(self._diagnostics)

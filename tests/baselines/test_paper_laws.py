@@ -270,6 +270,23 @@ def test_ilc_paper_torque_is_eq_49_and_memories_follow_eqs_46_47(task, tmp_path)
     assert ctrl.trial == 0 and not ctrl.torque_memory.any() and not ctrl.force_memory.any()
 
 
+def test_ilc_paper_memory_file_resumes_learning(task, tmp_path) -> None:
+    ctx, reference = task
+    path = tmp_path / "sub" / "memory.npz"
+    cfg = PaperLearningConfig(memory_file=str(path))
+    first = PaperLearningController(ctx, cfg)
+    rng = np.random.default_rng(5)
+    for k in range(10):
+        ref = reference.point(k)
+        first.compute(_random_state(rng, k, ref), ref)
+    first.end_episode()
+    assert path.exists() and not list(path.parent.glob(".*.tmp"))  # written atomically
+    resumed = PaperLearningController(ctx, cfg)  # loads the file at construction
+    assert resumed.trial == 1
+    np.testing.assert_array_equal(resumed.torque_memory, first.torque_memory)
+    np.testing.assert_array_equal(resumed.force_memory, first.force_memory)
+
+
 @pytest.mark.parametrize("kind", ["gravity", "zero"])
 def test_ilc_paper_initial_torque_choices(task, kind: str) -> None:
     ctx, reference = task
