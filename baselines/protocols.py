@@ -46,6 +46,10 @@ class DynamicsModel(Protocol):
         """H(q) (n, n), kg·m²."""
         ...
 
+    def gravity(self, q: JointVector) -> JointVector:
+        """g(q) (n,), N·m."""
+        ...
+
     def dynamics(self, q: JointVector, dq: JointVector) -> RigidBodyTerms:
         """H(q), C(q, q̇) (Christoffel form) and g(q)."""
         ...

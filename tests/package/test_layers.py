@@ -39,6 +39,7 @@ LAYERS: dict[str, int] = {
     "demo": 5,
     "ilc_curves": 5,
     "site": 5,
+    "paper_laws": 5,
 }
 
 
