@@ -1,8 +1,9 @@
 """The ``ortho-gym`` command line: one module per subcommand.
 
 ``list`` (:mod:`.listing`) and ``evaluate`` (:mod:`.evaluate`) need only the core install;
-``train`` (:mod:`.train`) and ``compare`` (:mod:`.compare`) import the ``rl`` extra when they
-run and say how to install it when it is missing. The library never imports this package.
+``train`` (:mod:`.train`), ``compare`` (:mod:`.compare`) and ``benchmark``
+(:mod:`.benchmark`) import the ``rl`` extra when they run and say how to install it when it is
+missing. The library never imports this package.
 Exit status: 0 success, 1 a run failed, 2 bad usage, 130 interrupted.
 """
 
@@ -11,7 +12,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from . import compare, evaluate, listing, train
+from . import benchmark, compare, evaluate, listing, train
 from .common import Command
 
 #: The subcommands, in the order ``ortho-gym --help`` lists them.
@@ -20,6 +21,7 @@ COMMANDS: tuple[Command, ...] = (
     evaluate.COMMAND,
     train.COMMAND,
     compare.COMMAND,
+    benchmark.COMMAND,
 )
 
 

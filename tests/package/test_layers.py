@@ -1,8 +1,8 @@
 """The package's layers: each imports only the ones below it, and no module cycle exists.
 
 core (geometry, dynamics, simulation, tasks, the orthogonalization math) → baselines
-(controllers) → envs → evaluation → rl → cli and the experiments (validation, demo, the ILC
-curves). Every import counts, also one inside a function: a lazy import is still a
+(controllers) → envs → evaluation → rl → benchmark → cli and the experiments (validation,
+demo, the ILC curves). Every import counts, also one inside a function: a lazy import is still a
 dependency.
 """
 
@@ -21,7 +21,7 @@ SOURCES = {
     "ortho_gym.baselines": ROOT / "baselines",
 }
 #: Layer of each subpackage / top-level module, lowest first.
-LAYERS: dict[str, int] = {
+LAYERS: dict[str, float] = {
     "type_aliases": 0,
     "files": 0,
     "constraint": 0,
@@ -33,6 +33,7 @@ LAYERS: dict[str, int] = {
     "envs": 2,
     "evaluation": 3,
     "rl": 4,
+    "benchmark": 4.5,
     "cli": 5,
     "validation": 5,
     "demo": 5,
@@ -78,7 +79,7 @@ def imports(name: str, path: Path, known: set[str]) -> set[str]:
     return found
 
 
-def layer(module: str) -> int | None:
+def layer(module: str) -> float | None:
     parts = module.split(".")
     return LAYERS.get(parts[1]) if len(parts) > 1 else None
 
