@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
 
 import pytest
 
@@ -13,29 +12,13 @@ from ortho_gym.benchmark import tasks as benchmark_tasks
 from ortho_gym.benchmark.run import DONE_FILE
 from ortho_gym.cli import main
 
+from .conftest import REPS, numbers
 from .suites import write_suite
 
 #: Keys of the tiny suite's tasks.
 TRAININGS = [f"train/PlanarCircle-v0/nominal/hybrid+sac/seed_{s}" for s in (0, 1)]
 ANALYTIC = [f"eval/PlanarCircle-v0/nominal/{c}" for c in ("hybrid", "impedance")]
 RESIDUAL = [f"eval/PlanarCircle-v0/nominal/hybrid+sac/seed_{s}" for s in (0, 1)]
-REPS = 200
-
-
-def numbers(out_dir: Path) -> dict[str, Any]:
-    """The aggregate without what may differ between two runs (nothing, today)."""
-    return json.loads((out_dir / "aggregate.json").read_text(encoding="utf-8"))
-
-
-@pytest.fixture(scope="module")
-def finished(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The tiny suite run once through the CLI, in this process."""
-    root = tmp_path_factory.mktemp("tiny")
-    suite = write_suite(root)
-    out = root / "out"
-    status = main(["benchmark", "--suite", str(suite), "--out", str(out), "--reps", str(REPS)])
-    assert status == 0
-    return out
 
 
 def test_the_tiny_suite_writes_every_file(finished: Path) -> None:
@@ -132,9 +115,7 @@ def test_resume_after_an_interrupt_redoes_nothing_finished(
     (out / TRAININGS[1] / DONE_FILE).unlink()
     outcome = run_benchmark(suite, BenchmarkOptions(out_dir=out, reps=REPS, plots=False))
     assert outcome.trained == (TRAININGS[1],)
-    assert sorted(outcome.evaluated) == sorted(
-        k for k in (*ANALYTIC, *RESIDUAL) if k != calls[0]
-    )
+    assert sorted(outcome.evaluated) == sorted(k for k in (*ANALYTIC, *RESIDUAL) if k != calls[0])
     assert calls[0] in outcome.skipped and TRAININGS[0] in outcome.skipped
     # the same numbers as the uninterrupted run
     assert numbers(out)["per_task"] == numbers(finished)["per_task"]

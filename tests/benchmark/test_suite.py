@@ -56,10 +56,18 @@ def test_the_shipped_suite_loads() -> None:
 
 BAD_SUITES = [
     ("OrthoGym/PlanarCircle-v0]", "OrthoGym/Nowhere-v0]", "envs[0]: unknown env id"),
-    ("families: [nominal]", "families: [nominal, windy]", "families[1] ('windy'): unknown scenario"),
+    (
+        "families: [nominal]",
+        "families: [nominal, windy]",
+        "families[1] ('windy'): unknown scenario",
+    ),
     ("base_controllers: [hybrid]", "base_controllers: [pid]", "base_controllers[0]: unknown"),
     ("controllers: [hybrid, impedance]", "controllers: [hybrid, lqr]", "controllers[1]: unknown"),
-    ("  - name: sac\n", "  - name: sac\n    algo: dqn\n", "algorithms[0] ('sac'): unknown algorithm"),
+    (
+        "  - name: sac\n",
+        "  - name: sac\n    algo: dqn\n",
+        "algorithms[0] ('sac'): unknown algorithm",
+    ),
     ("timesteps: 150\n", "", "missing field(s) ['timesteps']"),
     ("test_episodes: 2", "test_episodes: two", "test_episodes: expected an integer"),
     ("seeds: 2", "seeds: [0, 0]", "seeds: repeated entries"),
