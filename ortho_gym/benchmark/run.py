@@ -149,6 +149,8 @@ def _execute(
                 trained.append(task.key)
                 say(f"trained: {task.key} ({result.info.get('wall_time_s')} s)")
                 cell, seed = waiting.pop(task.key)
+                # an evaluation of an earlier model of this run is stale: redo it
+                shutil.rmtree(out_dir / cell.eval_key(seed), ignore_errors=True)
                 for follow in _residual_evaluation(suite, out_dir, cell, seed, options, skipped):
                     engine.submit(follow)
             else:

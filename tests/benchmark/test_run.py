@@ -131,3 +131,29 @@ def test_a_directory_of_another_configuration_is_refused(
     assert status == 2
     assert "holds a finished task of another configuration (differing: " in err
     assert "timesteps" in err
+
+
+def test_with_storage_an_interrupted_training_resumes_from_its_checkpoint(
+    tmp_path: Path,
+) -> None:
+    """The working directory under the storage keeps the checkpoints: a rerun continues."""
+    from dataclasses import replace
+
+    from ortho_gym.benchmark.plan import cells, train_task
+
+    suite = load_suite(write_suite(tmp_path), check_envs=False)
+    (cell,) = cells(suite)
+    storage = tmp_path / "storage"
+    task = train_task(suite, cell, 0, str(storage))
+    # a run stopped after its checkpoint at step 100 (checkpoint_freq 100) ...
+    first = benchmark_tasks.run_training(replace(task, timesteps=100))
+    assert first.info["resumed_from"] is None
+    assert (storage / "train" / task.key / "checkpoints" / "rl_model_100_steps.zip").exists()
+    # ... continues from it, and only the checkpoints stay in the storage
+    second = benchmark_tasks.run_training(task)
+    assert second.info["resumed_from"] == 100
+    assert second.info["timesteps"] == 150
+    assert not any(name.startswith(("checkpoints/", "tb/")) for name in second.files)
+    # without storage nothing is kept: the same task starts from step 0
+    scratch = benchmark_tasks.run_training(replace(task, storage=None))
+    assert scratch.info["resumed_from"] is None
