@@ -16,7 +16,8 @@ The mapping onto rliable's (runs × tasks) score matrices:
   episode (a column), P(X > Y) over X's training seeds against Y's run (Mann–Whitney, ties
   ½) — paired test episodes per training seed — averaged over the columns; the CI resamples
   the training seeds within each column (rliable's stratified independent bootstrap).
-* **performance profiles**: the fraction of (run, episode) scores above τ, with CIs.
+* **performance profiles**: the fraction of (run, episode) scores above τ, with CIs, for τ
+  log-spaced over the range of the scores.
 
 The same statistics of ``episode_cost``, ``rms_tangential_error_mm`` and
 ``rms_force_error_N`` (IQM and mean with CIs) go into the leaderboard. The bootstrap is
@@ -159,7 +160,8 @@ def performance_profiles(scores: Mapping[str, np.ndarray], reps: int) -> dict[st
     from rliable import library as rly
 
     values = np.concatenate([m.ravel() for m in scores.values()])
-    tau = np.linspace(float(values.min()), float(values.max()), PROFILE_POINTS)
+    # scores are ratios spread over decades: τ evenly in log, a little beyond the extremes
+    tau = np.geomspace(0.9 * float(values.min()), 1.1 * float(values.max()), PROFILE_POINTS)
     _seed_bootstrap()
     profiles, intervals = rly.create_performance_profile(
         dict(scores), tau, reps=reps, task_bootstrap=True, confidence_interval_size=CONFIDENCE

@@ -50,9 +50,10 @@ def plot_intervals(directory: Path, result: Mapping[str, Any]) -> list[Path]:
                 )
                 ax.barh(k, high - low, left=low, height=0.6, color=colour, alpha=0.5)
                 ax.plot([stats["iqm"]] * 2, [k - 0.3, k + 0.3], color="black", lw=1.5)
+            ax.set_xscale("log")
             ax.set_yticks(range(len(names)), names)
             ax.set_xlabel(label)
-            ax.grid(axis="x", alpha=0.3)
+            ax.grid(axis="x", which="both", alpha=0.3)
         axes[1].set_yticklabels([])
         fig.suptitle(f"{task['env_id']} · {task['family']}: IQM with 95% CIs")
         path = directory / f"{env_slug(task['env_id'])}_{task['family']}_intervals.png"
@@ -76,6 +77,7 @@ def plot_profiles(path: Path, result: Mapping[str, Any]) -> Path:
         ax.fill_between(
             tau, profile["ci_low"], profile["ci_high"], color=line.get_color(), alpha=0.2
         )
+    ax.set_xscale("log")
     ax.set_xlabel(f"score τ ({result['reference']} cost / cost)")
     ax.set_ylabel("fraction of runs × episodes with score > τ")
     ax.set_ylim(0, 1.02)

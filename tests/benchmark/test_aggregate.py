@@ -71,7 +71,9 @@ def test_performance_profile_counts_the_scores_above_tau() -> None:
     result = performance_profiles({"a": np.array([[1.0, 2.0, 3.0, 4.0]])}, reps=50)
     tau = np.array(result["tau"])
     fraction = np.array(result["profiles"]["a"]["fraction"])
-    assert tau[0] == 1.0 and tau[-1] == 4.0
+    assert tau[0] == pytest.approx(0.9) and tau[-1] == pytest.approx(4.4)
+    assert np.diff(np.log(tau)) == pytest.approx(np.full(len(tau) - 1, np.log(tau[1] / tau[0])))
+    assert fraction[0] == 1.0 and fraction[-1] == 0.0
     expected = [np.mean(np.array([1.0, 2, 3, 4]) > t) for t in tau]
     assert fraction.tolist() == pytest.approx(expected)
 
