@@ -34,6 +34,8 @@ from typing import Any
 
 import numpy as np
 
+from ortho_gym.evaluation import run_episode
+
 PLANAR = "OrthoGym/PlanarCircle-v0"
 SPHERE = "OrthoGym/PolishSphere-v0"
 
@@ -82,19 +84,10 @@ def run_trace(
         **env_kwargs,
     )
     try:
-        env.reset(seed=seed)
-        zero = np.zeros(env.action_space.shape)
-        t, e_t, e_f, v = [], [], [], []
-        while True:
-            _, _, terminated, truncated, info = env.step(zero)
-            t.append(info["time"])
-            e_t.append(info["tangential_error_mm"])
-            e_f.append(info["force_error_N"])
-            v.append(float(info.get("lyapunov", math.nan)))
-            if terminated or truncated:
-                break
-        return Trace(controller, np.array(t), np.array(e_t), np.array(e_f), np.array(v),
-                     dict(info["metrics"]))  # fmt: skip
+        keys = ("time", "tangential_error_mm", "force_error_N", "lyapunov")
+        run = run_episode(env, seed=seed, record=keys)
+        t, e_t, e_f, v = (run.recorded[k][1:] for k in keys)  # from the first step on
+        return Trace(controller, t, e_t, e_f, v, dict(run.metrics))
     finally:
         env.close()
 
@@ -295,13 +288,7 @@ def ilc_trials(
     rms_t, rms_f, failures = [], [], []
     try:
         for _ in range(n_trials):
-            env.reset()
-            zero = np.zeros(env.action_space.shape)
-            while True:
-                _, _, terminated, truncated, info = env.step(zero)
-                if terminated or truncated:
-                    break
-            metrics = info["metrics"]
+            metrics = run_episode(env).metrics
             rms_t.append(float(metrics["rms_tangential_error_mm"]))
             rms_f.append(float(metrics["rms_force_error_N"]))
             failures.append(metrics["failure"])

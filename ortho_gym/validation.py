@@ -35,6 +35,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import ortho_gym  # noqa: F401  (registers the ids)
+from ortho_gym import evaluation as runner
 from ortho_gym.baselines import HybridConfig
 from ortho_gym.files import write_text_atomic
 
@@ -63,26 +64,18 @@ class Trace:
     metrics: dict[str, Any]
 
 
+#: What :func:`run_episode` records of every policy step.
+RECORDED: tuple[str, ...] = ("time", "tangential_error_mm", "force_error_N", "lyapunov")
+
+
 def run_episode(env: gym.Env, seed: int, options: dict[str, Any] | None = None) -> Trace:
-    """One zero-action episode, recording the info of every policy step."""
-    env.reset(seed=seed, options=options)
-    rows: list[tuple[float, float, float, float]] = []
-    done = False
-    info: dict[str, Any] = {}
-    zero = np.zeros(env.action_space.shape)
-    while not done:
-        _, _, terminated, truncated, info = env.step(zero)
-        done = terminated or truncated
-        rows.append(
-            (
-                info["time"],
-                info["tangential_error_mm"],
-                info["force_error_N"],
-                info.get("lyapunov", math.nan),
-            )
-        )
-    data = np.asarray(rows)
-    return Trace(data[:, 0], data[:, 1], data[:, 2], data[:, 3], dict(info["metrics"]))
+    """One zero-action episode (the package's runner), the info of every policy step.
+
+    The reset's own entry is left out: the series start after the first policy step.
+    """
+    run = runner.run_episode(env, seed=seed, options=options, record=RECORDED)
+    t, e_t, e_f, v = (run.recorded[k][1:] for k in RECORDED)
+    return Trace(t, e_t, e_f, v, dict(run.metrics))
 
 
 def episode(env_id: str, controller: str, seed: int = 1, **kwargs: Any) -> Trace:
