@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -108,9 +109,9 @@ def family_ranges(
     return ranges
 
 
-def _range(name: str, value: object) -> tuple[float, float]:
+def _range(name: str, value: Any) -> tuple[float, float]:
     try:
-        low, high = (float(v) for v in value)  # type: ignore[attr-defined]
+        low, high = (float(v) for v in value)
     except (TypeError, ValueError):
         raise ValueError(
             f"plant_ranges[{name!r}] must be (low, high) in {RANDOM_QUANTITIES[name]}, "

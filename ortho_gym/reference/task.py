@@ -48,13 +48,17 @@ import tempfile
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from ortho_gym.reference.ik import IKError, solve_position, track_path
 from ortho_gym.surfaces.base import Surface
 from ortho_gym.type_aliases import Array, JointVector
+
+if TYPE_CHECKING:
+    from ortho_gym.robot.model import RobotModel
+    from ortho_gym.robot.spec import RobotSpec
 
 CACHE_FORMAT = 2
 
@@ -102,7 +106,7 @@ class TaskSpec:
         Preferred posture (rad) for the redundancy resolution; ``None`` = the robot's home.
     """
 
-    robot: object
+    robot: RobotSpec
     surface: Surface
     path: PathLike
     timing: TimingLike
@@ -442,7 +446,7 @@ def clear_reference_cache(disk: bool = False) -> None:
 
 
 def build_reference(
-    task: TaskSpec, model: object | None = None, use_cache: bool = True
+    task: TaskSpec, model: RobotModel | None = None, use_cache: bool = True
 ) -> Reference:
     """The reference of ``task`` (from the cache when it was built before).
 
@@ -485,14 +489,14 @@ def _tip_targets(task: TaskSpec, t: Array) -> tuple[Array, Array, Array, Array]:
     s, ds_dt, _ = task.timing.evaluate(np.clip(t, 0.0, task.duration))
     sample = task.path.evaluate(np.clip(s, 0.0, 1.0))
     uv = np.asarray(sample.uv, dtype=float)
-    radius = float(task.robot.tool_radius)  # type: ignore[attr-defined]
+    radius = float(task.robot.tool_radius)
     surface = task.surface.offset(radius)
     x = np.array([surface.chart(float(u), float(v)) for u, v in uv])
     pen_rate = np.asarray(getattr(sample, "dpen_ds", np.zeros_like(sample.pen))) * ds_dt
     return uv, np.asarray(sample.pen, dtype=float), pen_rate, x
 
 
-def _compute(task: TaskSpec, model: object | None) -> Reference:
+def _compute(task: TaskSpec, model: RobotModel | None) -> Reference:
     if model is None:
         from ortho_gym.robot.model import RobotModel
 
@@ -507,14 +511,14 @@ def _compute(task: TaskSpec, model: object | None) -> Reference:
     # Clamping at the ends makes the one-sided difference exact to O(h) there; the time
     # scaling has zero velocity at both ends, so no correction is needed.
     posture = np.asarray(
-        task.posture if task.posture is not None else model.home,  # type: ignore[attr-defined]
+        task.posture if task.posture is not None else model.home,
         dtype=float,
     )
     q0 = solve_position(model, x[0], posture, posture)  # type: ignore[arg-type]
     q, dq = track_path(model, x, velocity, q0, posture, dt)  # type: ignore[arg-type]
     ddq = np.gradient(dq, dt, axis=0, edge_order=2)
-    lower = np.asarray(model.lower)  # type: ignore[attr-defined]
-    upper = np.asarray(model.upper)  # type: ignore[attr-defined]
+    lower = np.asarray(model.lower)
+    upper = np.asarray(model.upper)
     outside = (q < lower - 1e-9) | (q > upper + 1e-9)
     if outside.any():
         k, j = np.argwhere(outside)[0]
@@ -522,7 +526,7 @@ def _compute(task: TaskSpec, model: object | None) -> Reference:
             f"reference leaves the limits of joint {j} at t = {t[k]:.3f} s "
             f"(q = {q[k, j]:.3f} rad, limits [{lower[j]:.3f}, {upper[j]:.3f}])"
         )
-    surface_r = task.surface.offset(float(task.robot.tool_radius))  # type: ignore[attr-defined]
+    surface_r = task.surface.offset(float(task.robot.tool_radius))
     normal = np.array([surface_r.grad(xk) for xk in x])
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     force, force_rate = task.force.evaluate(t, pen, pen_rate)
@@ -530,7 +534,7 @@ def _compute(task: TaskSpec, model: object | None) -> Reference:
     impulse = _cumulative_trapezoid(force, dt)
     normal_gain = np.array(
         [
-            float(np.linalg.norm(model.tip_jacobian(qk).T @ nk))  # type: ignore[attr-defined]
+            float(np.linalg.norm(model.tip_jacobian(qk).T @ nk))
             for qk, nk in zip(q, normal, strict=True)
         ]
     )

@@ -17,9 +17,15 @@ It also refuses a reference whose joint speeds reach the clamp.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ortho_gym.type_aliases import Array
+
+if TYPE_CHECKING:
+    from ortho_gym.reference.task import Reference
+    from ortho_gym.robot.model import RobotModel
 
 #: PyBullet's clamp on every joint speed (rad/s); the world sets it explicitly.
 MAX_JOINT_VELOCITY = 100.0
@@ -29,18 +35,20 @@ DAMPING_STEP_LIMIT = 1.0
 POSTURE_SAMPLES = 200
 
 
-def damping_step_ratio(model: object, postures: Array, time_step: float) -> tuple[float, int, int]:
+def damping_step_ratio(
+    model: RobotModel, postures: Array, time_step: float
+) -> tuple[float, int, int]:
     """(max over ``postures`` of Δt·λ_max(H⁻¹B₀), index of that posture, joint most concerned).
 
     The joint is the one with the largest Δt·B₀,j·(H⁻¹)_jj at that posture.
     """
-    damping = np.asarray(model.damping, dtype=float)  # type: ignore[attr-defined]
+    damping = np.asarray(model.damping, dtype=float)
     if not np.any(damping > 0.0):
         return 0.0, 0, 0
     root = np.sqrt(damping)
     worst, where, joint = 0.0, 0, 0
     for k, q in enumerate(postures):
-        inverse = np.linalg.inv(model.mass_matrix(q))  # type: ignore[attr-defined]
+        inverse = np.linalg.inv(model.mass_matrix(q))
         symmetric = root[:, None] * inverse * root[None, :]  # B^½ H⁻¹ B^½: same eigenvalues
         ratio = time_step * float(np.linalg.eigvalsh(symmetric)[-1])
         if ratio > worst:
@@ -49,7 +57,7 @@ def damping_step_ratio(model: object, postures: Array, time_step: float) -> tupl
     return worst, where, joint
 
 
-def check_plant_stability(model: object, reference: object, time_step: float) -> None:
+def check_plant_stability(model: RobotModel, reference: Reference, time_step: float) -> None:
     """``ValueError`` when the plant cannot be simulated faithfully at ``time_step``.
 
     Checked over every posture q_d(t) of the reference (:data:`POSTURE_SAMPLES` of them) and
@@ -57,14 +65,14 @@ def check_plant_stability(model: object, reference: object, time_step: float) ->
     :data:`MAX_JOINT_VELOCITY` (the URDF's velocity limits are the controllers' concern: the
     simulator does not enforce them under torque control).
     """
-    q = np.asarray(reference.q)  # type: ignore[attr-defined]
+    q = np.asarray(reference.q)
     step = max(1, q.shape[0] // POSTURE_SAMPLES)
-    postures = np.vstack([q[::step], np.asarray(model.home)[None, :]])  # type: ignore[attr-defined]
+    postures = np.vstack([q[::step], np.asarray(model.home)[None, :]])
     ratio, where, j = damping_step_ratio(model, postures, time_step)
-    names = model.joint_names  # type: ignore[attr-defined]
+    names = model.joint_names
     if ratio > DAMPING_STEP_LIMIT:
-        h_jj = float(model.mass_matrix(postures[where])[j, j])  # type: ignore[attr-defined]
-        b_j = float(model.damping[j])  # type: ignore[attr-defined]
+        h_jj = float(model.mass_matrix(postures[where])[j, j])
+        b_j = float(model.damping[j])
         raise ValueError(
             f"the plant is numerically unstable at time_step={time_step!r} s: joint "
             f"{names[j]!r} has joint damping B₀ = {b_j:.3g} N·m·s/rad against an inertia "
@@ -73,7 +81,7 @@ def check_plant_stability(model: object, reference: object, time_step: float) ->
             f"time_step ≤ {time_step * DAMPING_STEP_LIMIT / ratio:.3g} s, a smaller "
             "joint_damping for that joint, or a link with more inertia"
         )
-    speed = np.max(np.abs(np.asarray(reference.dq)), axis=0)  # type: ignore[attr-defined]
+    speed = np.max(np.abs(np.asarray(reference.dq)), axis=0)
     over = np.flatnonzero(speed >= MAX_JOINT_VELOCITY)
     if over.size:
         j = int(over[0])
