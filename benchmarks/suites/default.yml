@@ -1,17 +1,18 @@
-# The default benchmark suite, sized for a laptop: 2 families × 5 training seeds of SAC on
-# PolishSphere-v0 with hybrid as the base = 10 training runs of 50k steps (about 1.5-2 CPU
-# hours each at the throughput in docs/residual_rl.md), then 20 held-out test episodes of
-# the 10 residuals and the 6 analytic controllers per family.
+# The default benchmark suite, sized for a laptop: 2 randomized plant families × 5 training
+# seeds of SAC on PolishSphere-v0 with hybrid as the base = 10 training runs of 50k steps
+# (about 10 CPU minutes each at the ~90 steps/s of docs/residual_rl.md), then 20 held-out
+# test episodes of the 10 residuals and the analytic controllers per family.
 #   ortho-gym benchmark --suite benchmarks/suites/default.yml --out ~/ortho-gym-bench --workers 2
 # The options are those of the result in docs/residual_rl.md (without them training
 # collapses): shaped reward, critic warm-up, the residual anchor, a small initial std.
-# Families: replace `payload` by the randomized `payload_random` (and coulomb_friction by its
-# randomized family) once the env has them; a family's `env_kwargs` sets its ranges.
+# Families: plants drawn anew at every reset (ortho_gym.envs.plants): Coulomb friction
+# μ ∈ [0.1, 0.5], which no analytic controller models, and an unknown payload of 0.5-2.5 kg;
+# a family's `env_kwargs` can set its ranges (plant_ranges).
 name: default
 envs: [OrthoGym/PolishSphere-v0]
 families:
-  - coulomb_friction
-  - payload
+  - friction_random
+  - payload_random
 base_controllers: [hybrid]
 algorithms:
   - name: sac
