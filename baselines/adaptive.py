@@ -383,19 +383,19 @@ class AdaptiveController:
             elif state.tick < self._pending_tick:  # a new episode without reset()
                 self._apply_pending(1)
         cfg = self.config
-        dec, kin = self._terms.evaluate(state, reference)
+        dec, terms = self._terms.tick(state, reference)
         q, dq = state.q, state.dq
         dq_r = dec.nominal_velocity
         s = dec.residual
         y = self._model.regressor(q, dq, dq_r, dec.nominal_acceleration)
-        h0 = self._model.mass_matrix(q)
+        h0 = terms.mass_matrix  # the nominal model's H₀(q), from the same pass
         u = (
             y @ self._theta_hat
             - dec.normal * (reference.joint_force - cfg.gamma * dec.delta_impulse)
             - cfg.damping * (h0 @ s)
         )
         if self._xi:
-            jac = kin.jacobian
+            jac = terms.jacobian
             u = u + self._xi * (jac.T @ (jac @ dq_r))
         self._warmup = self._warmup_factor(state.tick)
         pending = (self._warmup * self._gain_inv) * (y.T @ s)

@@ -84,6 +84,7 @@ class HybridController(ControllerBase):
             context.model, context.tip_surface, context.time_step, self.config.gains
         )
         self._xi = context.tip_friction if self.config.compensate_friction else 0.0
+        self._damping = np.asarray(context.model.damping, dtype=np.float64)  # B₀, fixed
 
     def reset(self) -> None:
         super().reset()
@@ -91,21 +92,20 @@ class HybridController(ControllerBase):
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         cfg = self.config
-        dec, kin = self._terms.evaluate(state, reference)
-        dyn = self._model.dynamics(state.q, state.dq)
-        h = dyn.mass_matrix
+        dec, terms = self._terms.tick(state, reference)
+        h = terms.mass_matrix
         dq_r = dec.nominal_velocity
-        damping = self._model.damping
+        damping = self._damping
         u = (
             h @ dec.nominal_acceleration
-            + dyn.coriolis_matrix @ dq_r
+            + terms.coriolis_matrix @ dq_r
             + damping * dq_r
-            + dyn.gravity
+            + terms.gravity
             - dec.normal * (reference.joint_force - cfg.gamma * dec.delta_impulse)
             - cfg.damping * (h @ dec.residual)
         )
         if self._xi:
-            jac = kin.jacobian
+            jac = terms.jacobian
             u = u + self._xi * (jac.T @ (jac @ dq_r))
         s = dec.residual
         self._diagnostics = {

@@ -373,7 +373,7 @@ class LearningController:
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         """Joint torque v of eq. (49′) (N·m, shape (n,)); records the errors of tick t."""
         cfg = self.config
-        dec, kin = self._terms.evaluate(state, reference)
+        dec, kin = self._terms.tick_kinematics(state, reference)
         k = min(max(int(state.tick), 0), self._n_ticks - 1)
         along_measured = cfg.impulse_feedback * dec.delta_impulse
         if cfg.force_feedforward:

@@ -102,8 +102,8 @@ class ImpedanceController(ControllerBase):
         """u (N·m, shape (n,)) of the module's control law."""
         cfg = self.config
         model = self._model
-        kin = model.tip_kinematics(state.q, state.dq)
-        dyn = model.dynamics(state.q, state.dq)
+        kin = model.tick_terms(state.q, state.dq)  # tip kinematics and H, C, g: one pass
+        dyn = kin.dynamics
         h, jac = dyn.mass_matrix, kin.jacobian
         terms = task_space_terms(h, jac)
         n_d = np.asarray(reference.normal, dtype=float)

@@ -18,8 +18,9 @@ import numpy as np
 
 from ortho_gym.constraint import Decomposition, Gains, decompose
 from ortho_gym.reference.task import ReferencePoint
-from ortho_gym.robot.model import TipKinematics
+from ortho_gym.robot.model import TickTerms, TipKinematics
 from ortho_gym.surfaces.base import Surface
+from ortho_gym.type_aliases import Array, Vec3
 
 from .base import ControlState
 from .protocols import DynamicsModel
@@ -44,26 +45,53 @@ class OrthogonalTerms:
         self._last_force = 0.0
         self.joint_impulse = 0.0
 
-    def evaluate(
+    def _joint_force(self, tick: int, joint_force: float) -> None:
+        """Integrate F_φ = ∫ f_φ dt by the trapezoidal rule up to ``tick`` (0 restarts it)."""
+        if tick <= 0 or self._last_tick < 0:
+            self.joint_impulse = 0.0
+        elif tick != self._last_tick:
+            steps = tick - self._last_tick
+            self.joint_impulse += 0.5 * (self._last_force + joint_force) * self.time_step * steps
+        self._last_tick = tick
+        self._last_force = joint_force
+
+    def tick(
+        self, state: ControlState, reference: ReferencePoint
+    ) -> tuple[Decomposition, TickTerms]:
+        """The decomposition at ``state`` and the model's tick terms (one model pass) it used.
+
+        The per-tick call of the controllers that need the dynamics: kinematics and H, C, g
+        come from one :meth:`~ortho_gym.robot.model.RobotModel.tick_terms`, so the controller
+        takes them from the returned record instead of asking the model again.
+        """
+        terms = self.model.tick_terms(state.q, state.dq)
+        return self._decompose(
+            state, reference, terms.position, terms.jacobian, terms.jacobian_dot
+        ), terms
+
+    def tick_kinematics(
         self, state: ControlState, reference: ReferencePoint
     ) -> tuple[Decomposition, TipKinematics]:
-        """The decomposition at ``state`` and the tip kinematics it used."""
+        """As :meth:`tick` for a controller that needs no dynamics (no H, C, g computed)."""
         kin = self.model.tip_kinematics(state.q, state.dq)
-        x = kin.position
+        return self._decompose(state, reference, kin.position, kin.jacobian, kin.jacobian_dot), kin
+
+    def _decompose(
+        self,
+        state: ControlState,
+        reference: ReferencePoint,
+        x: Vec3,
+        jacobian: Array,
+        jacobian_dot: Array,
+    ) -> Decomposition:
         grad = self.tip_surface.grad(x)
-        joint_force = float(np.linalg.norm(kin.jacobian.T @ grad)) * state.force
-        if state.tick <= 0 or self._last_tick < 0:
-            self.joint_impulse = 0.0
-        elif state.tick != self._last_tick:
-            steps = state.tick - self._last_tick
-            self.joint_impulse += 0.5 * (self._last_force + joint_force) * self.time_step * steps
-        self._last_tick = state.tick
-        self._last_force = joint_force
-        decomposition = decompose(
+        joint_force = float(np.linalg.norm(jacobian.T @ grad)) * state.force
+        self._joint_force(state.tick, joint_force)
+        return decompose(
             grad=grad,
             hess=self.tip_surface.hess(x),
-            jacobian=kin.jacobian,
-            jacobian_dot=kin.jacobian_dot,
+            jacobian=jacobian,
+            jacobian_dot=jacobian_dot,
             q=state.q,
             dq=state.dq,
             impulse=self.joint_impulse,
@@ -75,4 +103,9 @@ class OrthogonalTerms:
             force_d=reference.joint_force,
             gains=self.gains,
         )
-        return decomposition, kin
+
+    def evaluate(
+        self, state: ControlState, reference: ReferencePoint
+    ) -> tuple[Decomposition, TipKinematics]:
+        """The decomposition at ``state`` and the tip kinematics it used (see :meth:`tick`)."""
+        return self.tick_kinematics(state, reference)

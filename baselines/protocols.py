@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 from typing import Protocol, runtime_checkable
 
-from ortho_gym.robot.model import RigidBodyTerms, TipKinematics
+from ortho_gym.robot.model import RigidBodyTerms, TickTerms, TipKinematics
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
 
 
@@ -60,6 +60,10 @@ class DynamicsModel(Protocol):
 
     def tip_kinematics(self, q: JointVector, dq: JointVector) -> TipKinematics:
         """x, ẋ, J_x, J̇_x and J̇_x q̇ at (q, q̇)."""
+        ...
+
+    def tick_terms(self, q: JointVector, dq: JointVector) -> TickTerms:
+        """x, ẋ, J_x, J̇_x, J̇_x q̇, H, C and g at (q, q̇) from one pass (the per-tick call)."""
         ...
 
     def parameters(self) -> Array:

@@ -260,8 +260,8 @@ class RaibertCraigController(ControllerBase):
         """u (N·m, shape (n,)) of the module's control law."""
         cfg = self.config
         model = self._model
-        kin = model.tip_kinematics(state.q, state.dq)
-        dyn = model.dynamics(state.q, state.dq)
+        kin = model.tick_terms(state.q, state.dq)  # tip kinematics and H, C, g: one pass
+        dyn = kin.dynamics
         h, jac = dyn.mass_matrix, kin.jacobian
 
         surface_normal = _unit(self._tip_surface.grad(kin.position), "surface normal n(x)")

@@ -38,6 +38,15 @@ from ortho_gym.baselines import ControlState
 from ortho_gym.evaluation import contact_env
 
 CONTROLLERS: tuple[str, ...] = ("none", "hybrid", "adaptive", "ilc")
+#: The controllers of ``--compute-only`` by default: the paper's three and the comparators.
+COMPUTE_CONTROLLERS: tuple[str, ...] = (
+    "hybrid",
+    "adaptive",
+    "ilc",
+    "computed_torque",
+    "raibert_craig",
+    "impedance",
+)
 
 
 def timed(function: Callable[[], object], count: int) -> float:
@@ -104,37 +113,70 @@ def env_tick(env_id: str, controller: str, steps: int) -> tuple[float, int]:
         env.close()
 
 
-def controller_compute(env_id: str, controller: str, ticks: int) -> float:
-    """Seconds per ``compute`` call on states recorded from the start of an episode."""
+def recorded_ticks(
+    env_id: str, controller: str, ticks: int
+) -> tuple[gym.Env, list[ControlState], list[object]]:
+    """(the env, its states, their reference points) of the first ``ticks`` of an episode."""
     env = gym.make(env_id, controller=controller, policy_rate=1000.0)
-    try:
-        env.reset(seed=0)
-        inner = contact_env(env)
-        states = []
-        zero = np.zeros(env.action_space.shape, dtype=np.float32)
-        for _ in range(ticks):
-            q, dq = inner.world.joint_state()
-            states.append(
-                ControlState(
-                    tick=inner._tick,
-                    time=inner._tick * inner._dt,
-                    q=q,
-                    dq=dq,
-                    force=inner._force,
-                    impulse=inner._impulse,
-                )
+    env.reset(seed=0)
+    inner = contact_env(env)
+    states = []
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    for _ in range(ticks):
+        q, dq = inner.world.joint_state()
+        states.append(
+            ControlState(
+                tick=inner._tick,
+                time=inner._tick * inner._dt,
+                q=q,
+                dq=dq,
+                force=inner._force,
+                impulse=inner._impulse,
             )
-            *_, terminated, truncated, _ = env.step(zero)
-            if terminated or truncated:
-                break
-        inner.controller.reset()
-        points = [inner.reference.point(s.tick) for s in states]
-        start = time.perf_counter()
-        for state, point in zip(states, points, strict=True):
-            inner.controller.compute(state, point)
-        return (time.perf_counter() - start) / len(states)
+        )
+        *_, terminated, truncated, _ = env.step(zero)
+        if terminated or truncated:
+            break
+    return env, states, [inner.reference.point(s.tick) for s in states]
+
+
+def controller_compute(env_id: str, controller: str, ticks: int, passes: int = 1) -> float:
+    """Seconds per ``compute`` call on states recorded from the start of an episode.
+
+    With ``passes`` > 1 the recorded ticks are replayed that many times (the controller reset
+    before each) and the fastest pass counts, timed in CPU time of this process
+    (``time.process_time``): the figure least disturbed by other processes on a busy machine.
+    """
+    env, states, points = recorded_ticks(env_id, controller, ticks)
+    try:
+        compute = contact_env(env).controller
+        clock = time.perf_counter if passes == 1 else time.process_time
+        best = float("inf")
+        for _ in range(passes):
+            compute.reset()
+            start = clock()
+            for state, point in zip(states, points, strict=True):
+                compute.compute(state, point)
+            best = min(best, (clock() - start) / len(states))
+        return best
     finally:
         env.close()
+
+
+def compute_only(env_id: str, controllers: Sequence[str], repeats: int, ticks: int) -> None:
+    """Print each controller's ``compute`` alone (µs per call, best and median of rounds)."""
+    costs: dict[str, list[float]] = {c: [] for c in controllers}
+    for _ in range(repeats):
+        for name in controllers:
+            costs[name].append(controller_compute(env_id, name, ticks, passes=10))
+    print(
+        f"\n{env_id}  compute only ({repeats} interleaved rounds, each the fastest of 10 "
+        f"passes over {ticks} recorded ticks; CPU µs per call)"
+    )
+    print(f"  {'controller':16s} {'best':>8s} {'median':>8s}")
+    for name in controllers:
+        values = costs[name]
+        print(f"  {name:16s} {1e6 * min(values):8.1f} {1e6 * statistics.median(values):8.1f}")
 
 
 def make_and_reset(env_id: str) -> tuple[float, float, float]:
@@ -230,10 +272,21 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="fewer steps (a rough figure)")
     parser.add_argument("--no-vector", action="store_true", help="skip the vector-env figure")
+    parser.add_argument(
+        "--compute-only",
+        nargs="*",
+        metavar="CONTROLLER",
+        help="only the controllers' compute (default: every controller with a compute cost)",
+    )
     args = parser.parse_args(argv)
     steps, ticks = (20, 300) if args.quick else (60, 1000)
     env_ids = list(ortho_gym.ENV_IDS) if args.all else args.env
     print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} (1 min)")
+    if args.compute_only is not None:
+        chosen = args.compute_only or list(COMPUTE_CONTROLLERS)
+        for env_id in env_ids:
+            compute_only(env_id, chosen, args.repeats, ticks)
+        return
     for env_id in env_ids:
         report(env_id, args.repeats, steps, ticks, CONTROLLERS)
     if not args.no_vector:

@@ -1,6 +1,6 @@
 """Robot specs (URDF + spherical tool tip) and their Pinocchio rigid-body models."""
 
-from ortho_gym.robot.model import GRAVITY, RigidBodyTerms, RobotModel, TipKinematics
+from ortho_gym.robot.model import GRAVITY, RigidBodyTerms, RobotModel, TickTerms, TipKinematics
 from ortho_gym.robot.spec import (
     ROBOT_NAMES,
     TOOL_JOINT,
@@ -18,6 +18,7 @@ __all__ = [
     "RigidBodyTerms",
     "RobotModel",
     "RobotSpec",
+    "TickTerms",
     "TipKinematics",
     "make_robot_spec",
     "robot_from_urdf",

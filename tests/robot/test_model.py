@@ -347,3 +347,32 @@ def test_wrong_lengths_raise(model: RobotModel) -> None:
         model.mass_matrix(np.zeros(model.n + 1))
     with pytest.raises(ValueError, match="dq_r"):
         model.regressor(model.home, model.home, np.zeros(1), model.home)
+
+
+def test_tick_terms_equal_the_separate_kinematics_and_dynamics_calls(model: RobotModel) -> None:
+    """One pass gives what tip_kinematics and dynamics give (measured: bit-identical)."""
+    other = RobotModel(model.spec)  # its own workspace: no stale value can be shared
+    for q, dq, q_other, dq_other in _samples(model, seed=11):
+        other.tick_terms(q_other, dq_other)  # a previous tick at another state
+        terms = other.tick_terms(q, dq)
+        kin = model.tip_kinematics(q, dq)
+        dyn = model.dynamics(q, dq)
+        expected = {
+            "position": kin.position,
+            "velocity": kin.velocity,
+            "jacobian": kin.jacobian,
+            "jacobian_dot": kin.jacobian_dot,
+            "bias_acceleration": kin.bias_acceleration,
+            "mass_matrix": dyn.mass_matrix,
+            "coriolis_matrix": dyn.coriolis_matrix,
+            "gravity": dyn.gravity,
+        }
+        for field, value in expected.items():
+            np.testing.assert_allclose(getattr(terms, field), value, rtol=0, atol=1e-12)
+        assert terms.kinematics.jacobian is terms.jacobian  # the views share, never copy
+        assert terms.dynamics.coriolis_matrix is terms.coriolis_matrix
+
+
+def test_tick_terms_reject_a_wrong_length(model: RobotModel) -> None:
+    with pytest.raises(ValueError, match="dq has shape"):
+        model.tick_terms(model.home, np.zeros(model.n + 1))
