@@ -19,7 +19,7 @@ import numpy as np
 from ortho_gym.constraint import Decomposition, Gains, decompose
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.robot.model import TickTerms, TipKinematics
-from ortho_gym.surfaces.base import Surface
+from ortho_gym.surfaces.base import Surface, grad_hess
 from ortho_gym.type_aliases import Array, Vec3
 
 from .base import ControlState
@@ -84,12 +84,12 @@ class OrthogonalTerms:
         jacobian: Array,
         jacobian_dot: Array,
     ) -> Decomposition:
-        grad = self.tip_surface.grad(x)
+        grad, hess = grad_hess(self.tip_surface, x)
         joint_force = float(np.linalg.norm(jacobian.T @ grad)) * state.force
         self._joint_force(state.tick, joint_force)
         return decompose(
             grad=grad,
-            hess=self.tip_surface.hess(x),
+            hess=hess,
             jacobian=jacobian,
             jacobian_dot=jacobian_dot,
             q=state.q,

@@ -8,6 +8,7 @@ from ortho_gym.surfaces.base import (
     LocalFrameSurface,
     Pose,
     Surface,
+    grad_hess,
     quaternion_from_rotation,
     tangent_basis,
 )
@@ -27,6 +28,7 @@ __all__ = [
     "Pose",
     "Sphere",
     "Surface",
+    "grad_hess",
     "make_surface",
     "offset_range",
     "quaternion_from_rotation",

@@ -259,7 +259,10 @@ def check_pose(pose: object) -> Pose:
 def as_point(x: Vec3) -> Vec3:
     """``x`` as a float (3,) array, or a ``ValueError`` for another shape or non-finite entries."""
     arr = np.asarray(x, dtype=float)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+    # three math.isfinite calls cost a fifth of np.all(np.isfinite(arr)) on a (3,) array
+    if arr.shape != (3,) or not (
+        math.isfinite(arr[0]) and math.isfinite(arr[1]) and math.isfinite(arr[2])
+    ):
         raise ValueError(f"point must be 3 finite coordinates (m), got {x!r}")
     return arr
 
@@ -319,6 +322,10 @@ class LocalFrameSurface:
     def _hess_local(self, xl: Vec3) -> Mat3:
         raise NotImplementedError
 
+    def _grad_hess_local(self, xl: Vec3) -> tuple[Vec3, Mat3]:
+        """(∇φ_l, ∇²φ_l) at x_l; override to share work between the two (e.g. the normal)."""
+        return self._grad_local(xl), self._hess_local(xl)
+
     def _project_local(self, xl: Vec3) -> Vec3:
         raise NotImplementedError
 
@@ -342,6 +349,12 @@ class LocalFrameSurface:
         r = self._rotation
         return r @ self._hess_local(self._local(x)) @ r.T
 
+    def grad_hess(self, x: Vec3) -> tuple[Vec3, Mat3]:
+        """(∇φ, ∇²φ) at ``x``, equal to (``grad(x)``, ``hess(x)``) from one local conversion."""
+        r = self._rotation
+        grad, hess = self._grad_hess_local(self._local(x))
+        return r @ grad, r @ hess @ r.T
+
     def project(self, x: Vec3) -> Vec3:
         """Closest point on φ = 0 to ``x`` (world frame, m)."""
         return self._world(self._project_local(self._local(x)))
@@ -360,6 +373,16 @@ class LocalFrameSurface:
     def with_pose(self, pose: Pose) -> Self:
         """The same surface placed at another pose."""
         return replace(self, pose=check_pose(pose))  # type: ignore[type-var]
+
+
+def grad_hess(surface: Surface, x: Vec3) -> tuple[Vec3, Mat3]:
+    """(∇φ(x), ∇²φ(x)) of any :class:`Surface`: its ``grad_hess`` if it has one, which does
+    the world-to-local conversion once (all of ortho-gym's surfaces), else ``grad`` and
+    ``hess``. What a controller asks of the surface each tick."""
+    own = getattr(surface, "grad_hess", None)
+    if callable(own):
+        return own(x)
+    return surface.grad(x), surface.hess(x)
 
 
 def tangent_basis(surface: Surface, x: Vec3) -> tuple[Vec3, Vec3]:

@@ -24,6 +24,7 @@ from ortho_gym.surfaces.base import (
     Surface,
     check_finite,
     check_pose,
+    grad_hess,
     tangent_basis,
 )
 from ortho_gym.type_aliases import Mat3, Vec3
@@ -92,6 +93,10 @@ class OffsetSurface:
     def hess(self, x: Vec3) -> Mat3:
         """∇²φ_d = ∇²φ (1/m)."""
         return self.base.hess(x)
+
+    def grad_hess(self, x: Vec3) -> tuple[Vec3, Mat3]:
+        """(∇φ_d, ∇²φ_d) = the base's, from one conversion when the base has ``grad_hess``."""
+        return grad_hess(self.base, x)
 
     def project(self, x: Vec3) -> Vec3:
         """Closest point on φ = d: p + d·n(p), p = base.project(x)."""

@@ -156,10 +156,13 @@ class Sphere(LocalFrameSurface):
         return self._normal(xl)[0]
 
     def _hess_local(self, xl: Vec3) -> Mat3:
+        return self._grad_hess_local(xl)[1]
+
+    def _grad_hess_local(self, xl: Vec3) -> tuple[Vec3, Mat3]:
         n, rho = self._normal(xl)
         if rho < _DEGENERATE:
             raise ValueError(f"hess is undefined at the sphere's centre (point {xl!r} local)")
-        return (np.eye(3) - np.outer(n, n)) / rho
+        return n, (np.eye(3) - np.outer(n, n)) / rho
 
     def _project_local(self, xl: Vec3) -> Vec3:
         return self.radius * self._normal(xl)[0]
@@ -246,10 +249,13 @@ class Cylinder(LocalFrameSurface):
         return self._normal(xl)[0]
 
     def _hess_local(self, xl: Vec3) -> Mat3:
+        return self._grad_hess_local(xl)[1]
+
+    def _grad_hess_local(self, xl: Vec3) -> tuple[Vec3, Mat3]:
         n, rho = self._normal(xl)
         if rho < _DEGENERATE:
             raise ValueError(f"hess is undefined on the cylinder's axis (point {xl!r} local)")
-        return (np.diag([1.0, 1.0, 0.0]) - np.outer(n, n)) / rho
+        return n, (np.diag([1.0, 1.0, 0.0]) - np.outer(n, n)) / rho
 
     def _project_local(self, xl: Vec3) -> Vec3:
         n, _ = self._normal(xl)

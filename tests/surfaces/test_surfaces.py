@@ -15,6 +15,7 @@ from ortho_gym.surfaces import (
     Panel,
     Pose,
     Surface,
+    grad_hess,
     make_surface,
     tangent_basis,
 )
@@ -98,6 +99,32 @@ def test_hess_matches_finite_differences(name: str, fu: float, fv: float, w: tup
     np.testing.assert_allclose(hess, _fd_hess(s, x), atol=HESS_RTOL * scale)
     # The normal is an eigenvector with eigenvalue 0 (‖∇φ‖ = 1 along the normal line).
     np.testing.assert_allclose(hess @ s.grad(x), 0.0, atol=1e-10)
+
+
+@names
+@given(fu=unit, fv=unit, w=near, d=st.floats(-0.01, 0.01))
+def test_grad_hess_equals_grad_and_hess(
+    name: str, fu: float, fv: float, w: tuple, d: float
+) -> None:
+    """One conversion gives the same values as the two calls (the same operations: exact)."""
+    for s in (_surface(name), _surface(name).offset(d)):
+        x = _point(name, fu, fv, w)
+        g, hess = grad_hess(s, x)
+        np.testing.assert_array_equal(g, s.grad(x))
+        np.testing.assert_array_equal(hess, s.hess(x))
+
+
+def test_grad_hess_of_a_foreign_surface_and_bad_points() -> None:
+    foreign = _Foreign(_surface("sphere"))
+    x = foreign.chart(0.05, 0.02) + 0.01
+    g, hess = grad_hess(foreign, x)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(g, foreign.grad(x))
+    np.testing.assert_array_equal(hess, foreign.hess(x))
+    for bad in ([0.1, math.nan, 0.2], [0.1, 0.2], [math.inf, 0.0, 0.0]):
+        with pytest.raises(ValueError, match="3 finite coordinates"):
+            grad_hess(_surface("sphere"), bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="centre"):
+        grad_hess(_surface("sphere"), np.asarray(POSE.position))
 
 
 @names
