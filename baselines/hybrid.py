@@ -25,11 +25,13 @@ with K·Δt/H₇₇ ≥ 2 is not. Default λ = 20 1/s: c ≈ 40 1/s (V falls e-f
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ortho_gym.constraint import Gains
+from ortho_gym.kernels import hybrid_torque
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import JointVector
 
@@ -83,7 +85,7 @@ class HybridController(ControllerBase):
         self._terms = OrthogonalTerms(
             context.model, context.tip_surface, context.time_step, self.config.gains
         )
-        self._xi = context.tip_friction if self.config.compensate_friction else 0.0
+        self._xi = float(context.tip_friction) if self.config.compensate_friction else 0.0
         self._damping = np.asarray(context.model.damping, dtype=np.float64)  # B₀, fixed
 
     def reset(self) -> None:
@@ -93,25 +95,25 @@ class HybridController(ControllerBase):
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         cfg = self.config
         dec, terms = self._terms.tick(state, reference)
-        h = terms.mass_matrix
-        dq_r = dec.nominal_velocity
-        damping = self._damping
-        u = (
-            h @ dec.nominal_acceleration
-            + terms.coriolis_matrix @ dq_r
-            + damping * dq_r
-            + terms.gravity
-            - dec.normal * (reference.joint_force - cfg.gamma * dec.delta_impulse)
-            - cfg.damping * (h @ dec.residual)
-        )
-        if self._xi:
-            jac = terms.jacobian
-            u = u + self._xi * (jac.T @ (jac @ dq_r))
         s = dec.residual
+        u, s_h_s = hybrid_torque(
+            terms.mass_matrix,
+            terms.coriolis_matrix,
+            terms.gravity,
+            self._damping,
+            dec.normal,
+            dec.nominal_velocity,
+            dec.nominal_acceleration,
+            s,
+            float(reference.joint_force) - cfg.gamma * dec.delta_impulse,
+            cfg.damping,
+            self._xi,
+            terms.jacobian,
+        )
         self._diagnostics = {
-            "lyapunov": 0.5 * float(s @ h @ s + cfg.beta * dec.delta_impulse**2),
-            "residual_norm": float(np.linalg.norm(s)),
-            "tangent_residual_norm": float(np.linalg.norm(dec.residual_tangent)),
+            "lyapunov": 0.5 * (s_h_s + cfg.beta * dec.delta_impulse**2),
+            "residual_norm": math.sqrt(float(s @ s)),
+            "tangent_residual_norm": math.sqrt(float(dec.residual_tangent @ dec.residual_tangent)),
             "delta_impulse": dec.delta_impulse,
         }
         return u

@@ -112,6 +112,7 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
 from ortho_gym.constraint import Gains
+from ortho_gym.kernels import oblique_tangent_error
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector
 
@@ -390,10 +391,11 @@ class LearningController:
             + dec.normal * along_measured
         )
         if cfg.tangent_error == "tip":
-            projector = _tip_projector(kin.jacobian, reference.normal, dec.normal)
+            error = oblique_tangent_error(
+                kin.jacobian, np.asarray(reference.normal, dtype=float), dec.normal, dec.delta_q
+            )
         else:
-            projector = dec.projector
-        error = projector @ dec.delta_q
+            error = dec.projector @ dec.delta_q
         force_signal = dec.delta_force + cfg.impulse_feedback * dec.delta_impulse
         self._rec_e[k] = error
         self._rec_normal[k] = dec.normal
@@ -606,19 +608,6 @@ class LearningController:
         self._trial = int(saved["trial"])
         self.history = []
         self.reset()
-
-
-def _tip_projector(jacobian: Array, tip_normal: Array, normal: JointVector) -> JointMatrix:
-    """P = I − w J_φ with J_x w ∥ n_d and J_φ w = 1: PΔq is the tip-tangential part of Δq.
-
-    w = J_x⁺ n_d / (J_φ J_x⁺ n_d) is the least-norm joint motion that moves the tip centre
-    along the surface normal only (defined for redundant and planar arms alike); with
-    J_x w = ν n_d (from J_φ w = 1), J_x PΔq = J_xΔq − ν n_d (J_φΔq) is, to first order, the
-    tangential part of the tip error J_xΔq. P is idempotent, J_φ P = 0 (its range is the
-    tangent plane of eq. 12) and P w = 0.
-    """
-    w = np.linalg.lstsq(jacobian, np.asarray(tip_normal, dtype=float), rcond=None)[0]
-    return np.eye(normal.shape[0]) - np.outer(w / float(normal @ w), normal)
 
 
 def _short(value: object) -> str:

@@ -14,9 +14,8 @@ steady error that the integral term then has to cancel (with ΔF ≠ 0 for ever)
 
 from __future__ import annotations
 
-import numpy as np
-
-from ortho_gym.constraint import Decomposition, Gains, decompose
+from ortho_gym.constraint import Decomposition, Gains, TickDecomposition, tick_decomposition
+from ortho_gym.kernels import orthogonal_tick
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.robot.model import TickTerms, TipKinematics
 from ortho_gym.surfaces.base import Surface, grad_hess
@@ -45,33 +44,23 @@ class OrthogonalTerms:
         self._last_force = 0.0
         self.joint_impulse = 0.0
 
-    def _joint_force(self, tick: int, joint_force: float) -> None:
-        """Integrate F_φ = ∫ f_φ dt by the trapezoidal rule up to ``tick`` (0 restarts it)."""
-        if tick <= 0 or self._last_tick < 0:
-            self.joint_impulse = 0.0
-        elif tick != self._last_tick:
-            steps = tick - self._last_tick
-            self.joint_impulse += 0.5 * (self._last_force + joint_force) * self.time_step * steps
-        self._last_tick = tick
-        self._last_force = joint_force
-
     def tick(
         self, state: ControlState, reference: ReferencePoint
-    ) -> tuple[Decomposition, TickTerms]:
+    ) -> tuple[TickDecomposition, TickTerms]:
         """The decomposition at ``state`` and the model's tick terms (one model pass) it used.
 
         The per-tick call of the controllers that need the dynamics: kinematics and H, C, g
         come from one :meth:`~ortho_gym.robot.model.RobotModel.tick_terms`, so the controller
-        takes them from the returned record instead of asking the model again.
+        takes them from the returned record instead of asking the model again. The
+        decomposition is one compiled kernel (:func:`ortho_gym.kernels.orthogonal_tick`).
         """
         terms = self.model.tick_terms(state.q, state.dq)
-        return self._decompose(
-            state, reference, terms.position, terms.jacobian, terms.jacobian_dot
-        ), terms
+        dec = self._decompose(state, reference, terms.position, terms.jacobian, terms.jacobian_dot)
+        return dec, terms
 
     def tick_kinematics(
         self, state: ControlState, reference: ReferencePoint
-    ) -> tuple[Decomposition, TipKinematics]:
+    ) -> tuple[TickDecomposition, TipKinematics]:
         """As :meth:`tick` for a controller that needs no dynamics (no H, C, g computed)."""
         kin = self.model.tip_kinematics(state.q, state.dq)
         return self._decompose(state, reference, kin.position, kin.jacobian, kin.jacobian_dot), kin
@@ -83,29 +72,47 @@ class OrthogonalTerms:
         x: Vec3,
         jacobian: Array,
         jacobian_dot: Array,
-    ) -> Decomposition:
+    ) -> TickDecomposition:
+        """f_φ = ν f, F_φ by the trapezoidal rule on the tick grid, and the decomposition."""
         grad, hess = grad_hess(self.tip_surface, x)
-        joint_force = float(np.linalg.norm(jacobian.T @ grad)) * state.force
-        self._joint_force(state.tick, joint_force)
-        return decompose(
-            grad=grad,
-            hess=hess,
-            jacobian=jacobian,
-            jacobian_dot=jacobian_dot,
-            q=state.q,
-            dq=state.dq,
-            impulse=self.joint_impulse,
-            force=joint_force,
-            q_d=reference.q,
-            dq_d=reference.dq,
-            ddq_d=reference.ddq,
-            impulse_d=reference.joint_impulse,
-            force_d=reference.joint_force,
-            gains=self.gains,
+        tick = state.tick
+        # steps < 0 restarts F_φ at 0 (first tick), 0 keeps it (the same tick again)
+        steps = -1 if tick <= 0 or self._last_tick < 0 else tick - self._last_tick
+        gains = self.gains
+        out = orthogonal_tick(
+            grad,
+            hess,
+            jacobian,
+            jacobian_dot,
+            state.q,
+            state.dq,
+            reference.q,
+            reference.dq,
+            reference.ddq,
+            float(reference.joint_impulse),
+            float(reference.joint_force),
+            gains.alpha,
+            gains.beta,
+            float(state.force),
+            self.joint_impulse,
+            True,
+            self._last_force,
+            self.time_step,
+            steps,
+        )
+        self._last_tick = tick
+        self._last_force = out[9]
+        self.joint_impulse = out[10]
+        return tick_decomposition(
+            out, float(reference.joint_impulse), float(reference.joint_force), gains.beta
         )
 
     def evaluate(
         self, state: ControlState, reference: ReferencePoint
     ) -> tuple[Decomposition, TipKinematics]:
-        """The decomposition at ``state`` and the tip kinematics it used (see :meth:`tick`)."""
-        return self.tick_kinematics(state, reference)
+        """The decomposition at ``state`` and the tip kinematics it used (see :meth:`tick`).
+
+        Q and Q̇ formed; the values are those of :meth:`tick_kinematics`.
+        """
+        dec, kin = self.tick_kinematics(state, reference)
+        return dec.full(), kin

@@ -45,9 +45,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
+from ortho_gym.kernels import orthogonal_tick
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Mat3, Vec3
 
 #: Below this norm of ∇φᵀJ_x (m per rad) the joint-space normal is undefined: the arm is at a
@@ -71,11 +73,7 @@ def normal_row(grad: Vec3, jacobian: Array) -> tuple[JointVector, float]:
     """
     a = jacobian.T @ grad
     norm = math.sqrt(float(a @ a))
-    if not norm > MIN_NORMAL_NORM:
-        raise ValueError(
-            f"joint-space normal undefined: ‖∇φᵀJ_x‖ = {norm:.3e} ≤ {MIN_NORMAL_NORM:.0e} "
-            "(the arm cannot move the tip along the surface normal here)"
-        )
+    check_normal_norm(norm)
     return a / norm, norm
 
 
@@ -205,4 +203,141 @@ def decompose(
         residual=residual,
         residual_tangent=projector @ (delta_dq + alpha * delta_q),
         residual_normal=-beta * delta_impulse * normal,
+    )
+
+
+class TickDecomposition(NamedTuple):
+    """The decomposition of one tick without the n×n matrices (what the controllers use).
+
+    The fields of :class:`Decomposition` except Q, Q̇ and s₁, which are available as
+    properties (formed on demand, as :func:`decompose` forms them); every value is
+    bit-identical to :func:`decompose`'s. An immutable named tuple: it is built every tick
+    (a frozen dataclass costs 4× more).
+    """
+
+    normal: JointVector  #: J_φ(q)
+    normal_norm: float  #: ‖∇φᵀJ_x‖ (m/rad)
+    normal_dot: JointVector  #: J̇_φ
+    delta_q: JointVector  #: Δq = q − q_d (rad)
+    delta_dq: JointVector  #: Δq̇ = q̇ − q̇_d (rad/s)
+    delta_impulse: float  #: ΔF = F − F_d (N·s)
+    delta_force: float  #: Δf = f − f_d (N)
+    nominal_velocity: JointVector  #: q̇_r, eq. (9)
+    nominal_acceleration: JointVector  #: q̈_r (analytic)
+    residual: JointVector  #: s = q̇ − q̇_r, eq. (14)
+    residual_tangent: JointVector  #: s₀ = Q(Δq̇ + αΔq)
+    beta: float  #: β of the gains (for s₁)
+
+    @property
+    def projector(self) -> JointMatrix:
+        """Q(q) = I − J_φᵀJ_φ (n×n, formed on demand)."""
+        return tangent_projector(self.normal)
+
+    @property
+    def projector_dot(self) -> JointMatrix:
+        """Q̇ = −(J̇_φᵀJ_φ + J_φᵀJ̇_φ) (n×n, formed on demand)."""
+        return tangent_projector_dot(self.normal, self.normal_dot)
+
+    @property
+    def residual_normal(self) -> JointVector:
+        """s₁ = −βJ_φᵀΔF."""
+        return -self.beta * self.delta_impulse * self.normal
+
+    def full(self) -> Decomposition:
+        """The :class:`Decomposition` with the same values and the matrices formed."""
+        return Decomposition(
+            normal=self.normal,
+            normal_norm=self.normal_norm,
+            normal_dot=self.normal_dot,
+            projector=self.projector,
+            projector_dot=self.projector_dot,
+            delta_q=self.delta_q,
+            delta_dq=self.delta_dq,
+            delta_impulse=self.delta_impulse,
+            delta_force=self.delta_force,
+            nominal_velocity=self.nominal_velocity,
+            nominal_acceleration=self.nominal_acceleration,
+            residual=self.residual,
+            residual_tangent=self.residual_tangent,
+            residual_normal=self.residual_normal,
+        )
+
+
+def check_normal_norm(norm: float) -> None:
+    """``ValueError`` when ‖∇φᵀJ_x‖ ≤ :data:`MIN_NORMAL_NORM` (J_φ undefined), as
+    :func:`normal_row` raises."""
+    if not norm > MIN_NORMAL_NORM:
+        raise ValueError(
+            f"joint-space normal undefined: ‖∇φᵀJ_x‖ = {norm:.3e} ≤ {MIN_NORMAL_NORM:.0e} "
+            "(the arm cannot move the tip along the surface normal here)"
+        )
+
+
+def decompose_tick(
+    *,
+    grad: Vec3,
+    hess: Mat3,
+    jacobian: Array,
+    jacobian_dot: Array,
+    q: JointVector,
+    dq: JointVector,
+    impulse: float,
+    force: float,
+    q_d: JointVector,
+    dq_d: JointVector,
+    ddq_d: JointVector,
+    impulse_d: float,
+    force_d: float,
+    gains: Gains,
+) -> TickDecomposition:
+    """:func:`decompose` in one compiled kernel (:func:`ortho_gym.kernels.orthogonal_tick`).
+
+    The same arguments and the same quantities, bit for bit, without numpy's per-call
+    overhead (Q and Q̇ stay inside the kernel; the result's properties form them when
+    asked). Inputs are float64 arrays.
+    """
+    out = orthogonal_tick(
+        np.asarray(grad, dtype=np.float64),
+        np.asarray(hess, dtype=np.float64),
+        np.asarray(jacobian, dtype=np.float64),
+        np.asarray(jacobian_dot, dtype=np.float64),
+        np.asarray(q, dtype=np.float64),
+        np.asarray(dq, dtype=np.float64),
+        np.asarray(q_d, dtype=np.float64),
+        np.asarray(dq_d, dtype=np.float64),
+        np.asarray(ddq_d, dtype=np.float64),
+        float(impulse_d),
+        float(force_d),
+        float(gains.alpha),
+        float(gains.beta),
+        float(force),
+        float(impulse),
+        False,
+        0.0,
+        0.0,
+        0,
+    )
+    return tick_decomposition(out, float(impulse_d), float(force_d), float(gains.beta))
+
+
+def tick_decomposition(
+    kernel_output: tuple, impulse_d: float, force_d: float, beta: float
+) -> TickDecomposition:
+    """The :class:`TickDecomposition` of :func:`ortho_gym.kernels.orthogonal_tick`'s output
+    (checks the normal's norm first)."""
+    normal, norm, normal_dot, dlt_q, dlt_dq, dq_r, ddq_r, s, s0, force, impulse = kernel_output
+    check_normal_norm(norm)
+    return TickDecomposition(
+        normal,
+        norm,
+        normal_dot,
+        dlt_q,
+        dlt_dq,
+        impulse - impulse_d,
+        force - force_d,
+        dq_r,
+        ddq_r,
+        s,
+        s0,
+        beta,
     )

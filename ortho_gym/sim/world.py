@@ -77,7 +77,6 @@ def _tangent_quaternion(n: Vec3) -> list[float]:
     return [-y / norm, x / norm, 0.0, w / norm]
 
 
-
 @contextlib.contextmanager
 def _quiet_stdout() -> Iterator[None]:
     """Silence the C-level stdout while connecting (PyBullet prints ``argv[0]=`` there)."""
@@ -95,6 +94,7 @@ def _quiet_stdout() -> Iterator[None]:
     finally:
         os.dup2(saved, fd)
         os.close(saved)
+
 
 @dataclass(frozen=True)
 class ContactReading:
