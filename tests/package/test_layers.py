@@ -25,6 +25,7 @@ LAYERS: dict[str, int] = {
     "type_aliases": 0,
     "files": 0,
     "constraint": 0,
+    "kernels": 0,
     "surfaces": 0,
     "robot": 0,
     "reference": 0,
