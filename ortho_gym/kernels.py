@@ -168,3 +168,33 @@ def oblique_tangent_error(jacobian: Array, tip_normal: Array, normal: Array, del
         for j in range(n):
             projector[i, j] = (1.0 if i == j else 0.0) - scaled[i] * normal[j]
     return np.dot(projector, delta)
+
+
+@njit(**_JIT)
+def sphere_grad_hess(rotation: Array, origin: Array, x: Array) -> tuple:
+    """(∇φ, ∇²φ, ρ) of the sphere at world point x: x_l = Rᵀ(x − p), ρ = ‖x_l‖, n = x_l/ρ,
+    ∇φ = R n, ∇²φ = R (I − nnᵀ)/ρ Rᵀ — the operations of
+    :class:`~ortho_gym.surfaces.primitives.Sphere` in its order (bit-identical). The caller
+    checks ρ (the centre is degenerate)."""
+    local = np.dot(rotation.T, x - origin)
+    rho = math.sqrt(np.dot(local, local))
+    normal = local / rho
+    hess = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            hess[i, j] = ((1.0 if i == j else 0.0) - normal[i] * normal[j]) / rho
+    return np.dot(rotation, normal), np.dot(np.dot(rotation, hess), rotation.T), rho
+
+
+@njit(**_JIT)
+def cylinder_grad_hess(rotation: Array, local: Array, rho: float) -> tuple:
+    """(∇φ, ∇²φ) of the cylinder about local z at local point x_l with ρ = hypot(x_l, y_l)
+    (> 0, computed by the caller with Python's ``math.hypot``, which rounds differently
+    from the C library's): n = (x_l, y_l, 0)/ρ, ∇²φ = R (diag(1, 1, 0) − nnᵀ)/ρ Rᵀ, as
+    :class:`~ortho_gym.surfaces.primitives.Cylinder` computes them (bit-identical)."""
+    normal = np.array([local[0] / rho, local[1] / rho, 0.0])
+    hess = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            hess[i, j] = ((1.0 if i == j and i < 2 else 0.0) - normal[i] * normal[j]) / rho
+    return np.dot(rotation, normal), np.dot(np.dot(rotation, hess), rotation.T)

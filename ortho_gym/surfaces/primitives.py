@@ -17,10 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ortho_gym.kernels import cylinder_grad_hess, sphere_grad_hess
 from ortho_gym.surfaces.base import (
     CollisionSpec,
     LocalFrameSurface,
     Pose,
+    as_point,
     check_pair,
     check_pose,
     check_positive,
@@ -164,6 +166,13 @@ class Sphere(LocalFrameSurface):
             raise ValueError(f"hess is undefined at the sphere's centre (point {xl!r} local)")
         return n, (np.eye(3) - np.outer(n, n)) / rho
 
+    def grad_hess(self, x: Vec3) -> tuple[Vec3, Mat3]:
+        """(∇φ, ∇²φ) at ``x`` in one compiled kernel, equal to (``grad(x)``, ``hess(x)``)."""
+        grad, hess, rho = sphere_grad_hess(self._rotation, self._origin, as_point(x))
+        if rho < _DEGENERATE:
+            return super().grad_hess(x)  # raises the error of hess at the centre
+        return grad, hess
+
     def _project_local(self, xl: Vec3) -> Vec3:
         return self.radius * self._normal(xl)[0]
 
@@ -256,6 +265,14 @@ class Cylinder(LocalFrameSurface):
         if rho < _DEGENERATE:
             raise ValueError(f"hess is undefined on the cylinder's axis (point {xl!r} local)")
         return n, (np.diag([1.0, 1.0, 0.0]) - np.outer(n, n)) / rho
+
+    def grad_hess(self, x: Vec3) -> tuple[Vec3, Mat3]:
+        """(∇φ, ∇²φ) at ``x`` (one conversion, a compiled kernel), equal to ``grad``, ``hess``."""
+        xl = self._local(x)
+        rho = math.hypot(float(xl[0]), float(xl[1]))
+        if rho < _DEGENERATE:
+            return super().grad_hess(x)  # raises the error of hess on the axis
+        return cylinder_grad_hess(self._rotation, xl, rho)
 
     def _project_local(self, xl: Vec3) -> Vec3:
         n, _ = self._normal(xl)
