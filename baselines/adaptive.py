@@ -238,6 +238,8 @@ class AdaptiveController:
         if not cfg.adapt_damping:
             adapted[10 * self._n :] = False
         self._adapted = adapted
+        # every entry adapted (the default): x[adapted] is x itself, so skip the masks
+        self._all_adapted = bool(np.all(adapted))
         self._scale = scale  # θ_c(j)
         gain_inv = np.where(adapted, cfg.adaptation_rate * scale**2, 0.0)
         gain_inv.flags.writeable = False
@@ -313,8 +315,11 @@ class AdaptiveController:
 
     def deviation(self) -> float:
         """‖Θ̂ − Θ₀‖ in typical magnitudes, √Σ_j((Θ̂_j − Θ₀_j)/θ_c(j))² (dimensionless, ≤ R)."""
-        d = (self._theta_hat - self._theta0)[self._adapted] / self._scale[self._adapted]
-        return float(np.sqrt(d @ d))
+        if self._all_adapted:
+            d = (self._theta_hat - self._theta0) / self._scale
+        else:
+            d = (self._theta_hat - self._theta0)[self._adapted] / self._scale[self._adapted]
+        return math.sqrt(float(d @ d))
 
     # ------------------------------------------------------------------ episode protocol
 
@@ -368,7 +373,12 @@ class AdaptiveController:
         radius = self.config.max_deviation
         if math.isfinite(radius):
             d = theta - self._theta0
-            r = float(np.sqrt(np.sum((d[self._adapted] / self._scale[self._adapted]) ** 2)))
+            scaled = (
+                d / self._scale
+                if self._all_adapted
+                else d[self._adapted] / self._scale[self._adapted]
+            )
+            r = math.sqrt(float(np.sum(scaled**2)))
             if r > radius:
                 theta = self._theta0 + d * (radius / r)
                 self._projections += 1
@@ -403,12 +413,13 @@ class AdaptiveController:
         self._pending = pending if np.all(np.isfinite(pending)) else None
         self._pending_tick = state.tick
         self._residual = s.copy()
+        s0 = dec.residual_tangent
         kinetic = self._model.kinetic_energy_regressor(q, s)
         s_h_s = 2.0 * float(kinetic @ self._theta_hat[: 10 * self._n])
         self._diagnostics = {
             "lyapunov_s": 0.5 * (s_h_s + cfg.beta * dec.delta_impulse**2),
-            "residual_norm": float(np.linalg.norm(s)),
-            "tangent_residual_norm": float(np.linalg.norm(dec.residual_tangent)),
+            "residual_norm": math.sqrt(float(s @ s)),  # = np.linalg.norm(s), bit for bit
+            "tangent_residual_norm": math.sqrt(float(s0 @ s0)),
             "delta_impulse": dec.delta_impulse,
             "parameter_deviation": self.deviation(),
             "projections": float(self._projections),

@@ -210,6 +210,8 @@ class RobotModel:
         self._free_model = free
         self._free_data = free.createData()
         self._zeros = _frozen(np.zeros(self._n))
+        #: flat indices of the damping block's diagonal in an (n, 11 n) regressor
+        self._damping_diagonal = np.arange(self._n) * (11 * self._n + 1) + 10 * self._n
 
     def _set_model(self, model: pin.Model) -> None:
         self._model = model
@@ -421,14 +423,15 @@ class RobotModel:
         dq = self._vec(dq, "dq")
         dq_r = self._vec(dq_r, "dq_r")
         n = self._n
-        out = np.empty((n, 11 * n))
-        out[:, : 10 * n] = pin.computeJointTorqueRegressor(
+        out = np.zeros((n, 11 * n))
+        inertial = out[:, : 10 * n]
+        inertial[...] = pin.computeJointTorqueRegressor(
             self._model, self._data, q, 0.5 * (dq + dq_r), self._vec(ddq_r, "ddq_r")
         )
-        out[:, : 10 * n] -= pin.computeJointTorqueRegressor(
+        inertial -= pin.computeJointTorqueRegressor(
             self._free_model, self._free_data, q, 0.5 * (dq - dq_r), self._zeros
         )
-        out[:, 10 * n :] = np.diag(dq_r)
+        out.flat[self._damping_diagonal] = dq_r  # diag(q̇_r), without building it
         return out
 
     def kinetic_energy_regressor(self, q: JointVector, v: JointVector) -> Array:
