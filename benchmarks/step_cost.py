@@ -16,7 +16,9 @@ Prints, for the env ids asked for (default: ``OrthoGym/PolishSphere-v0``):
 Timings are medians over ``--repeats`` interleaved repetitions (floor, then each controller,
 round after round), so a slow moment of the machine hits every row alike; the last table
 gives each env tick as a ratio of the floor measured in the same round. Figures, never
-assertions. Run: ``.venv/bin/python benchmarks/step_cost.py [--env ID ...] [--quick]``.
+assertions. Run: ``.venv/bin/python benchmarks/step_cost.py [--env ID ...] [--quick]``;
+``--compute-only [CONTROLLER ...]`` times only the controllers' ``compute``, ``--cpu-time`` times in
+CPU time of the process (steadier when other processes share the machine).
 """
 
 from __future__ import annotations
@@ -49,12 +51,17 @@ COMPUTE_CONTROLLERS: tuple[str, ...] = (
 )
 
 
+#: The clock of the floor, controller and env-tick figures: wall time, or with ``--cpu-time``
+#: this process's CPU time (steadier on a machine that other processes keep busy).
+CLOCK: list[Callable[[], float]] = [time.perf_counter]
+
+
 def timed(function: Callable[[], object], count: int) -> float:
     """Seconds per call of ``function`` over ``count`` calls."""
-    start = time.perf_counter()
+    start = CLOCK[0]()
     for _ in range(count):
         function()
-    return (time.perf_counter() - start) / count
+    return (CLOCK[0]() - start) / count
 
 
 def floor_tick(env_id: str, ticks: int) -> float:
@@ -102,9 +109,9 @@ def env_tick(env_id: str, controller: str, steps: int) -> tuple[float, int]:
         total = 0.0
         done = 0
         while done < steps:
-            start = time.perf_counter()
+            start = CLOCK[0]()
             *_, terminated, truncated, _ = env.step(zero)
-            total += time.perf_counter() - start
+            total += CLOCK[0]() - start
             done += 1
             if terminated or truncated:
                 env.reset(seed=0)
@@ -150,7 +157,7 @@ def controller_compute(env_id: str, controller: str, ticks: int, passes: int = 1
     env, states, points = recorded_ticks(env_id, controller, ticks)
     try:
         compute = contact_env(env).controller
-        clock = time.perf_counter if passes == 1 else time.process_time
+        clock = CLOCK[0] if passes == 1 else time.process_time
         best = float("inf")
         for _ in range(passes):
             compute.reset()
@@ -278,10 +285,18 @@ def main(argv: Sequence[str] | None = None) -> None:
         metavar="CONTROLLER",
         help="only the controllers' compute (default: every controller with a compute cost)",
     )
+    parser.add_argument(
+        "--cpu-time",
+        action="store_true",
+        help="time the ticks in CPU time of this process (for a machine busy with others)",
+    )
     args = parser.parse_args(argv)
+    if args.cpu_time:
+        CLOCK[0] = time.process_time
     steps, ticks = (20, 300) if args.quick else (60, 1000)
     env_ids = list(ortho_gym.ENV_IDS) if args.all else args.env
-    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} (1 min)")
+    clock = "CPU time of this process" if args.cpu_time else "wall time"
+    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} (1 min); {clock}")
     if args.compute_only is not None:
         chosen = args.compute_only or list(COMPUTE_CONTROLLERS)
         for env_id in env_ids:
