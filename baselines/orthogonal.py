@@ -14,6 +14,8 @@ steady error that the integral term then has to cancel (with ΔF ≠ 0 for ever)
 
 from __future__ import annotations
 
+import numpy as np
+
 from ortho_gym.constraint import Decomposition, Gains, TickDecomposition, tick_decomposition
 from ortho_gym.kernels import orthogonal_tick
 from ortho_gym.reference.task import ReferencePoint
@@ -37,6 +39,7 @@ class OrthogonalTerms:
         self.tip_surface = tip_surface
         self.time_step = float(time_step)
         self.gains = gains
+        self._n = int(model.n)
         self.reset()
 
     def reset(self) -> None:
@@ -79,7 +82,8 @@ class OrthogonalTerms:
         # steps < 0 restarts F_φ at 0 (first tick), 0 keeps it (the same tick again)
         steps = -1 if tick <= 0 or self._last_tick < 0 else tick - self._last_tick
         gains = self.gains
-        out = orthogonal_tick(
+        rows = np.empty((8, self._n))
+        norm, joint_force, joint_impulse = orthogonal_tick(
             grad,
             hess,
             jacobian,
@@ -99,12 +103,17 @@ class OrthogonalTerms:
             self._last_force,
             self.time_step,
             steps,
+            rows,
         )
         self._last_tick = tick
-        self._last_force = out[9]
-        self.joint_impulse = out[10]
+        self._last_force = joint_force
+        self.joint_impulse = joint_impulse
         return tick_decomposition(
-            out, float(reference.joint_impulse), float(reference.joint_force), gains.beta
+            rows,
+            norm,
+            joint_impulse - float(reference.joint_impulse),
+            joint_force - float(reference.joint_force),
+            gains.beta,
         )
 
     def evaluate(

@@ -296,12 +296,14 @@ def decompose_tick(
     overhead (Q and Q̇ stay inside the kernel; the result's properties form them when
     asked). Inputs are float64 arrays.
     """
-    out = orthogonal_tick(
+    q = np.asarray(q, dtype=np.float64)
+    out = np.empty((8, q.shape[0]))
+    norm, joint_force, joint_impulse = orthogonal_tick(
         np.asarray(grad, dtype=np.float64),
         np.asarray(hess, dtype=np.float64),
         np.asarray(jacobian, dtype=np.float64),
         np.asarray(jacobian_dot, dtype=np.float64),
-        np.asarray(q, dtype=np.float64),
+        q,
         np.asarray(dq, dtype=np.float64),
         np.asarray(q_d, dtype=np.float64),
         np.asarray(dq_d, dtype=np.float64),
@@ -316,28 +318,30 @@ def decompose_tick(
         0.0,
         0.0,
         0,
+        out,
     )
-    return tick_decomposition(out, float(impulse_d), float(force_d), float(gains.beta))
+    return tick_decomposition(
+        out, norm, joint_impulse - impulse_d, joint_force - force_d, gains.beta
+    )
 
 
 def tick_decomposition(
-    kernel_output: tuple, impulse_d: float, force_d: float, beta: float
+    rows: Array, norm: float, delta_impulse: float, delta_force: float, beta: float
 ) -> TickDecomposition:
     """The :class:`TickDecomposition` of :func:`ortho_gym.kernels.orthogonal_tick`'s output
-    (checks the normal's norm first)."""
-    normal, norm, normal_dot, dlt_q, dlt_dq, dq_r, ddq_r, s, s0, force, impulse = kernel_output
+    rows (checks the normal's norm first)."""
     check_normal_norm(norm)
     return TickDecomposition(
-        normal,
+        rows[0],
         norm,
-        normal_dot,
-        dlt_q,
-        dlt_dq,
-        impulse - impulse_d,
-        force - force_d,
-        dq_r,
-        ddq_r,
-        s,
-        s0,
-        beta,
+        rows[1],
+        rows[2],
+        rows[3],
+        delta_impulse,
+        delta_force,
+        rows[4],
+        rows[5],
+        rows[6],
+        rows[7],
+        float(beta),
     )

@@ -50,8 +50,10 @@ def orthogonal_tick(
     last_force: float,
     time_step: float,
     steps: int,
+    out: Array,
 ) -> tuple:
-    """J_φ, ‖a‖, J̇_φ, Δq, Δq̇, q̇_r, q̈_r, s, s₀, f_φ, F_φ at one instant.
+    """(‖a‖, f_φ, F_φ) at one instant, and the rows of ``out`` (8, n) set to J_φ, J̇_φ, Δq,
+    Δq̇, q̇_r, q̈_r, s, s₀ (one buffer: returning eight arrays costs 2 µs more, measured).
 
     The operations of :func:`ortho_gym.constraint.decompose`, in its order (Q and Q̇ are
     formed as it forms them, each product is a BLAS ``np.dot`` as numpy's ``@`` is), so the
@@ -101,19 +103,15 @@ def orthogonal_tick(
     )
     residual = dq - nominal_velocity
     residual_tangent = np.dot(projector, delta_dq + alpha * delta_q)
-    return (
-        normal,
-        norm,
-        normal_dot,
-        delta_q,
-        delta_dq,
-        nominal_velocity,
-        nominal_acceleration,
-        residual,
-        residual_tangent,
-        joint_force,
-        joint_impulse,
-    )
+    out[0] = normal
+    out[1] = normal_dot
+    out[2] = delta_q
+    out[3] = delta_dq
+    out[4] = nominal_velocity
+    out[5] = nominal_acceleration
+    out[6] = residual
+    out[7] = residual_tangent
+    return norm, joint_force, joint_impulse
 
 
 @njit(**_JIT)

@@ -106,23 +106,32 @@ class TickTerms(NamedTuple):
     Attributes
     ----------
     position: x(q) (3,), m.
-    velocity: ẋ = J_x q̇ (3,), m/s.
     jacobian: J_x(q) (3, n), m/rad.
     jacobian_dot: J̇_x(q, q̇) (3, n), m/(rad·s).
-    bias_acceleration: J̇_x q̇ (3,), m/s².
     mass_matrix: H(q) (n, n), kg·m².
     coriolis_matrix: C(q, q̇) (n, n), Christoffel form, kg·m²/s.
     gravity: g(q) (n,), N·m.
+    dq: q̇ (n,), rad/s; ``velocity`` ẋ = J_x q̇ and ``bias_acceleration`` J̇_x q̇ are
+        properties computed from it when asked (the controllers rarely need them).
     """
 
     position: Vec3
-    velocity: Vec3
     jacobian: Array
     jacobian_dot: Array
-    bias_acceleration: Vec3
     mass_matrix: JointMatrix
     coriolis_matrix: JointMatrix
     gravity: JointVector
+    dq: JointVector  #: q̇ (rad/s) the terms were evaluated at
+
+    @property
+    def velocity(self) -> Vec3:
+        """ẋ = J_x q̇ (3,), m/s (computed when asked, as :meth:`RobotModel.tip_kinematics`)."""
+        return self.jacobian @ self.dq
+
+    @property
+    def bias_acceleration(self) -> Vec3:
+        """J̇_x q̇ (3,), m/s² (computed when asked)."""
+        return self.jacobian_dot @ self.dq
 
     @property
     def kinematics(self) -> TipKinematics:
@@ -375,11 +384,12 @@ class RobotModel:
         # their time variation: the frame getters below read them (checked equal in tests).
         coriolis = pin.computeCoriolisMatrix(m, d, q, dq).copy()
         position = pin.updateFramePlacement(m, d, tip).translation.copy()
-        jac = pin.getFrameJacobian(m, d, tip, _LWA)[:3].copy()
-        jac_dot = pin.getFrameJacobianTimeVariation(m, d, tip, _LWA)[:3].copy()
+        # the getters return fresh (6, n) arrays: their first three rows need no copy
+        jac = pin.getFrameJacobian(m, d, tip, _LWA)[:3]
+        jac_dot = pin.getFrameJacobianTimeVariation(m, d, tip, _LWA)[:3]
         mass = pin.crba(m, d, q).copy()
         gravity = pin.computeGeneralizedGravity(m, d, q).copy()
-        return TickTerms(position, jac @ dq, jac, jac_dot, jac_dot @ dq, mass, coriolis, gravity)
+        return TickTerms(position, jac, jac_dot, mass, coriolis, gravity, dq.copy())
 
     # ------------------------------------------------------------------ parameters
 

@@ -371,6 +371,11 @@ def test_tick_terms_equal_the_separate_kinematics_and_dynamics_calls(model: Robo
             np.testing.assert_allclose(getattr(terms, field), value, rtol=0, atol=1e-12)
         assert terms.kinematics.jacobian is terms.jacobian  # the views share, never copy
         assert terms.dynamics.coriolis_matrix is terms.coriolis_matrix
+        # the record owns its arrays: the next tick (same workspace) leaves it unchanged
+        kept = {field: np.array(getattr(terms, field)) for field in expected}
+        other.tick_terms(q_other, dq_other)
+        for field, value in kept.items():
+            np.testing.assert_array_equal(getattr(terms, field), value, err_msg=field)
 
 
 def test_tick_terms_reject_a_wrong_length(model: RobotModel) -> None:
