@@ -6,6 +6,11 @@ a trajectory within 0.4 s (measured), the tolerance of the golden tests.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -131,3 +136,24 @@ def test_oblique_tangent_error_equals_the_matrix_form(model: RobotModel) -> None
         np.testing.assert_array_equal(
             oblique_tangent_error(jac, tip_normal, normal, delta), projector @ delta
         )
+
+
+def test_a_compiled_kernel_is_cached_on_disk_for_the_next_process(tmp_path: Path) -> None:
+    """cache=True: the first process compiles and writes the cache, the next one loads it."""
+    script = (
+        "import numpy as np\n"
+        "from ortho_gym.kernels import sphere_grad_hess\n"
+        "g, h, rho = sphere_grad_hess(np.eye(3), np.zeros(3), np.array([0.0, 0.0, 2.0]))\n"
+        "assert rho == 2.0 and g[2] == 1.0\n"
+        "print(sum(sphere_grad_hess.stats.cache_hits.values()))\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True
+        )
+        for _ in range(2)
+    ]
+    assert list(tmp_path.rglob("*sphere_grad_hess*.nbi")), "no cache index written"
+    hits = [int(r.stdout.strip()) for r in runs]
+    assert hits == [0, 1], hits
