@@ -196,3 +196,27 @@ def cylinder_grad_hess(rotation: Array, local: Array, rho: float) -> tuple:
         for j in range(3):
             hess[i, j] = ((1.0 if i == j and i < 2 else 0.0) - normal[i] * normal[j]) / rho
     return np.dot(rotation, normal), np.dot(np.dot(rotation, hess), rotation.T)
+
+
+@njit(**_JIT)
+def panel_hess_local(
+    hx: float, hy: float, hxx: float, hxy: float, hyy: float, distance: float
+) -> Array:
+    """∇²φ_l = (I + d W)⁻¹ W of the height-field panel at a local point a distance d above
+    its foot, with the Weingarten map W = −T G⁻¹ (∇²h / w) G⁻¹ Tᵀ of the foot's height
+    derivatives (T = [e_x + h_x e_z, e_y + h_y e_z], G = I + ∇h∇hᵀ, w = √(1 + |∇h|²)),
+    both symmetrised — :class:`~ortho_gym.surfaces.panel.Panel`'s operations in its order
+    (its ``np.linalg.inv`` is LAPACK's solve against I, as here: bit-identical)."""
+    w = math.sqrt(1.0 + hx * hx + hy * hy)
+    t = np.array([[1.0, 0.0], [0.0, 1.0], [hx, hy]])
+    g = np.eye(2)
+    g[0, 0] += hx * hx
+    g[0, 1] += hx * hy
+    g[1, 0] += hy * hx
+    g[1, 1] += hy * hy
+    g_inv = np.linalg.solve(g, np.eye(2))
+    hess_h = np.array([[hxx, hxy], [hxy, hyy]]) / w
+    weingarten = np.dot(np.dot(np.dot(np.dot(-t, g_inv), hess_h), g_inv), t.T)
+    weingarten = 0.5 * (weingarten + weingarten.T)
+    hess = np.linalg.solve(np.eye(3) + distance * weingarten, weingarten)
+    return 0.5 * (hess + hess.T)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ortho_gym.kernels import panel_hess_local
 from ortho_gym.surfaces.base import (
     CollisionSpec,
     LocalFrameSurface,
@@ -289,6 +290,17 @@ class Panel(LocalFrameSurface):
         weingarten = self.weingarten_local(p[0], p[1])
         hess = np.linalg.solve(np.eye(3) + d * weingarten, weingarten)
         return 0.5 * (hess + hess.T)
+
+    def _grad_hess_local(self, xl: Vec3) -> tuple[Vec3, Mat3]:
+        """One foot-point solve, and the Hessian of :meth:`_hess_local` in a compiled kernel
+        (the same operations in the same order: bit-identical)."""
+        p, n = self._foot(xl)
+        d = float((xl - p) @ n)
+        _, hx, hy, hxx, hxy, hyy = self._derivatives(
+            np.asarray(p[0], dtype=float), np.asarray(p[1], dtype=float)
+        )
+        hess = panel_hess_local(float(hx), float(hy), float(hxx), float(hxy), float(hyy), d)
+        return n.copy(), hess
 
     def _project_local(self, xl: Vec3) -> Vec3:
         return self._foot(xl)[0].copy()
