@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ortho_gym.constraint import Decomposition, Gains, decompose
+from ortho_gym.constraint import Decomposition, Gains, TickDecomposition, tick_decomposition
+from ortho_gym.kernels import orthogonal_tick
 from ortho_gym.reference.task import ReferencePoint
-from ortho_gym.robot.model import TipKinematics
-from ortho_gym.surfaces.base import Surface
+from ortho_gym.robot.model import TickTerms, TipKinematics
+from ortho_gym.surfaces.base import Surface, grad_hess
+from ortho_gym.type_aliases import Array, Vec3
 
 from .base import ControlState
 from .protocols import DynamicsModel
@@ -37,6 +39,7 @@ class OrthogonalTerms:
         self.tip_surface = tip_surface
         self.time_step = float(time_step)
         self.gains = gains
+        self._n = int(model.n)
         self.reset()
 
     def reset(self) -> None:
@@ -44,35 +47,81 @@ class OrthogonalTerms:
         self._last_force = 0.0
         self.joint_impulse = 0.0
 
+    def tick(
+        self, state: ControlState, reference: ReferencePoint
+    ) -> tuple[TickDecomposition, TickTerms]:
+        """The decomposition at ``state`` and the model's tick terms (one model pass) it used.
+
+        The per-tick call of the controllers that need the dynamics: kinematics and H, C, g
+        come from one :meth:`~ortho_gym.robot.model.RobotModel.tick_terms`, so the controller
+        takes them from the returned record instead of asking the model again. The
+        decomposition is one compiled kernel (:func:`ortho_gym.kernels.orthogonal_tick`).
+        """
+        terms = self.model.tick_terms(state.q, state.dq)
+        dec = self._decompose(state, reference, terms.position, terms.jacobian, terms.jacobian_dot)
+        return dec, terms
+
+    def tick_kinematics(
+        self, state: ControlState, reference: ReferencePoint
+    ) -> tuple[TickDecomposition, TipKinematics]:
+        """As :meth:`tick` for a controller that needs no dynamics (no H, C, g computed)."""
+        kin = self.model.tip_kinematics(state.q, state.dq)
+        return self._decompose(state, reference, kin.position, kin.jacobian, kin.jacobian_dot), kin
+
+    def _decompose(
+        self,
+        state: ControlState,
+        reference: ReferencePoint,
+        x: Vec3,
+        jacobian: Array,
+        jacobian_dot: Array,
+    ) -> TickDecomposition:
+        """f_φ = ν f, F_φ by the trapezoidal rule on the tick grid, and the decomposition."""
+        grad, hess = grad_hess(self.tip_surface, x)
+        tick = state.tick
+        # steps < 0 restarts F_φ at 0 (first tick), 0 keeps it (the same tick again)
+        steps = -1 if tick <= 0 or self._last_tick < 0 else tick - self._last_tick
+        gains = self.gains
+        rows = np.empty((8, self._n))
+        norm, joint_force, joint_impulse = orthogonal_tick(
+            grad,
+            hess,
+            jacobian,
+            jacobian_dot,
+            state.q,
+            state.dq,
+            reference.q,
+            reference.dq,
+            reference.ddq,
+            float(reference.joint_impulse),
+            float(reference.joint_force),
+            gains.alpha,
+            gains.beta,
+            float(state.force),
+            self.joint_impulse,
+            True,
+            self._last_force,
+            self.time_step,
+            steps,
+            rows,
+        )
+        self._last_tick = tick
+        self._last_force = joint_force
+        self.joint_impulse = joint_impulse
+        return tick_decomposition(
+            rows,
+            norm,
+            joint_impulse - float(reference.joint_impulse),
+            joint_force - float(reference.joint_force),
+            gains.beta,
+        )
+
     def evaluate(
         self, state: ControlState, reference: ReferencePoint
     ) -> tuple[Decomposition, TipKinematics]:
-        """The decomposition at ``state`` and the tip kinematics it used."""
-        kin = self.model.tip_kinematics(state.q, state.dq)
-        x = kin.position
-        grad = self.tip_surface.grad(x)
-        joint_force = float(np.linalg.norm(kin.jacobian.T @ grad)) * state.force
-        if state.tick <= 0 or self._last_tick < 0:
-            self.joint_impulse = 0.0
-        elif state.tick != self._last_tick:
-            steps = state.tick - self._last_tick
-            self.joint_impulse += 0.5 * (self._last_force + joint_force) * self.time_step * steps
-        self._last_tick = state.tick
-        self._last_force = joint_force
-        decomposition = decompose(
-            grad=grad,
-            hess=self.tip_surface.hess(x),
-            jacobian=kin.jacobian,
-            jacobian_dot=kin.jacobian_dot,
-            q=state.q,
-            dq=state.dq,
-            impulse=self.joint_impulse,
-            force=joint_force,
-            q_d=reference.q,
-            dq_d=reference.dq,
-            ddq_d=reference.ddq,
-            impulse_d=reference.joint_impulse,
-            force_d=reference.joint_force,
-            gains=self.gains,
-        )
-        return decomposition, kin
+        """The decomposition at ``state`` and the tip kinematics it used (see :meth:`tick`).
+
+        Q and Q̇ formed; the values are those of :meth:`tick_kinematics`.
+        """
+        dec, kin = self.tick_kinematics(state, reference)
+        return dec.full(), kin

@@ -16,7 +16,9 @@ Prints, for the env ids asked for (default: ``OrthoGym/PolishSphere-v0``):
 Timings are medians over ``--repeats`` interleaved repetitions (floor, then each controller,
 round after round), so a slow moment of the machine hits every row alike; the last table
 gives each env tick as a ratio of the floor measured in the same round. Figures, never
-assertions. Run: ``.venv/bin/python benchmarks/step_cost.py [--env ID ...] [--quick]``.
+assertions. Run: ``.venv/bin/python benchmarks/step_cost.py [--env ID ...] [--quick]``;
+``--compute-only [CONTROLLER ...]`` times only the controllers' ``compute``, ``--cpu-time`` times in
+CPU time of the process (steadier when other processes share the machine).
 """
 
 from __future__ import annotations
@@ -38,14 +40,28 @@ from ortho_gym.baselines import ControlState
 from ortho_gym.evaluation import contact_env
 
 CONTROLLERS: tuple[str, ...] = ("none", "hybrid", "adaptive", "ilc")
+#: The controllers of ``--compute-only`` by default: the paper's three and the comparators.
+COMPUTE_CONTROLLERS: tuple[str, ...] = (
+    "hybrid",
+    "adaptive",
+    "ilc",
+    "computed_torque",
+    "raibert_craig",
+    "impedance",
+)
+
+
+#: The clock of the floor, controller and env-tick figures: wall time, or with ``--cpu-time``
+#: this process's CPU time (steadier on a machine that other processes keep busy).
+CLOCK: list[Callable[[], float]] = [time.perf_counter]
 
 
 def timed(function: Callable[[], object], count: int) -> float:
     """Seconds per call of ``function`` over ``count`` calls."""
-    start = time.perf_counter()
+    start = CLOCK[0]()
     for _ in range(count):
         function()
-    return (time.perf_counter() - start) / count
+    return (CLOCK[0]() - start) / count
 
 
 def floor_tick(env_id: str, ticks: int) -> float:
@@ -93,9 +109,9 @@ def env_tick(env_id: str, controller: str, steps: int) -> tuple[float, int]:
         total = 0.0
         done = 0
         while done < steps:
-            start = time.perf_counter()
+            start = CLOCK[0]()
             *_, terminated, truncated, _ = env.step(zero)
-            total += time.perf_counter() - start
+            total += CLOCK[0]() - start
             done += 1
             if terminated or truncated:
                 env.reset(seed=0)
@@ -104,37 +120,70 @@ def env_tick(env_id: str, controller: str, steps: int) -> tuple[float, int]:
         env.close()
 
 
-def controller_compute(env_id: str, controller: str, ticks: int) -> float:
-    """Seconds per ``compute`` call on states recorded from the start of an episode."""
+def recorded_ticks(
+    env_id: str, controller: str, ticks: int
+) -> tuple[gym.Env, list[ControlState], list[object]]:
+    """(the env, its states, their reference points) of the first ``ticks`` of an episode."""
     env = gym.make(env_id, controller=controller, policy_rate=1000.0)
-    try:
-        env.reset(seed=0)
-        inner = contact_env(env)
-        states = []
-        zero = np.zeros(env.action_space.shape, dtype=np.float32)
-        for _ in range(ticks):
-            q, dq = inner.world.joint_state()
-            states.append(
-                ControlState(
-                    tick=inner._tick,
-                    time=inner._tick * inner._dt,
-                    q=q,
-                    dq=dq,
-                    force=inner._force,
-                    impulse=inner._impulse,
-                )
+    env.reset(seed=0)
+    inner = contact_env(env)
+    states = []
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    for _ in range(ticks):
+        q, dq = inner.world.joint_state()
+        states.append(
+            ControlState(
+                tick=inner._tick,
+                time=inner._tick * inner._dt,
+                q=q,
+                dq=dq,
+                force=inner._force,
+                impulse=inner._impulse,
             )
-            *_, terminated, truncated, _ = env.step(zero)
-            if terminated or truncated:
-                break
-        inner.controller.reset()
-        points = [inner.reference.point(s.tick) for s in states]
-        start = time.perf_counter()
-        for state, point in zip(states, points, strict=True):
-            inner.controller.compute(state, point)
-        return (time.perf_counter() - start) / len(states)
+        )
+        *_, terminated, truncated, _ = env.step(zero)
+        if terminated or truncated:
+            break
+    return env, states, [inner.reference.point(s.tick) for s in states]
+
+
+def controller_compute(env_id: str, controller: str, ticks: int, passes: int = 1) -> float:
+    """Seconds per ``compute`` call on states recorded from the start of an episode.
+
+    With ``passes`` > 1 the recorded ticks are replayed that many times (the controller reset
+    before each) and the fastest pass counts, timed in CPU time of this process
+    (``time.process_time``): the figure least disturbed by other processes on a busy machine.
+    """
+    env, states, points = recorded_ticks(env_id, controller, ticks)
+    try:
+        compute = contact_env(env).controller
+        clock = CLOCK[0] if passes == 1 else time.process_time
+        best = float("inf")
+        for _ in range(passes):
+            compute.reset()
+            start = clock()
+            for state, point in zip(states, points, strict=True):
+                compute.compute(state, point)
+            best = min(best, (clock() - start) / len(states))
+        return best
     finally:
         env.close()
+
+
+def compute_only(env_id: str, controllers: Sequence[str], repeats: int, ticks: int) -> None:
+    """Print each controller's ``compute`` alone (µs per call, best and median of rounds)."""
+    costs: dict[str, list[float]] = {c: [] for c in controllers}
+    for _ in range(repeats):
+        for name in controllers:
+            costs[name].append(controller_compute(env_id, name, ticks, passes=10))
+    print(
+        f"\n{env_id}  compute only ({repeats} interleaved rounds, each the fastest of 10 "
+        f"passes over {ticks} recorded ticks; CPU µs per call)"
+    )
+    print(f"  {'controller':16s} {'best':>8s} {'median':>8s}")
+    for name in controllers:
+        values = costs[name]
+        print(f"  {name:16s} {1e6 * min(values):8.1f} {1e6 * statistics.median(values):8.1f}")
 
 
 def make_and_reset(env_id: str) -> tuple[float, float, float]:
@@ -230,10 +279,29 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="fewer steps (a rough figure)")
     parser.add_argument("--no-vector", action="store_true", help="skip the vector-env figure")
+    parser.add_argument(
+        "--compute-only",
+        nargs="*",
+        metavar="CONTROLLER",
+        help="only the controllers' compute (default: every controller with a compute cost)",
+    )
+    parser.add_argument(
+        "--cpu-time",
+        action="store_true",
+        help="time the ticks in CPU time of this process (for a machine busy with others)",
+    )
     args = parser.parse_args(argv)
+    if args.cpu_time:
+        CLOCK[0] = time.process_time
     steps, ticks = (20, 300) if args.quick else (60, 1000)
     env_ids = list(ortho_gym.ENV_IDS) if args.all else args.env
-    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} (1 min)")
+    clock = "CPU time of this process" if args.cpu_time else "wall time"
+    print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f} (1 min); {clock}")
+    if args.compute_only is not None:
+        chosen = args.compute_only or list(COMPUTE_CONTROLLERS)
+        for env_id in env_ids:
+            compute_only(env_id, chosen, args.repeats, ticks)
+        return
     for env_id in env_ids:
         report(env_id, args.repeats, steps, ticks, CONTROLLERS)
     if not args.no_vector:

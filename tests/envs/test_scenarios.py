@@ -18,7 +18,8 @@ import pytest
 import ortho_gym  # noqa: F401  (registers the ids)
 from ortho_gym.baselines import ControlState, make_controller
 from ortho_gym.baselines.orthogonal import OrthogonalTerms
-from ortho_gym.envs.scenarios import SCENARIO_NAMES, SCENARIOS
+from ortho_gym.envs.plants import FAMILY_NAMES
+from ortho_gym.envs.scenarios import FIXED_SCENARIO_NAMES, SCENARIO_NAMES, SCENARIOS
 
 PLANE = "OrthoGym/PolishPlane-v0"
 PLANAR = "OrthoGym/PlanarCircle-v0"
@@ -75,7 +76,8 @@ def run(env_id: str, duration: float = 1.0, **kwargs: object) -> tuple[Ticks, gy
     return ticks, env
 
 
-def test_every_scenario_is_covered_here() -> None:
+def test_every_fixed_scenario_is_covered_here() -> None:
+    """The fixed scenarios; the randomized families are covered in test_plants.py."""
     covered = {
         "nominal",
         "coulomb_friction",
@@ -85,7 +87,8 @@ def test_every_scenario_is_covered_here() -> None:
         "actuation_delay",
         "torque_limits",
     }
-    assert set(SCENARIO_NAMES) == covered
+    assert set(FIXED_SCENARIO_NAMES) == covered
+    assert set(SCENARIO_NAMES) == covered | set(FAMILY_NAMES)
 
 
 # ---------------------------------------------------------------------------- Coulomb friction

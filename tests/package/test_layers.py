@@ -26,6 +26,7 @@ LAYERS: dict[str, float] = {
     "files": 0,
     "processes": 0,
     "constraint": 0,
+    "kernels": 0,
     "surfaces": 0,
     "robot": 0,
     "reference": 0,
