@@ -47,7 +47,7 @@ def test_the_default_controllers_are_the_orthogonalization_ones_and_the_comparat
 def test_the_shipped_suite_loads() -> None:
     suite = load_suite(ROOT / "benchmarks" / "suites" / "default.yml")
     assert suite.envs == ("OrthoGym/PolishSphere-v0",)
-    assert "coulomb_friction" in [f.scenario for f in suite.families]
+    assert [f.scenario for f in suite.families] == ["friction_random", "payload_random"]
     assert len(suite.families) == 2
     assert suite.base_controllers == ("hybrid",)
     assert [a.algo for a in suite.algorithms] == ["sac"]
