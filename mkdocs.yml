@@ -51,7 +51,9 @@ nav:
       - Comparators: comparators.md
   - Evaluation: evaluate.md
   - Residual RL: residual_rl.md
+  - Benchmark: benchmark.md
   - Validation: validation.md
+  - The paper's laws: paper_laws.md
   - Notation: notation.md
   - Simulator pitfalls: simulator_pitfalls.md
   - API reference: api.md
