@@ -186,7 +186,8 @@ class ContactEnv(gym.Env):
     :mod:`ortho_gym.envs.plants`) draws its perturbations from ``np_random`` at every
     ``reset()``; ``plant_ranges`` = {quantity: (low, high)} overrides its ranges, and an
     explicit perturbation argument fixes that quantity instead.
-    render_mode: ``None``, ``"rgb_array"`` (software renderer, works headless) or ``"human"``
+    render_mode: ``None``, ``"rgb_array"`` (software renderer, works headless; one frame per
+        policy step, ``metadata["render_fps"]`` is the policy rate) or ``"human"``
         (PyBullet GUI; ``ValueError`` at make time when no display is available, and such an
         instance's ``metadata["render_modes"]`` lists ``"rgb_array"`` only). ``reset()``
         after ``close()`` opens a new world.
@@ -207,7 +208,7 @@ class ContactEnv(gym.Env):
       ``plant``; new arguments ``use_cache`` and ``plant_ranges``, randomized scenario families.
     """
 
-    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 30}  # noqa: RUF012
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}  # noqa: RUF012
 
     def __init__(
         self,
@@ -289,8 +290,13 @@ class ContactEnv(gym.Env):
             render_mode=render_mode,
             use_cache=use_cache,
         )
-        # Per instance: without a display "human" is not offered (the class keeps both).
-        self.metadata = {**type(self).metadata, "render_modes": available_render_modes()}
+        # Per instance: without a display "human" is not offered (the class keeps both), and
+        # a frame per policy step plays at the policy rate (a recorded video in real time).
+        self.metadata = {
+            **type(self).metadata,
+            "render_modes": available_render_modes(),
+            "render_fps": 1.0 / (setup.ticks_per_step * setup.time_step),
+        }
         self.setup = setup
         self.render_mode = render_mode
         self.scenario = setup.scenario

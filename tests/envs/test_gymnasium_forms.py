@@ -39,3 +39,19 @@ def test_the_module_prefix_form_imports_the_package_in_a_fresh_interpreter() -> 
 
 def test_register_envs_with_the_package() -> None:
     assert run(REGISTER) == "ok"
+
+
+def test_render_fps_is_the_policy_rate_of_the_instance() -> None:
+    import gymnasium as gym
+
+    import ortho_gym  # noqa: F401
+
+    for rate in (50.0, 100.0):
+        env = gym.make("OrthoGym/PlanarCircle-v0", policy_rate=rate, duration=0.3)
+        try:
+            assert env.unwrapped.metadata["render_fps"] == rate
+        finally:
+            env.close()
+    from ortho_gym.envs.contact_env import ContactEnv
+
+    assert ContactEnv.metadata["render_fps"] == 50  # the default rate; never changed per instance
