@@ -99,6 +99,14 @@ EQUIVALENT: dict[tuple[str, str, str], str] = {
     ("resume", "core/ReplaceComparisonOperator_Eq_GtE", "if len(finished) == n:"): (
         "finished ⊆ range(n), so len(finished) ≤ n and >= n holds exactly when == n does"
     ),
+    (
+        "hybrid",
+        "core/NumberReplacer",
+        "return 2.0 * min(self.damping, self.gamma) if self.damping > 0 else 0.0",
+    ): (
+        "damping > -1 instead of > 0 (the surviving form): damping ≥ 0 is validated, and at "
+        "damping = 0 both branches give 0"
+    ),
     ("results", "core/ReplaceComparisonOperator_NotEq_Lt", _TEXT_CELL): (
         "of the text columns only 'failure' is not < 'failure' ('controller', 'env_id' are): "
         "the same truth values as != on every text column"

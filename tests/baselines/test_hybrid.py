@@ -112,8 +112,16 @@ def test_reset_restarts_the_impulse_integral(setting) -> None:
     np.testing.assert_array_equal(np.array(first), np.array(again))
 
 
+def test_default_gains_are_the_documented_ones() -> None:
+    """α = 20 1/s, β = 0.01, γ = 20 1/s, λ = 20 1/s (c = 40 1/s), ξ compensated."""
+    assert HybridConfig() == HybridConfig(
+        alpha=20.0, beta=0.01, gamma=20.0, damping=20.0, compensate_friction=True
+    )
+
+
 def test_design_rate_and_config_validation() -> None:
     assert HybridConfig().design_rate == 40.0
+    assert HybridConfig(damping=0.5).design_rate == 1.0
     assert HybridConfig(damping=5.0, gamma=30.0).design_rate == 10.0
     assert HybridConfig(damping=30.0, gamma=5.0).design_rate == 10.0
     assert HybridConfig(damping=0.0).design_rate == 0.0
