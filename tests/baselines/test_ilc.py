@@ -482,3 +482,74 @@ def test_the_update_at_tick_t_uses_the_errors_recorded_at_t_plus_lead() -> None:
     np.testing.assert_allclose(u[ticks - delta : ticks], np.repeat(u0[ticks - 1 : ticks], delta, 0))
     np.testing.assert_allclose(s[ticks - delta : ticks], s0[ticks - 1])
     assert not u[ticks:].any() and not s[ticks:].any()
+
+
+# ---------------------------------------------------------------------------- mutation-found
+def test_euclidean_update_projection_removes_the_normal_share() -> None:
+    """``update_projection="euclidean"``: J_φ u = 0 row by row, only a normal torque removed."""
+    env = _env(params={"update_projection": "euclidean"})
+    try:
+        controller = _controller(env)
+        rng = np.random.default_rng(1)
+        raw = rng.normal(size=(6, 2))
+        normals = rng.normal(size=(6, 2))
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        out = controller._project_update(raw, normals)
+        np.testing.assert_allclose(np.sum(normals * out, axis=1), 0.0, atol=1e-12)
+        removed = raw - out
+        np.testing.assert_allclose(removed, normals * np.sum(normals * raw, axis=1)[:, None])
+    finally:
+        env.close()
+
+
+def test_q_filter_needs_more_ticks_than_its_padding() -> None:
+    """filtfilt pads 3(2·sections + 1) ticks: order 8 (4 sections) needs more than 27."""
+    short = {"duration": 0.2, "time_step": 0.01, "policy_rate": 50.0}  # 21 ticks
+    with pytest.raises(ValueError, match=r"21 ticks is too short .*needs more than 27"):
+        gym.make(PLANAR, controller="ilc", controller_params={"filter_order": 8}, **short)
+    env = gym.make(PLANAR, controller="ilc", controller_params={"filter_order": 4}, **short)
+    env.close()  # 2 sections: 15 ticks of padding fit
+
+
+def test_trial_record_holds_the_rms_of_the_recorded_signals() -> None:
+    """history[k]: RMS over the trial's ticks of ‖PΔq‖ and of the force learning signal."""
+    env = gym.make(PLANAR, controller="ilc", duration=0.3, policy_rate=1000.0)
+    try:
+        controller = _controller(env)
+        tangent, force = [], []
+        compute = controller.compute
+
+        def recording(state, reference):
+            torque = compute(state, reference)
+            tangent.append(controller.diagnostics()["tangent_error_rad"])
+            force.append(controller.diagnostics()["force_learning_signal_Nm"])
+            return torque
+
+        controller.compute = recording
+        env.reset(seed=2)
+        done = False
+        while not done:
+            *_, terminated, truncated, _ = env.step(np.zeros(2))
+            done = terminated or truncated
+        record = controller.history[-1]
+        assert record.ticks == len(tangent) == 300
+        assert record.rms_tangent_error == pytest.approx(np.sqrt(np.mean(np.square(tangent))))
+        assert record.rms_force_signal == pytest.approx(np.sqrt(np.mean(np.square(force))))
+        assert np.ptp(force) > 0.0 and np.ptp(tangent) > 0.0
+    finally:
+        env.close()
+
+
+def test_loading_a_memory_of_a_robot_with_another_inertia_shape_names_it(tmp_path) -> None:
+    env = _trained(n_trials=1)
+    path = tmp_path / "memory.npz"
+    try:
+        controller = _controller(env)
+        controller.save(path)
+        data = dict(np.load(path))
+        data["inertia_scale"] = np.eye(7)  # another robot's S, of another shape
+        np.savez(path, **data)
+        with pytest.raises(ValueError, match="other inertias"):
+            controller.load(path)
+    finally:
+        env.close()
