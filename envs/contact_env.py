@@ -12,7 +12,7 @@ from gymnasium import spaces
 
 from ortho_gym.baselines import ControllerContext, ControlState, make_controller
 from ortho_gym.baselines.protocols import EstimatingController, LearningController
-from ortho_gym.reference.task import Reference, build_reference
+from ortho_gym.reference.task import Reference, ReferencePoint, build_reference
 from ortho_gym.sim.config import Perturbations
 from ortho_gym.sim.display import available_render_modes
 from ortho_gym.sim.world import World
@@ -347,6 +347,7 @@ class ContactEnv(gym.Env):
         self._impulse = 0.0
         self._in_contact = False
         self._last_torque = np.zeros(n)
+        self._last_residual = np.zeros(n)
         self._point = self.reference.point(0)  # the reference at the current tick
         self._acc = EpisodeAccumulator(setup.settle_ticks, self._dt)
         self._done = False
@@ -395,6 +396,7 @@ class ContactEnv(gym.Env):
         self._failures.reset()
         self._done = False
         self._last_torque = np.zeros(self.n_joints)
+        self._last_residual = np.zeros(self.n_joints)
         return self._observation(), self._step_info(0.0, 0.0, (0.0, 0.0, 0.0))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -404,6 +406,7 @@ class ContactEnv(gym.Env):
             raise RuntimeError("the episode is over; call reset()")
         a = self._checked_action(action)
         residual = a * self._action_scale
+        self._last_residual = residual
         reward = self.setup.reward
         step_cost = StepCost(reward)
         failure: str | None = None
@@ -596,6 +599,19 @@ class ContactEnv(gym.Env):
     def last_torque(self) -> np.ndarray:
         """The torque (N·m) applied at the last physics tick (base + residual)."""
         return self._last_torque.copy()
+
+    @property
+    def last_residual_torque(self) -> np.ndarray:
+        """The residual torque a ⊙ τ_scale (N·m) of the last policy step (zeros after a reset)."""
+        return self._last_residual.copy()
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, q̇) at the current tick (rad, rad/s), copies."""
+        return self._q.copy(), self._dq.copy()
+
+    def reference_point(self) -> ReferencePoint:
+        """The reference at the current tick (q_d, q̇_d, x_d, f_d, ...)."""
+        return self._point
 
     def _initial_offset(self, q0: np.ndarray) -> np.ndarray:
         """q_d(0) + Q ε (ε ~ N(0, σ² I)), with the tip put back on the nominal surface."""

@@ -84,6 +84,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-plots", action="store_true", help="do not write PNG plots")
     parser.add_argument(
+        "--save-traces",
+        choices=("first", "all", "none"),
+        default="first",
+        help="first: the first episode of each controller for the plots (default); all: also "
+        "every episode's trajectory as HDF5 under traces/ (ortho_gym.evaluation.load_traces); "
+        "none",
+    )
+    parser.add_argument(
         "--overwrite",
         action="store_true",
         help="replace the results in --out instead of resuming (needed when --out holds "
@@ -141,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
             overwrite=args.overwrite,
             plots=not args.no_plots,
             workers=args.workers,
+            save_traces=args.save_traces,
         )
         outcome = run_evaluation(config, options)
     except (ValueError, TypeError) as exc:  # bad names or values, another run's directory

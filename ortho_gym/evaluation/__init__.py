@@ -10,6 +10,7 @@
   :mod:`.plots`: the figures (matplotlib, imported only when plotting).
 """
 
+from .datasets import DATASET_KEYS, EpisodeData, load_traces
 from .episode import TRACE_KEYS, EpisodeRun, Policy, contact_env, run_episode
 from .jobs import (
     EpisodeJob,
@@ -25,7 +26,9 @@ from .run import EvaluationOutcome, RunOptions, run_evaluation
 from .workers import EpisodeResult, JobDone, WorkerPoolError, execute
 
 __all__ = [
+    "DATASET_KEYS",
     "TRACE_KEYS",
+    "EpisodeData",
     "EpisodeJob",
     "EpisodeResult",
     "EpisodeRun",
@@ -42,6 +45,7 @@ __all__ = [
     "contact_env",
     "execute",
     "learns_across_episodes",
+    "load_traces",
     "plan_jobs",
     "read_episodes",
     "read_trace",

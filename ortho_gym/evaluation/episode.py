@@ -29,6 +29,9 @@ Policy = Callable[[np.ndarray], np.ndarray]
 
 #: Recordable keys that are not ``info`` entries: the measured and desired tip centre (m).
 TIP_KEYS: tuple[str, ...] = ("tip", "tip_desired")
+#: Recordable keys of the env's state: q, q̇ (rad, rad/s), the applied torque and the
+#: residual part of it (N·m), the reference q_d, q̇_d (rad, rad/s).
+STATE_KEYS: tuple[str, ...] = ("q", "dq", "torque", "residual_torque", "q_desired", "dq_desired")
 #: The ``info`` entries of a :class:`~ortho_gym.evaluation.results.Trace`.
 TRACE_INFO_KEYS: tuple[str, ...] = (
     "time",
@@ -97,7 +100,8 @@ class _Recorder:
 
     def __init__(self, env: gym.Env, keys: Sequence[str]) -> None:
         self._keys = tuple(keys)
-        self._env = contact_env(env) if any(k in TIP_KEYS for k in self._keys) else None
+        needs_env = any(k in TIP_KEYS or k in STATE_KEYS for k in self._keys)
+        self._env = contact_env(env) if needs_env else None
         self._rows: dict[str, list[Any]] = {k: [] for k in self._keys}
 
     def add(self, info: Mapping[str, Any]) -> None:
@@ -108,9 +112,23 @@ class _Recorder:
             if key in TIP_KEYS:
                 assert tips is not None
                 value: Any = np.asarray(tips[TIP_KEYS.index(key)], dtype=float)
+            elif key in STATE_KEYS:
+                value = self._state(key)
             else:
                 value = float(info.get(key, math.nan))
             self._rows[key].append(value)
+
+    def _state(self, key: str) -> np.ndarray:
+        env = self._env
+        assert env is not None
+        if key in ("q", "dq"):
+            return env.joint_state()[key == "dq"]
+        if key == "torque":
+            return env.last_torque
+        if key == "residual_torque":
+            return env.last_residual_torque
+        point = env.reference_point()
+        return np.array(point.q if key == "q_desired" else point.dq, dtype=float)
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: np.asarray(v, dtype=float) for k, v in self._rows.items()}

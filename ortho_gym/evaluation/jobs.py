@@ -35,6 +35,9 @@ from ortho_gym.envs.contact_env import ContactEnv
 
 from .episode import Policy
 
+#: What ``--save-traces`` accepts: the first episode of each contender (and the last trial of
+#: a learning one) as plot traces, every episode as a dataset too, or nothing.
+SAVE_TRACES: tuple[str, ...] = ("first", "all", "none")
 #: Env arguments the evaluation sets itself.
 RESERVED_ENV_KWARGS: frozenset[str] = frozenset({"controller", "controller_params", "render_mode"})
 
@@ -210,7 +213,8 @@ class EvaluationConfig:
 class EpisodeSpec:
     """One episode of a job.
 
-    record: keep a per-step :class:`~ortho_gym.evaluation.results.Trace`.
+    record: keep a per-step :class:`~ortho_gym.evaluation.results.Trace` (for the plots).
+    dataset: keep the episode's dataset (:mod:`ortho_gym.evaluation.datasets`).
     replay: run only to rebuild a learning controller's memory (its row exists already).
     """
 
@@ -218,6 +222,7 @@ class EpisodeSpec:
     seed: int
     record: bool = False
     replay: bool = False
+    dataset: bool = False
 
 
 @dataclass(frozen=True)
@@ -246,14 +251,19 @@ class EpisodeJob:
         )
 
 
-def plan_jobs(config: EvaluationConfig, done: set[tuple[str, str, int]]) -> list[EpisodeJob]:
+def plan_jobs(
+    config: EvaluationConfig, done: set[tuple[str, str, int]], save_traces: str = "first"
+) -> list[EpisodeJob]:
     """The jobs that produce the rows of ``config`` missing from ``done``.
 
     ``done`` holds the (env id, label, episode) of the rows already written. Learning
     contenders get one job per env (their trials in order, the finished ones replayed) and
     come first, as they are the longest; the others get one job per episode. The first
-    episode of each contender and the last trial of a learning one are recorded.
+    episode of each contender and the last trial of a learning one are recorded (unless
+    ``save_traces`` is ``"none"``); with ``"all"`` every episode run also keeps its dataset.
     """
+    if save_traces not in SAVE_TRACES:
+        raise ValueError(f"save_traces must be one of {SAVE_TRACES}, got {save_traces!r}")
     learning_jobs: list[EpisodeJob] = []
     other_jobs: list[EpisodeJob] = []
     for env_id in config.env_ids:
@@ -279,8 +289,11 @@ def plan_jobs(config: EvaluationConfig, done: set[tuple[str, str, int]]) -> list
                 EpisodeSpec(
                     episode=i,
                     seed=config.seed + i,
-                    record=i not in finished and (i == 0 or (learning and i == n - 1)),
+                    record=save_traces != "none"
+                    and i not in finished
+                    and (i == 0 or (learning and i == n - 1)),
                     replay=i in finished,
+                    dataset=save_traces == "all" and i not in finished,
                 )
                 for i in range(max(set(range(n)) - finished) + 1)
             ]

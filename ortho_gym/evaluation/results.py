@@ -150,8 +150,8 @@ def clear_results(out_dir: Path) -> None:
         png.unlink()
     traces = out_dir / TRACES_DIR
     if traces.is_dir():
-        for npz in traces.glob("*/*.npz"):
-            npz.unlink()
+        for trace in (*traces.glob("*/*.npz"), *traces.glob("*/*.h5")):
+            trace.unlink()
         for sub in sorted(traces.glob("*"), reverse=True):
             if sub.is_dir() and not any(sub.iterdir()):
                 sub.rmdir()

@@ -17,6 +17,7 @@ import ortho_gym
 from ortho_gym.baselines.registry import controller_names
 from ortho_gym.files import directory_lock, write_json_atomic, write_text_atomic
 
+from .datasets import dataset_path, write_dataset
 from .jobs import EvaluationConfig, learns_across_episodes, plan_jobs
 from .results import (
     EPISODES_FILE,
@@ -43,7 +44,9 @@ class RunOptions:
 
     out_dir: where the files go. overwrite: replace a previous run's files there instead of
     resuming. plots: write the PNG figures. workers: worker processes (1 = this process).
-    progress: show a progress bar (on stderr, when it is a terminal).
+    progress: show a progress bar (on stderr, when it is a terminal). save_traces:
+    ``"first"`` (plot traces of the first episodes), ``"all"`` (also every episode's
+    dataset, :mod:`ortho_gym.evaluation.datasets`) or ``"none"``.
     """
 
     out_dir: Path
@@ -51,6 +54,7 @@ class RunOptions:
     plots: bool = True
     workers: int = 1
     progress: bool = True
+    save_traces: str = "first"
 
 
 @dataclass(frozen=True)
@@ -100,7 +104,7 @@ def _run_locked(config: EvaluationConfig, options: RunOptions) -> EvaluationOutc
             "ortho_gym_version": ortho_gym.__version__,
         },
     )
-    jobs = plan_jobs(config, done)
+    jobs = plan_jobs(config, done, options.save_traces)
     wanted = sum(config.episodes_of(c) for c in config.contenders()) * len(config.env_ids)
     new_rows = sum(not s.replay for j in jobs for s in j.episodes)
     errors: list[str] = []
@@ -131,6 +135,11 @@ def _run_locked(config: EvaluationConfig, options: RunOptions) -> EvaluationOutc
                 writer.write(message.row())
                 if message.trace is not None:
                     write_trace(out_dir, message.trace)
+                if message.dataset is not None:
+                    data = message.dataset
+                    write_dataset(
+                        dataset_path(out_dir, data.env_id, data.controller, data.episode), data
+                    )
             bar.set_postfix_str(f"{message.controller} ep {message.episode}", refresh=False)
             bar.update(1)
 

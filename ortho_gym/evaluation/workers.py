@@ -23,6 +23,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from .datasets import DATASET_KEYS, EpisodeData, episode_data
 from .episode import TRACE_KEYS, Policy, run_episode
 from .jobs import EpisodeJob, EpisodeSpec, PolicySource, settle_time
 from .results import Row, Trace
@@ -43,6 +44,7 @@ class EpisodeResult:
     replay: bool = False
     trace: Trace | None = None
     plant: Mapping[str, Any] = field(default_factory=dict)
+    dataset: EpisodeData | None = None
 
     def row(self) -> Row:
         """The ``episodes.csv`` row of this episode (``controller`` is the contender's label)."""
@@ -126,11 +128,23 @@ def run_one(env: gym.Env, job: EpisodeJob, spec: EpisodeSpec, first: bool) -> Ep
         _policy_for(job.policy),
         seed=spec.seed,
         options={"reset_learning": first or not job.learning},
-        record=TRACE_KEYS if spec.record else (),
+        record=(*(TRACE_KEYS if spec.record else ()), *(DATASET_KEYS if spec.dataset else ())),
     )
     trace = None
     if spec.record:
         trace = run.trace(job.env_id, job.label, spec.episode, settle_time(job.env_kwargs))
+    dataset = None
+    if spec.dataset:
+        dataset = episode_data(
+            job.env_id,
+            job.label,
+            spec.episode,
+            spec.seed,
+            run.trial,
+            run.plant,
+            run.metrics,
+            run.recorded,
+        )
     return EpisodeResult(
         job_id=job.job_id,
         env_id=job.env_id,
@@ -143,6 +157,7 @@ def run_one(env: gym.Env, job: EpisodeJob, spec: EpisodeSpec, first: bool) -> Ep
         replay=spec.replay,
         trace=trace,
         plant=run.plant,
+        dataset=dataset,
     )
 
 
