@@ -62,9 +62,11 @@ REALS: dict[str, Real] = {
     "surface_offset": Real("m", optional=True),
     "force_noise_std": Real("N", 0.0, optional=True),
     "force_bias": Real("N", optional=True),
+    "sensor_cutoff": Real("Hz", 0.0, low_open=True, optional=True),
+    "sensor_rate": Real("Hz", 0.0, low_open=True, optional=True),
 }
 #: Arguments that must be a bool (``None`` allowed where marked).
-BOOLS: dict[str, bool] = {"randomize": True, "use_cache": False}
+BOOLS: dict[str, bool] = {"randomize": True, "use_cache": False, "observe_wrench": False}
 
 
 def is_real(value: object) -> bool:
@@ -134,16 +136,16 @@ def check_arguments(arguments: Mapping[str, object]) -> None:
     for name, optional in BOOLS.items():
         if name in arguments:
             check_bool(name, arguments[name], optional)
-    delay = arguments.get("actuation_delay")
-    if delay is not None:
+    for name in ("actuation_delay", "sensor_delay"):
+        delay = arguments.get(name)
+        if delay is None:
+            continue
         if not isinstance(delay, numbers.Integral) or isinstance(delay, bool):
             kind = type(delay).__name__
             error = ValueError if is_real(delay) else TypeError
-            raise error(
-                f"actuation_delay must be an integer ≥ 0 (ticks) or None, got the {kind} {delay!r}"
-            )
+            raise error(f"{name} must be an integer ≥ 0 (ticks) or None, got the {kind} {delay!r}")
         if int(delay) < 0:
-            raise ValueError(f"actuation_delay must be an integer ≥ 0 (ticks), got {delay!r}")
+            raise ValueError(f"{name} must be an integer ≥ 0 (ticks), got {delay!r}")
     weights = arguments.get("reward_weights")
     if weights is not None:
         check_reals("reward_weights", weights, 3, "three numbers ≥ 0 (tangential, force, action)")

@@ -15,6 +15,7 @@ from ortho_gym.baselines.protocols import EstimatingController, LearningControll
 from ortho_gym.reference.task import Reference, ReferencePoint, build_reference
 from ortho_gym.sim.config import Perturbations
 from ortho_gym.sim.display import available_render_modes
+from ortho_gym.sim.sensor import SignalChain
 from ortho_gym.sim.world import World
 from ortho_gym.surfaces.base import Pose, Surface
 
@@ -75,7 +76,11 @@ class ContactEnv(gym.Env):
     6n+7        1         phase t / T                                           —
     6n+8        1         pen signal (1 working, 0 on a connecting move)        —
     6n+9        1         in contact (1 or 0)                                   —
+    6n+10       6         with ``observe_wrench``: contact wrench [F/10 N; M]   —
     ==========  ========  ====================================================  ========
+
+    The observed wrench is the one of ``info["wrench"]`` passed through the sensor's filter,
+    sampling and delay (not its noise and bias, which are those of the normal force).
 
     ## Rewards
 
@@ -131,7 +136,10 @@ class ContactEnv(gym.Env):
     controllers and the observation see) and as it truly acts (``force_true_N``,
     ``force_error_true_N``: the contact force of the simulator); ``force_N`` and
     ``force_error_N`` are the measured ones (kept for compatibility). The episode metrics
-    and the reward use the *true* force. Then ``in_contact``, the cost terms, ``time``,
+    and the reward use the *true* force. ``wrench``: the true contact force on the tool and
+    its moment about the tool centre, world frame, [F_x, F_y, F_z, M_x, M_y, M_z] (N, N·m),
+    summed over PyBullet's contact points; ``friction_force_N``: its friction (tangential)
+    part (3,). Then ``in_contact``, the cost terms, ``time``,
     ``trial`` (for a learning controller, episodes since its memory was last cleared; 0 for
     the others, whose episodes are independent), the base controller's
     diagnostics (for example ``lyapunov``, V of eq. 19), and ``parameter_error`` = ‖Θ − Θ̂‖
@@ -181,6 +189,11 @@ class ContactEnv(gym.Env):
     ``"nominal"``) and, overriding its values, lateral_friction (Coulomb μ), payload_mass (kg),
     inertia_scale, surface_offset (m), surface_tilt (rad, rad), force_noise_std (N),
     force_bias (N), torque_limit (N·m, one value or one per joint), actuation_delay (ticks).
+    The force sensor (:mod:`ortho_gym.sim.sensor`): ``force_noise_std`` and ``force_bias``
+    (N), a first-order low-pass ``sensor_cutoff`` (Hz), a ``sensor_rate`` (Hz, sample and
+    hold) and a ``sensor_delay`` (ticks); what the controllers, the observation and
+    ``force_measured_N`` see, never the metrics. ``observe_wrench``: add the contact wrench
+    to the observation.
     A randomized scenario family (``payload_random``, ``inertia_random``, ``friction_random``,
     ``surface_pose_random``, ``sensor_random``, ``delay_random``, ``torque_limits_random``;
     :mod:`ortho_gym.envs.plants`) draws its perturbations from ``np_random`` at every
@@ -205,7 +218,10 @@ class ContactEnv(gym.Env):
       ``actuation_delay=2.7``, ``policy_rate`` not dividing 1/``time_step``, strings for
       numbers); ``duration`` is bounded; ``render_mode="human"`` without a display raises
       ``ValueError``; ``info`` reports the true and the measured force and the episode's
-      ``plant``; new arguments ``use_cache`` and ``plant_ranges``, randomized scenario families.
+      ``plant``, the contact ``wrench`` and its friction part; new arguments ``use_cache``,
+      ``plant_ranges`` (randomized scenario families), the sensor model's ``sensor_cutoff``,
+      ``sensor_rate``, ``sensor_delay`` and ``observe_wrench``; ``metadata["render_fps"]``
+      is the policy rate.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}  # noqa: RUF012
@@ -247,6 +263,10 @@ class ContactEnv(gym.Env):
         torque_limit: float | Sequence[float] | None = None,
         actuation_delay: int | None = None,
         plant_ranges: Mapping[str, tuple[float, float]] | None = None,
+        sensor_cutoff: float | None = None,
+        sensor_delay: int = 0,
+        sensor_rate: float | None = None,
+        observe_wrench: bool = False,
         render_mode: str | None = None,
         use_cache: bool = True,
     ) -> None:
@@ -287,6 +307,10 @@ class ContactEnv(gym.Env):
             torque_limit=torque_limit,
             actuation_delay=actuation_delay,
             plant_ranges=plant_ranges,
+            sensor_cutoff=sensor_cutoff,
+            sensor_delay=sensor_delay,
+            sensor_rate=sensor_rate,
+            observe_wrench=observe_wrench,
             render_mode=render_mode,
             use_cache=use_cache,
         )
@@ -335,7 +359,13 @@ class ContactEnv(gym.Env):
         self._plant_changed(setup.perturbations, setup.world.lateral_friction)
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
-        self.observation_space = observation_space(n)
+        self.observation_space = observation_space(n, setup.observe_wrench)
+        # the observed wrench passes the sensor's filter, sampling and delay (no noise)
+        sensor = setup.perturbations.sensor()
+        self._wrench_chain = (
+            SignalChain(sensor, self._dt) if setup.observe_wrench and sensor.shapes_signal else None
+        )
+        self._observed_wrench = np.zeros(6)
         self._failures = FailureCheck(setup.limits)
         self._trial = 0
         self._episode_started = False
@@ -391,6 +421,9 @@ class ContactEnv(gym.Env):
         self._in_contact = bool(contact.in_contact)
         self._force = self.world.measured_force(self.np_random)
         self._true_force = float(contact.force)
+        if self._wrench_chain is not None:
+            self._wrench_chain.reset()
+        self._observe_wrench_now()
         self._impulse = 0.0
         self._acc = EpisodeAccumulator(setup.settle_ticks, self._dt)
         self._failures.reset()
@@ -440,6 +473,8 @@ class ContactEnv(gym.Env):
             )
             if failure is not None:
                 break
+        if self.setup.observe_wrench and self._wrench_chain is None:
+            self._observe_wrench_now()  # no chain: the wrench at the end of the step
         costs = step_cost.terms(ticks, reward.action_cost(a))
         cost = sum(costs)
         terminated = failure is not None
@@ -495,6 +530,15 @@ class ContactEnv(gym.Env):
             )
         return np.clip(a, -1.0, 1.0)
 
+    def _observe_wrench_now(self) -> None:
+        """Update the observed wrench from this tick's contact (through the sensor chain)."""
+        if not self.setup.observe_wrench:
+            return
+        wrench = self.world.contact_wrench().as_array()
+        if self._wrench_chain is not None:
+            wrench = np.asarray(self._wrench_chain.push(wrench), dtype=float)
+        self._observed_wrench = wrench
+
     def _new_world(self) -> World:
         """A world of this env's plant (at construction, and after ``close()``)."""
         setup = self.setup
@@ -538,6 +582,8 @@ class ContactEnv(gym.Env):
         self._impulse += 0.5 * (self._force + force) * self._dt
         self._force = force
         self._true_force = contact.force
+        if self._wrench_chain is not None:  # the chain needs every tick's wrench
+            self._observe_wrench_now()
         self._in_contact = bool(contact.in_contact) and contact.force > CONTACT_THRESHOLD
         return True
 
@@ -658,6 +704,7 @@ class ContactEnv(gym.Env):
             self._impulse,
             self._tick / max(self._last_tick, 1),
             self._in_contact,
+            self._observed_wrench if self.setup.observe_wrench else None,
         )
 
     def _step_info(
@@ -683,6 +730,9 @@ class ContactEnv(gym.Env):
             "variant": self._variant,
             "plant": dict(self._plant),
         }
+        wrench = self.world.contact_wrench()
+        info["wrench"] = wrench.as_array()
+        info["friction_force_N"] = wrench.friction
         info.update(self.controller.diagnostics())
         if self._estimating is not None:
             error = self.true_parameters - self._estimating.parameter_estimate()

@@ -1,6 +1,7 @@
 """The env's observation: a flat ``float32`` vector of length 6n + 10 (see the env manual).
 
-Joint state, reference, scaled errors, force terms and the phase; entries are clipped to
+Joint state, reference, scaled errors, force terms and the phase (and, with
+``observe_wrench``, six more entries: the contact wrench); entries are clipped to
 ±:data:`OBS_CLIP` and non-finite values replaced, so an observation is always finite.
 """
 
@@ -16,11 +17,14 @@ from ortho_gym.type_aliases import JointVector, Vec3
 FORCE_SCALE = 10.0
 #: Largest magnitude of any observation entry (keeps observations finite).
 OBS_CLIP = 1e4
+#: Scales of the observed wrench: force / 10 N, moment / 1 N·m.
+WRENCH_SCALE = np.array([10.0, 10.0, 10.0, 1.0, 1.0, 1.0])
 
 
-def observation_space(n_joints: int) -> spaces.Box:
-    """``Box(−1e4, 1e4, (6n + 10,), float32)``."""
-    return spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(6 * n_joints + 10,), dtype=np.float32)
+def observation_space(n_joints: int, wrench: bool = False) -> spaces.Box:
+    """``Box(−1e4, 1e4, (6n + 10,), float32)`` (6n + 16 with the wrench)."""
+    size = 6 * n_joints + 10 + (6 if wrench else 0)
+    return spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(size,), dtype=np.float32)
 
 
 def observe(
@@ -32,12 +36,15 @@ def observe(
     impulse: float,
     phase: float,
     in_contact: bool,
+    wrench: np.ndarray | None = None,
 ) -> np.ndarray:
     """The observation vector (layout in the env manual) for the measured state.
 
     q, dq: joint state (rad, rad/s); tip: tip centre x (m); force: measured f (N); impulse:
-    F = ∫f dt (N·s); phase: t / T.
+    F = ∫f dt (N·s); phase: t / T; wrench: the observed contact wrench [F; M] (N, N·m) or
+    None (not observed).
     """
+    extra = [] if wrench is None else [np.asarray(wrench) / WRENCH_SCALE]
     obs = np.concatenate(
         [
             q,
@@ -56,6 +63,7 @@ def observe(
                 reference.pen,
                 float(in_contact),
             ],
+            *extra,
         ]
     )
     obs = np.nan_to_num(obs, nan=0.0, posinf=OBS_CLIP, neginf=-OBS_CLIP)

@@ -76,6 +76,7 @@ class EnvSetup:
     scenario: Scenario
     render_mode: str | None
     use_cache: bool = True
+    observe_wrench: bool = False
     plant_ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
     def episode_plant(self, sample: Mapping[str, float]) -> tuple[Perturbations, float]:
@@ -184,6 +185,10 @@ def resolve_setup(
     torque_limit: float | Sequence[float] | None,
     actuation_delay: int | None,
     plant_ranges: Mapping[str, tuple[float, float]] | None,
+    sensor_cutoff: float | None,
+    sensor_delay: int,
+    sensor_rate: float | None,
+    observe_wrench: bool,
     render_mode: str | None,
     use_cache: bool,
 ) -> EnvSetup:
@@ -255,6 +260,9 @@ def resolve_setup(
         force_bias=plant["force_bias"],
         torque_limit=torque_limits_of(torque_limit, chosen, model),
         actuation_delay=plant["actuation_delay"],
+        sensor_cutoff=None if sensor_cutoff is None else float(sensor_cutoff),
+        sensor_delay=int(sensor_delay),
+        sensor_rate=None if sensor_rate is None else float(sensor_rate),
     )
     ranges: dict[str, tuple[float, float]] = {}
     family = FAMILIES.get(scenario)
@@ -305,6 +313,7 @@ def resolve_setup(
         scenario=chosen,
         render_mode=render_mode,
         use_cache=bool(use_cache),
+        observe_wrench=bool(observe_wrench),
         plant_ranges=ranges,
     )
 

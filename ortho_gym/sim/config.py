@@ -13,6 +13,8 @@ import numpy as np
 
 from ortho_gym.surfaces.base import Pose, Surface
 
+from .sensor import SensorConfig
+
 #: Render modes accepted by :class:`ortho_gym.sim.World`.
 RENDER_MODES: tuple[str | None, ...] = (None, "rgb_array", "human")
 #: Values of :attr:`WorldConfig.contact_geometry`.
@@ -166,6 +168,10 @@ class Perturbations:
     actuation_delay : int
         Delay of the applied torque, in physics ticks (>= 0); zeros are applied during the
         first ``actuation_delay`` ticks after a reset.
+    sensor_cutoff, sensor_delay, sensor_rate : float or None, int, float or None
+        The force sensor's first-order low-pass cut-off (Hz), transport delay (ticks) and
+        sampling rate (Hz); with ``force_noise_std`` and ``force_bias`` they are the sensor
+        model of :mod:`ortho_gym.sim.sensor` (None, 0, None: no filter, delay or sampling).
     """
 
     payload_mass: float = 0.0
@@ -177,8 +183,12 @@ class Perturbations:
     force_bias: float = 0.0
     torque_limit: tuple[float, ...] | None = None
     actuation_delay: int = 0
+    sensor_cutoff: float | None = None
+    sensor_delay: int = 0
+    sensor_rate: float | None = None
 
     def __post_init__(self) -> None:
+        self.sensor()  # validates the sensor fields (ValueError naming the bad one)
         _non_negative("payload_mass", self.payload_mass)
         _positive("inertia_scale", self.inertia_scale)
         _finite("surface_offset", self.surface_offset)
@@ -202,6 +212,16 @@ class Perturbations:
             raise ValueError(f"actuation_delay={self.actuation_delay!r} must be an int >= 0")
         if self.actuation_delay < 0:
             raise ValueError(f"actuation_delay={self.actuation_delay!r} must be >= 0 ticks")
+
+    def sensor(self) -> SensorConfig:
+        """The force sensor's model (:mod:`ortho_gym.sim.sensor`)."""
+        return SensorConfig(
+            noise_std=self.force_noise_std,
+            bias=self.force_bias,
+            cutoff=self.sensor_cutoff,
+            delay=self.sensor_delay,
+            rate=self.sensor_rate,
+        )
 
     @property
     def moves_surface(self) -> bool:

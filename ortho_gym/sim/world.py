@@ -60,6 +60,7 @@ from ortho_gym.robot.spec import TOOL_LINK, RobotSpec, urdf_load_error
 from ortho_gym.sim.collision import create_body
 from ortho_gym.sim.config import RENDER_MODES, Perturbations, WorldConfig
 from ortho_gym.sim.display import require_display
+from ortho_gym.sim.sensor import ForceSensor
 from ortho_gym.sim.stability import MAX_JOINT_VELOCITY
 from ortho_gym.surfaces.base import CollisionSpec, Pose, Surface
 from ortho_gym.type_aliases import JointVector, Vec3
@@ -132,6 +133,20 @@ class ContactReading:
     normal: Vec3
     point: Vec3
     distance: float
+
+
+@dataclass(frozen=True)
+class ContactWrench:
+    """The contact's force on the tool (N) and its moment about the tool centre (N·m), world
+    frame, and the friction (tangential) part of the force (N)."""
+
+    force: Vec3
+    torque: Vec3
+    friction: Vec3
+
+    def as_array(self) -> NDArray[np.float64]:
+        """[F_x, F_y, F_z, M_x, M_y, M_z]."""
+        return np.concatenate([self.force, self.torque])
 
 
 _NO_CONTACT = ContactReading(
@@ -232,6 +247,8 @@ class World:
         self._true_surface = perturbations.true_surface(surface)
         self._config = config
         self._perturbations = perturbations
+        self._sensor = ForceSensor(perturbations.sensor(), config.time_step)
+        self._points: tuple = ()
         self._render_mode = render_mode
         self._pid = os.getpid()
         mode = pybullet.GUI if render_mode == "human" else pybullet.DIRECT
@@ -466,6 +483,7 @@ class World:
             )
         c.performCollisionDetection()
         self._queue = deque(np.zeros(self._n) for _ in range(self._delay))
+        self._sensor.reset()
         self._applied = np.zeros(self._n)
         self._tick = 0
         self._clear_cache()
@@ -500,6 +518,7 @@ class World:
             c.changeDynamics(self._robot, link, mass=mass, localInertiaDiagonal=inertia)
         c.changeDynamics(self._robot, self._tool, lateralFriction=float(lateral_friction))
         self._perturbations = perturbations
+        self._sensor = ForceSensor(perturbations.sensor(), self._config.time_step)
         self._true_surface = perturbations.true_surface(self._nominal_surface)
         self._project = self._true_surface.project
         self._grad = self._true_surface.grad
@@ -588,20 +607,38 @@ class World:
         if self._contact is None:
             self._require_open()
             points = self._p_contacts(self._robot, self._contact_body, self._tool, -1)
+            self._points = points
             self._contact = _read_contact(points)
         return self._contact
 
     def measured_force(self, rng: np.random.Generator) -> float:
-        """The force sensor: normal contact force + bias + N(0, σ²) noise, N.
+        """The force sensor's reading of this tick (N; :mod:`ortho_gym.sim.sensor`).
 
-        ``rng`` is drawn from (one standard normal) only when the noise σ is non-zero.
-        The reading is not clipped at zero.
+        Normal contact force + bias + N(0, σ²) noise, then the sensor's filter, sampling and
+        delay. ``rng`` is drawn from (one standard normal) only when σ is non-zero. The
+        reading is not clipped at zero. Call it once per tick.
         """
-        f = self.contact().force + self._perturbations.force_bias
-        std = self._perturbations.force_noise_std
-        if std > 0.0:
-            f += std * float(rng.standard_normal())
-        return f
+        return self._sensor.read(self.contact().force, rng)
+
+    def contact_wrench(self) -> ContactWrench:
+        """The contact force on the tool and its moment about the tool centre, world frame.
+
+        Summed over PyBullet's contact points of the last tick: each contributes its normal
+        force along ``contactNormalOnB`` (surface to tip) and its two lateral friction forces
+        along their directions (fields 9–13 of ``getContactPoints``); the moment arm runs
+        from the tip centre to the point on the tool (field 5).
+        """
+        self.contact()
+        force, torque, friction = np.zeros(3), np.zeros(3), np.zeros(3)
+        if self._points:
+            centre = self.tip_position()
+            for p in self._points:
+                lateral = p[10] * np.asarray(p[11]) + p[12] * np.asarray(p[13])
+                f = p[9] * np.asarray(p[7]) + lateral
+                force += f
+                friction += lateral
+                torque += np.cross(np.asarray(p[5]) - centre, f)
+        return ContactWrench(force=force, torque=torque, friction=friction)
 
     def _link_state(self) -> tuple:
         if self._link is None:
