@@ -15,6 +15,7 @@ from ortho_gym.baselines.protocols import EstimatingController, LearningControll
 from ortho_gym.reference.task import Reference, ReferencePoint, build_reference
 from ortho_gym.sim.config import Perturbations
 from ortho_gym.sim.display import available_render_modes
+from ortho_gym.sim.render import Overlay, camera_named
 from ortho_gym.sim.sensor import SignalChain
 from ortho_gym.sim.world import World
 from ortho_gym.surfaces.base import Pose, Surface
@@ -204,6 +205,8 @@ class ContactEnv(gym.Env):
         (PyBullet GUI; ``ValueError`` at make time when no display is available, and such an
         instance's ``metadata["render_modes"]`` lists ``"rgb_array"`` only). ``reset()``
         after ``close()`` opens a new world.
+    camera: the view of ``render()`` (:data:`ortho_gym.sim.render.CAMERAS`: ``"default"``,
+        the tool on the surface; ``"scene"``, the arm and workpiece; ``"side"``; ``"top"``).
     use_cache: read and write the reference caches (:mod:`ortho_gym.reference.task`);
         ``False`` computes the reference afresh and stores it nowhere.
 
@@ -268,6 +271,7 @@ class ContactEnv(gym.Env):
         sensor_rate: float | None = None,
         observe_wrench: bool = False,
         render_mode: str | None = None,
+        camera: str = "default",
         use_cache: bool = True,
     ) -> None:
         super().__init__()
@@ -314,6 +318,9 @@ class ContactEnv(gym.Env):
             render_mode=render_mode,
             use_cache=use_cache,
         )
+        camera_named(camera)  # ValueError listing the named cameras
+        self.camera = camera
+        self._traced: list[np.ndarray] = []  # tip positions of the episode, for rendering
         # Per instance: without a display "human" is not offered (the class keeps both), and
         # a frame per policy step plays at the policy rate (a recorded video in real time).
         self.metadata = {
@@ -424,6 +431,7 @@ class ContactEnv(gym.Env):
         if self._wrench_chain is not None:
             self._wrench_chain.reset()
         self._observe_wrench_now()
+        self._traced = []
         self._impulse = 0.0
         self._acc = EpisodeAccumulator(setup.settle_ticks, self._dt)
         self._failures.reset()
@@ -483,6 +491,8 @@ class ContactEnv(gym.Env):
             remaining = math.ceil((self._last_tick - self._tick) / self._ticks_per_step)
             cost += reward.failure_cost(remaining)
         self._acc.cost += cost
+        if self.render_mode is not None:
+            self._traced.append(self.model.tip_position(self._q))
         info = self._step_info(tangential, normal_offset, costs)
         if terminated or truncated:
             self._done = True
@@ -494,9 +504,22 @@ class ContactEnv(gym.Env):
         return self._observation(), -float(cost), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode == "rgb_array":
-            return self.world.render()
-        return None
+        """With ``render_mode="rgb_array"``: the camera's RGB frame (480, 640, 3) of now, with
+        the desired path (blue), the path traced so far (orange) and the contact force as an
+        arrow from the tip (green at Δf = 0 to red at |Δf| ≥ 2 N) drawn on it."""
+        if self.render_mode != "rgb_array":
+            return None
+        tip, _ = self.tip_positions()
+        desired = self.reference.position[:: max(1, self.setup.ticks_per_step // 2)]
+        traced = np.array([*self._traced, tip])
+        overlay = Overlay(
+            desired=desired,
+            traced=traced,
+            tip=tip,
+            force=self.world.contact_wrench().force,
+            force_error=float(self._true_force - self._point.force),
+        )
+        return self.world.render(camera=self.camera, overlay=overlay)
 
     def close(self) -> None:
         world = getattr(self, "world", None)

@@ -7,8 +7,8 @@ Runs the equivalent of::
         --episodes 4 --trials 12 --workers 2 --out results/demo duration=3.0
 
 (3-second episodes instead of the default 8 s, so that it finishes in a few minutes on two
-cores) through :func:`ortho_gym.evaluation.run_evaluation`, then prints the table and where
-the files are. Running it again resumes into the same directory (nothing is recomputed);
+cores) through :func:`ortho_gym.evaluation.run_evaluation`, films one ``hybrid`` episode
+(``videos/``, with the ``video`` extra), then prints the table and where the files are. Running it again resumes into the same directory (nothing is recomputed);
 ``--fresh`` starts over.
 """
 
@@ -94,9 +94,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"  plots:   {out}/*.png")
     for png in sorted(out.glob("*.png")):
         print(f"           {png.name}")
+    video = film(config)
+    print(f"  video:   {video}" if video else "  video:   skipped (install the video extra)")
     for error in outcome.errors:
         print(error, file=sys.stderr)
     return 1 if outcome.errors else 0
+
+
+def film(config: DemoConfig, controller: str = "hybrid") -> Path | None:
+    """One episode of ``controller`` (seed ``config.seed``) as an mp4 in the demo's folder.
+
+    None when the ``video`` extra is missing.
+    """
+    import gymnasium as gym
+
+    from ortho_gym.evaluation import contact_env, run_episode
+    from ortho_gym.evaluation.video import frame_stride, require_video, video_path, write_video
+
+    try:
+        require_video()
+    except ValueError:
+        return None
+    env = gym.make(
+        config.env_id, controller=controller, render_mode="rgb_array", duration=config.duration
+    )
+    try:
+        fps = contact_env(env).metadata["render_fps"]
+        stride = frame_stride(fps)
+        run = run_episode(env, seed=config.seed, frame_every=stride)
+    finally:
+        env.close()
+    path = video_path(config.out_dir, config.env_id, controller, 0)
+    return write_video(path, run.frames, fps / stride)
 
 
 if __name__ == "__main__":

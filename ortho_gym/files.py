@@ -35,6 +35,16 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
         raise
 
 
+def publish(tmp: Path, path: Path) -> None:
+    """Move a finished temporary file onto ``path`` atomically, with the usual permissions.
+
+    For writers that need a file name (HDF5, ffmpeg): write to a temporary file in the same
+    directory, then publish it.
+    """
+    os.chmod(tmp, 0o666 & ~_umask())
+    os.replace(tmp, path)
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

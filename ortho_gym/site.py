@@ -50,7 +50,7 @@ def picture(env: gym.Env, width: int = 480, height: int = 360) -> bytes:
 
     env.reset(seed=0)
     buffer = io.BytesIO()
-    imsave(buffer, contact_env(env).world.render(width, height), format="png")
+    imsave(buffer, contact_env(env).world.render(width, height, camera="scene"), format="png")
     return buffer.getvalue()
 
 

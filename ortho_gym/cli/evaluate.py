@@ -84,6 +84,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-plots", action="store_true", help="do not write PNG plots")
     parser.add_argument(
+        "--video",
+        type=int,
+        default=0,
+        metavar="N",
+        help="write an mp4 of the first N episodes of each controller under videos/ "
+        "(needs the video extra; default: 0)",
+    )
+    parser.add_argument(
         "--save-traces",
         choices=("first", "all", "none"),
         default="first",
@@ -150,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
             plots=not args.no_plots,
             workers=args.workers,
             save_traces=args.save_traces,
+            video=args.video,
         )
         outcome = run_evaluation(config, options)
     except (ValueError, TypeError) as exc:  # bad names or values, another run's directory

@@ -40,6 +40,8 @@ from typing import Any
 
 import numpy as np
 
+from ortho_gym.files import publish
+
 from .episode import STATE_KEYS, TIP_KEYS
 from .results import TRACES_DIR, env_slug
 
@@ -94,7 +96,7 @@ def write_dataset(path: Path, data: EpisodeData) -> Path:
             handle.attrs["metrics"] = json.dumps(_jsonable(data.metrics), sort_keys=True)
             for name, values in data.arrays.items():
                 handle.create_dataset(name, data=np.asarray(values), compression="gzip")
-        os.replace(tmp, path)
+        publish(Path(tmp), path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

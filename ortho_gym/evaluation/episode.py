@@ -74,6 +74,7 @@ class EpisodeRun:
     wall_time_s: float
     recorded: Mapping[str, np.ndarray] = field(default_factory=dict)
     plant: Mapping[str, Any] = field(default_factory=dict)
+    frames: tuple[np.ndarray, ...] = ()
 
     def trace(self, env_id: str, controller: str, episode: int, settle_time: float) -> Trace:
         """The recorded steps as a :class:`~ortho_gym.evaluation.results.Trace`.
@@ -141,6 +142,7 @@ def run_episode(
     seed: int | None = None,
     options: Mapping[str, Any] | None = None,
     record: Sequence[str] = (),
+    frame_every: int = 0,
 ) -> EpisodeRun:
     """Run one episode of ``env`` and return its figures.
 
@@ -158,6 +160,9 @@ def run_episode(
         ``"tangential_error_mm"``, ``"lyapunov"``) and ``"tip"``/``"tip_desired"`` (the
         measured and desired tip centre, m). :data:`TRACE_KEYS` gives a full
         :class:`~ortho_gym.evaluation.results.Trace`.
+    frame_every
+        Keep ``env.render()`` after the reset and every ``frame_every``-th policy step (the
+        env made with ``render_mode="rgb_array"``); 0 keeps none.
     """
     start = time.perf_counter()
     obs, info = env.reset(seed=seed, options=dict(options) if options is not None else None)
@@ -165,6 +170,9 @@ def run_episode(
     plant = dict(info.get("plant", {}))
     recorder = _Recorder(env, record)
     recorder.add(info)
+    frames: list[np.ndarray] = []
+    if frame_every:
+        frames.append(np.asarray(env.render()))
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     steps = 0
     while True:
@@ -172,6 +180,8 @@ def run_episode(
         obs, _, terminated, truncated, info = env.step(action)
         steps += 1
         recorder.add(info)
+        if frame_every and (steps % frame_every == 0 or terminated or truncated):
+            frames.append(np.asarray(env.render()))
         if terminated or truncated:
             break
     return EpisodeRun(
@@ -182,4 +192,5 @@ def run_episode(
         wall_time_s=time.perf_counter() - start,
         recorded=recorder.arrays(),
         plant=plant,
+        frames=tuple(frames),
     )

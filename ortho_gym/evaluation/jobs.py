@@ -215,6 +215,7 @@ class EpisodeSpec:
 
     record: keep a per-step :class:`~ortho_gym.evaluation.results.Trace` (for the plots).
     dataset: keep the episode's dataset (:mod:`ortho_gym.evaluation.datasets`).
+    video: render the episode into a video (:mod:`ortho_gym.evaluation.video`).
     replay: run only to rebuild a learning controller's memory (its row exists already).
     """
 
@@ -223,6 +224,7 @@ class EpisodeSpec:
     record: bool = False
     replay: bool = False
     dataset: bool = False
+    video: bool = False
 
 
 @dataclass(frozen=True)
@@ -230,7 +232,8 @@ class EpisodeJob:
     """Episodes of one env and contender, run in order in one environment.
 
     label: the contender's name in the rows; controller: the env's base controller;
-    policy: the learned policy acting on it (None: the zero action).
+    policy: the learned policy acting on it (None: the zero action); out_dir: the run's
+    output directory (the job writes its videos there).
     """
 
     job_id: int
@@ -242,17 +245,32 @@ class EpisodeJob:
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     controller_params: Mapping[str, Any] | None = None
     policy: PolicySource | None = None
+    out_dir: str = ""  # where a job's videos go (the run's output directory)
+
+    @property
+    def renders(self) -> bool:
+        """Whether an episode of the job is filmed (its env renders ``rgb_array`` frames)."""
+        return any(spec.video for spec in self.episodes)
 
     def env_key(self) -> str:
         """Jobs with the same key can share an environment."""
         return json.dumps(
-            [self.env_id, self.controller, self.controller_params, dict(self.env_kwargs)],
+            [
+                self.env_id,
+                self.controller,
+                self.controller_params,
+                dict(self.env_kwargs),
+                self.renders,
+            ],
             sort_keys=True,
         )
 
 
 def plan_jobs(
-    config: EvaluationConfig, done: set[tuple[str, str, int]], save_traces: str = "first"
+    config: EvaluationConfig,
+    done: set[tuple[str, str, int]],
+    save_traces: str = "first",
+    videos: int = 0,
 ) -> list[EpisodeJob]:
     """The jobs that produce the rows of ``config`` missing from ``done``.
 
@@ -261,6 +279,7 @@ def plan_jobs(
     come first, as they are the longest; the others get one job per episode. The first
     episode of each contender and the last trial of a learning one are recorded (unless
     ``save_traces`` is ``"none"``); with ``"all"`` every episode run also keeps its dataset.
+    The first ``videos`` episodes of every contender are filmed (those run now).
     """
     if save_traces not in SAVE_TRACES:
         raise ValueError(f"save_traces must be one of {SAVE_TRACES}, got {save_traces!r}")
@@ -294,6 +313,7 @@ def plan_jobs(
                     and (i == 0 or (learning and i == n - 1)),
                     replay=i in finished,
                     dataset=save_traces == "all" and i not in finished,
+                    video=i < videos and i not in finished,
                 )
                 for i in range(max(set(range(n)) - finished) + 1)
             ]

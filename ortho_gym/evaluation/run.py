@@ -8,7 +8,7 @@ directory finished (see :mod:`ortho_gym.evaluation.jobs` for the replay of learn
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from tqdm import tqdm
@@ -35,6 +35,7 @@ from .results import (
     update_run_record,
     write_trace,
 )
+from .video import require_video
 from .workers import JobDone, Message, execute
 
 
@@ -46,7 +47,8 @@ class RunOptions:
     resuming. plots: write the PNG figures. workers: worker processes (1 = this process).
     progress: show a progress bar (on stderr, when it is a terminal). save_traces:
     ``"first"`` (plot traces of the first episodes), ``"all"`` (also every episode's
-    dataset, :mod:`ortho_gym.evaluation.datasets`) or ``"none"``.
+    dataset, :mod:`ortho_gym.evaluation.datasets`) or ``"none"``. video: film the first
+    ``video`` episodes of every contender (:mod:`ortho_gym.evaluation.video`).
     """
 
     out_dir: Path
@@ -55,6 +57,7 @@ class RunOptions:
     workers: int = 1
     progress: bool = True
     save_traces: str = "first"
+    video: int = 0
 
 
 @dataclass(frozen=True)
@@ -83,6 +86,10 @@ def run_evaluation(config: EvaluationConfig, options: RunOptions) -> EvaluationO
     """
     config.validate()
     config.check_envs()
+    if not (isinstance(options.video, int) and options.video >= 0):
+        raise ValueError(f"video must be a number of episodes ≥ 0, got {options.video!r}")
+    if options.video:
+        require_video()
     with directory_lock(options.out_dir, "ortho-gym evaluate"):
         return _run_locked(config, options)
 
@@ -104,7 +111,10 @@ def _run_locked(config: EvaluationConfig, options: RunOptions) -> EvaluationOutc
             "ortho_gym_version": ortho_gym.__version__,
         },
     )
-    jobs = plan_jobs(config, done, options.save_traces)
+    jobs = [
+        replace(job, out_dir=str(out_dir))
+        for job in plan_jobs(config, done, options.save_traces, options.video)
+    ]
     wanted = sum(config.episodes_of(c) for c in config.contenders()) * len(config.env_ids)
     new_rows = sum(not s.replay for j in jobs for s in j.episodes)
     errors: list[str] = []

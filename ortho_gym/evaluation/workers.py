@@ -24,9 +24,10 @@ from typing import Any
 import gymnasium as gym
 
 from .datasets import DATASET_KEYS, EpisodeData, episode_data
-from .episode import TRACE_KEYS, Policy, run_episode
+from .episode import TRACE_KEYS, Policy, contact_env, run_episode
 from .jobs import EpisodeJob, EpisodeSpec, PolicySource, settle_time
 from .results import Row, Trace
+from .video import frame_stride, video_path, write_video
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,7 @@ def _env_for(job: EpisodeJob) -> gym.Env:
         job.env_id,
         controller=job.controller,
         controller_params=job.controller_params,
+        render_mode="rgb_array" if job.renders else None,
         **dict(job.env_kwargs),
     )
     _cached_env = (key, env)
@@ -123,13 +125,18 @@ def run_one(env: gym.Env, job: EpisodeJob, spec: EpisodeSpec, first: bool) -> Ep
     ``reset_learning`` is set at every episode of a non-learning contender and at the first
     episode of a learning one (``first``).
     """
+    stride = frame_stride(contact_env(env).metadata["render_fps"]) if spec.video else 0
     run = run_episode(
         env,
         _policy_for(job.policy),
         seed=spec.seed,
         options={"reset_learning": first or not job.learning},
         record=(*(TRACE_KEYS if spec.record else ()), *(DATASET_KEYS if spec.dataset else ())),
+        frame_every=stride,
     )
+    if spec.video:  # frames are large: written here, by the process that rendered them
+        fps = contact_env(env).metadata["render_fps"] / stride
+        write_video(video_path(job.out_dir, job.env_id, job.label, spec.episode), run.frames, fps)
     trace = None
     if spec.record:
         trace = run.trace(job.env_id, job.label, spec.episode, settle_time(job.env_kwargs))

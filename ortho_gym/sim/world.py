@@ -60,6 +60,7 @@ from ortho_gym.robot.spec import TOOL_LINK, RobotSpec, urdf_load_error
 from ortho_gym.sim.collision import create_body
 from ortho_gym.sim.config import RENDER_MODES, Perturbations, WorldConfig
 from ortho_gym.sim.display import require_display
+from ortho_gym.sim.render import Overlay, camera_named, draw_overlay
 from ortho_gym.sim.sensor import ForceSensor
 from ortho_gym.sim.stability import MAX_JOINT_VELOCITY
 from ortho_gym.surfaces.base import CollisionSpec, Pose, Surface
@@ -662,28 +663,41 @@ class World:
 
     # ------------------------------------------------------------------ rendering
 
-    def render(self, width: int = 640, height: int = 480) -> NDArray[np.uint8]:
-        """An RGB image (height, width, 3) uint8 from a camera looking at the surface.
+    def render(
+        self,
+        width: int = 640,
+        height: int = 480,
+        camera: str = "default",
+        overlay: Overlay | None = None,
+    ) -> NDArray[np.uint8]:
+        """An RGB image (height, width, 3) uint8 from a named camera (:mod:`.render`).
 
-        Uses PyBullet's software renderer (``ER_TINY_RENDERER``), so it works headless.
+        Uses PyBullet's software renderer (``ER_TINY_RENDERER``), so it works headless; an
+        ``overlay`` (desired and traced paths, force arrow) is drawn on the image with the
+        camera's own matrices.
         """
         self._require_open()
         if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
             raise ValueError(f"width={width!r}, height={height!r} must be positive ints")
+        view_spec = camera_named(camera)
         c = self._client
         surface_origin = np.asarray(self._true_surface.pose.position, dtype=float)
-        target = 0.5 * (surface_origin + self.tip_position()) + np.array([0.0, 0.0, 0.15])
-        distance = max(1.1, 1.6 * float(np.linalg.norm(target)))
+        if view_spec.target == "tool":
+            target = self.tip_position()
+            distance = view_spec.distance
+        else:
+            target = 0.5 * (surface_origin + self.tip_position()) + np.array([0.0, 0.0, 0.15])
+            distance = view_spec.distance or max(1.1, 1.6 * float(np.linalg.norm(target)))
         view = c.computeViewMatrixFromYawPitchRoll(
             cameraTargetPosition=target.tolist(),
             distance=distance,
-            yaw=50.0,
-            pitch=-25.0,
+            yaw=view_spec.yaw,
+            pitch=view_spec.pitch,
             roll=0.0,
             upAxisIndex=2,
         )
         proj = c.computeProjectionMatrixFOV(
-            fov=50.0, aspect=width / height, nearVal=0.02, farVal=20.0
+            fov=view_spec.fov, aspect=width / height, nearVal=0.02, farVal=20.0
         )
         _, _, rgba, _, _ = c.getCameraImage(
             width,
@@ -692,8 +706,12 @@ class World:
             projectionMatrix=proj,
             renderer=pybullet.ER_TINY_RENDERER,
         )
-        image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
-        return np.ascontiguousarray(image[:, :, :3])
+        image = np.ascontiguousarray(
+            np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        )
+        if overlay is not None:
+            image = draw_overlay(image, overlay, view, proj)
+        return image
 
     # ------------------------------------------------------------------ lifetime
 
