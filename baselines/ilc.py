@@ -125,6 +125,7 @@ from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector
 
 from .base import ControllerContext, ControlState, check_finite_gain
+from .memory_files import check_memory_identity, read_memory_file
 from .orthogonal import OrthogonalTerms
 
 #: Format number written into saved memories.
@@ -596,47 +597,26 @@ class LearningController:
             n, n_ticks, time step), other gains or another robot's inertias.
         """
         name = str(path)
-        try:
-            with np.load(Path(path), allow_pickle=False) as data:
-                saved = {key: data[key] for key in data.files}
-        except Exception as err:  # BadZipFile, EOFError, zlib.error...: not a readable memory
-            raise ValueError(
-                f"cannot read a learning memory from {name!r} ({type(err).__name__}: {err}); "
-                "delete the file to start learning afresh"
-            ) from err
         required = {
             "format", "task_id", "n", "n_ticks", "time_step", "gains", "inertia_scale",
             "trial", "torque_memory", "force_memory",
         }  # fmt: skip
-        missing = sorted(required - set(saved))
-        if missing:
-            raise ValueError(f"{name!r} is not a learning memory (missing {missing})")
+        saved = read_memory_file(path, required, "a learning")
         if int(saved["format"]) != MEMORY_FORMAT:
             raise ValueError(
                 f"{name!r} has memory format {int(saved['format'])}, expected {MEMORY_FORMAT}"
             )
-        identity = (
-            ("task_id", str(saved["task_id"]), self.context.task_id),
-            ("n", int(saved["n"]), self._n),
-            ("n_ticks", int(saved["n_ticks"]), self._n_ticks),
-            ("time_step", float(saved["time_step"]), self._dt),
+        check_memory_identity(
+            path,
+            saved,
+            self.context.task_id,
+            self._n,
+            self._n_ticks,
+            self._dt,
+            self.config.gain_vector(),
+            "LearningConfig",
+            self.inertia_scale,
         )
-        for field, found, expected in identity:
-            if found != expected:
-                raise ValueError(
-                    f"{name!r} holds a memory for another task: its {field} is "
-                    f"{_short(found)}, this controller's is {_short(expected)}"
-                )
-        gains = self.config.gain_vector()
-        if saved["gains"].shape != gains.shape or not np.allclose(saved["gains"], gains):
-            raise ValueError(
-                f"{name!r} was learned with other LearningConfig settings "
-                f"{saved['gains'].tolist()}, this controller has {gains.tolist()}"
-            )
-        if saved["inertia_scale"].shape != self.inertia_scale.shape or not np.allclose(
-            saved["inertia_scale"], self.inertia_scale
-        ):
-            raise ValueError(f"{name!r} was learned for a robot with other inertias")
         u, sigma = saved["torque_memory"], saved["force_memory"]
         if u.shape != (self._n_ticks, self._n) or sigma.shape != (self._n_ticks,):
             raise ValueError(f"{name!r} holds memories of the wrong shape")
@@ -647,8 +627,3 @@ class LearningController:
         self._trial = int(saved["trial"])
         self.history = []
         self.reset()
-
-
-def _short(value: object) -> str:
-    text = repr(value)
-    return text if len(text) <= 120 else text[:117] + "..."

@@ -65,6 +65,7 @@ from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector
 
 from .base import ControllerContext, ControlState, check_finite_gain
+from .memory_files import check_memory_identity, read_memory_file
 from .orthogonal import OrthogonalTerms
 
 #: Format number written into saved memories.
@@ -378,45 +379,27 @@ class PaperLearningController:
             (``task_id``, n, n_ticks, time step), other gains or another robot's inertias.
         """
         name = str(path)
-        try:
-            with np.load(Path(path), allow_pickle=False) as data:
-                saved = {key: data[key] for key in data.files}
-        except (OSError, ValueError) as err:
-            raise ValueError(f"cannot read a learning memory from {name!r}: {err}") from err
         required = {
             "format", "law", "task_id", "n", "n_ticks", "time_step", "gains", "inertia_scale",
             "trial", "torque_memory", "initialised", "force_memory",
         }  # fmt: skip
-        missing = sorted(required - set(saved))
-        if missing:
-            raise ValueError(f"{name!r} is not an ilc_paper memory (missing {missing})")
+        saved = read_memory_file(path, required, "an ilc_paper")
         if int(saved["format"]) != PAPER_MEMORY_FORMAT or str(saved["law"]) != self.name:
             raise ValueError(
                 f"{name!r} holds a {str(saved['law'])!r} memory of format "
                 f"{int(saved['format'])}, expected {self.name!r} format {PAPER_MEMORY_FORMAT}"
             )
-        identity = (
-            ("task_id", str(saved["task_id"]), self.context.task_id),
-            ("n", int(saved["n"]), self._n),
-            ("n_ticks", int(saved["n_ticks"]), self._n_ticks),
-            ("time_step", float(saved["time_step"]), self._dt),
+        check_memory_identity(
+            path,
+            saved,
+            self.context.task_id,
+            self._n,
+            self._n_ticks,
+            self._dt,
+            self.config.gain_vector(),
+            "PaperLearningConfig",
+            self.inertia_scale,
         )
-        for field, found, expected in identity:
-            if found != expected:
-                raise ValueError(
-                    f"{name!r} holds a memory for another task: its {field} is "
-                    f"{_short(found)}, this controller's is {_short(expected)}"
-                )
-        gains = self.config.gain_vector()
-        if saved["gains"].shape != gains.shape or not np.allclose(saved["gains"], gains):
-            raise ValueError(
-                f"{name!r} was learned with other PaperLearningConfig settings "
-                f"{saved['gains'].tolist()}, this controller has {gains.tolist()}"
-            )
-        if saved["inertia_scale"].shape != self.inertia_scale.shape or not np.allclose(
-            saved["inertia_scale"], self.inertia_scale
-        ):
-            raise ValueError(f"{name!r} was learned for a robot with other inertias")
         u, init, sigma = saved["torque_memory"], saved["initialised"], saved["force_memory"]
         shapes = (
             u.shape == (self._n_ticks, self._n)
@@ -433,8 +416,3 @@ class PaperLearningController:
         self._trial = int(saved["trial"])
         self.history = []
         self.reset()
-
-
-def _short(value: object) -> str:
-    text = repr(value)
-    return text if len(text) <= 120 else text[:117] + "..."

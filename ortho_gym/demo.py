@@ -8,8 +8,9 @@ Runs the equivalent of::
 
 (3-second episodes instead of the default 8 s, so that it finishes in a few minutes on two
 cores) through :func:`ortho_gym.evaluation.run_evaluation`, films one ``hybrid`` episode
-(``videos/``, with the ``video`` extra), then prints the table and where the files are. Running it again resumes into the same directory (nothing is recomputed);
-``--fresh`` starts over.
+(``videos/``, with the ``video`` extra), then prints the table and where the files are.
+Running it again resumes into the same directory (nothing is recomputed); ``--fresh`` starts
+over.
 """
 
 from __future__ import annotations

@@ -422,3 +422,15 @@ def test_ilc_paper_learns_then_its_high_frequencies_grow() -> None:
     assert best < 3 * 0.0589 and r.rms_tangential_mm[0] > 10 * best  # 2.44 → 0.0589 mm
     low, high = band_growth(r, (0, 27), ((0.0, 1.0), (100.0, 500.0)))
     assert low < 1.0 and high > 1.02  # measured 0.97 and 1.06 per trial
+
+
+def test_a_corrupted_paper_memory_file_is_named(tmp_path) -> None:
+    env = gym.make(PLANAR, controller="ilc_paper", duration=0.5)
+    try:
+        ctx = env.unwrapped.controller.context
+    finally:
+        env.close()
+    broken = tmp_path / "memory.npz"
+    broken.write_bytes(b"PK\x03\x04 truncated")  # a zip header and nothing else
+    with pytest.raises(ValueError, match=r"cannot read an ilc_paper memory from .*memory\.npz"):
+        PaperLearningController(ctx).load(broken)

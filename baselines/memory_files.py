@@ -1,0 +1,76 @@
+"""Reading a learning controller's memory file: one set of checks for every learning law.
+
+A memory file is an ``.npz`` written by a learning controller's ``save``; loading checks that
+it is readable (a truncated or corrupted file is a ``ValueError`` naming it, never a
+``BadZipFile`` or ``EOFError``), that it holds the fields the law needs, and that it was
+learned for this task (task identity, joint count, episode length, time step), with these
+gains and for this robot's inertias.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+
+def read_memory_file(path: Path, required: Iterable[str], what: str) -> dict[str, np.ndarray]:
+    """The arrays of the memory file ``path``; ``ValueError`` naming it when unreadable.
+
+    ``what`` names the kind of memory in the messages (``"a learning"``, ``"an ilc_paper"``).
+    """
+    name = str(path)
+    try:
+        with np.load(Path(path), allow_pickle=False) as data:
+            saved = {key: data[key] for key in data.files}
+    except Exception as err:  # BadZipFile, EOFError, zlib.error, OSError ...: not readable
+        raise ValueError(
+            f"cannot read {what} memory from {name!r} ({type(err).__name__}: {err}); "
+            "delete the file to start learning afresh"
+        ) from err
+    missing = sorted(set(required) - set(saved))
+    if missing:
+        raise ValueError(f"{name!r} is not {what} memory (missing {missing})")
+    return saved
+
+
+def check_memory_identity(
+    path: Path,
+    saved: dict[str, np.ndarray],
+    task_id: str,
+    n: int,
+    n_ticks: int,
+    time_step: float,
+    gains: np.ndarray,
+    config_name: str,
+    inertia_scale: np.ndarray,
+) -> None:
+    """``ValueError`` unless ``saved`` was learned for this task, these gains and inertias."""
+    name = str(path)
+    identity = (
+        ("task_id", str(saved["task_id"]), task_id),
+        ("n", int(saved["n"]), n),
+        ("n_ticks", int(saved["n_ticks"]), n_ticks),
+        ("time_step", float(saved["time_step"]), time_step),
+    )
+    for field, found, expected in identity:
+        if found != expected:
+            raise ValueError(
+                f"{name!r} holds a memory for another task: its {field} is "
+                f"{_short(found)}, this controller's is {_short(expected)}"
+            )
+    if saved["gains"].shape != gains.shape or not np.allclose(saved["gains"], gains):
+        raise ValueError(
+            f"{name!r} was learned with other {config_name} settings "
+            f"{saved['gains'].tolist()}, this controller has {gains.tolist()}"
+        )
+    if saved["inertia_scale"].shape != inertia_scale.shape or not np.allclose(
+        saved["inertia_scale"], inertia_scale
+    ):
+        raise ValueError(f"{name!r} was learned for a robot with other inertias")
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 120 else text[:117] + "..."
