@@ -385,6 +385,7 @@ class ContactEnv(gym.Env):
         self._in_contact = False
         self._last_torque = np.zeros(n)
         self._last_residual = np.zeros(n)
+        self._tick_log: list[tuple] | None = None
         self._point = self.reference.point(0)  # the reference at the current tick
         self._acc = EpisodeAccumulator(setup.settle_ticks, self._dt)
         self._done = False
@@ -468,10 +469,11 @@ class ContactEnv(gym.Env):
                 break
             ref = self._point
             true_force = self.world.contact().force
-            tangential, normal_offset = split_error(
-                self.model.tip_position(self._q), ref.position, ref.normal
-            )
+            tip = self.model.tip_position(self._q)
+            tangential, normal_offset = split_error(tip, ref.position, ref.normal)
             force_error = true_force - ref.force
+            if self._tick_log is not None:
+                self._log_tick(tip, tangential, normal_offset, true_force)
             self._acc.add_tick(
                 tangential, normal_offset, true_force, force_error, self._in_contact, torque_sq
             )
@@ -552,6 +554,51 @@ class ContactEnv(gym.Env):
                 "included, are clipped)"
             )
         return np.clip(a, -1.0, 1.0)
+
+    def record_ticks(self, enabled: bool) -> None:
+        """Keep (or stop keeping) a record of every physics tick, for episode datasets.
+
+        :meth:`take_tick_log` returns and clears it. Off by default (it costs a few
+        microseconds per tick).
+        """
+        self._tick_log = [] if enabled else None
+
+    def take_tick_log(self) -> dict[str, np.ndarray]:
+        """The ticks recorded since the last call, as arrays named as in a dataset."""
+        rows = self._tick_log or []
+        if self._tick_log is not None:
+            self._tick_log = []
+        names = (
+            "time", "q", "dq", "torque", "residual_torque", "force_measured_N", "force_true_N",
+            "force_desired_N", "tangential_error_mm", "normal_offset_mm", "in_contact", "tip",
+            "tip_desired", "q_desired", "dq_desired",
+        )  # fmt: skip
+        if not rows:
+            return {}
+        return {name: np.array([row[i] for row in rows]) for i, name in enumerate(names)}
+
+    def _log_tick(self, tip: np.ndarray, tangential: float, offset: float, true: float) -> None:
+        ref = self._point
+        assert self._tick_log is not None
+        self._tick_log.append(
+            (
+                self._tick * self._dt,
+                self._q.copy(),
+                self._dq.copy(),
+                self._last_torque.copy(),
+                self._last_residual.copy(),
+                self._force,
+                true,
+                ref.force,
+                1e3 * tangential,
+                1e3 * offset,
+                float(self._in_contact),
+                np.array(tip, dtype=float),
+                np.array(ref.position, dtype=float),
+                np.array(ref.q, dtype=float),
+                np.array(ref.dq, dtype=float),
+            )
+        )
 
     def _observe_wrench_now(self) -> None:
         """Update the observed wrench from this tick's contact (through the sensor chain)."""

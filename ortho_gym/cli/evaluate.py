@@ -92,6 +92,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "(needs the video extra; default: 0)",
     )
     parser.add_argument(
+        "--trace-rate",
+        choices=("step", "tick"),
+        default="step",
+        help="rate of the --save-traces all datasets: every policy step (default) or every "
+        "physics tick",
+    )
+    parser.add_argument(
         "--save-traces",
         choices=("first", "all", "none"),
         default="first",
@@ -159,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
             workers=args.workers,
             save_traces=args.save_traces,
             video=args.video,
+            trace_rate=args.trace_rate,
         )
         outcome = run_evaluation(config, options)
     except (ValueError, TypeError) as exc:  # bad names or values, another run's directory

@@ -1,6 +1,7 @@
 """Episode datasets: every step of every episode of an evaluation, in HDF5 (h5py).
 
-``ortho-gym evaluate --save-traces all`` writes one file per episode,
+``ortho-gym evaluate --save-traces all`` (``--trace-rate tick`` for every physics tick instead
+of every policy step) writes one file per episode,
 ``traces/<env>/<controller>_epNNNN.h5``, when the episode ends (atomically: a temporary file,
 then ``os.replace``), so an interrupted run loses at most the running episodes, and a resumed
 one writes only the missing ones. Layout of a file (one row per policy step, the reset first):

@@ -75,6 +75,7 @@ class EpisodeRun:
     recorded: Mapping[str, np.ndarray] = field(default_factory=dict)
     plant: Mapping[str, Any] = field(default_factory=dict)
     frames: tuple[np.ndarray, ...] = ()
+    ticks: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def trace(self, env_id: str, controller: str, episode: int, settle_time: float) -> Trace:
         """The recorded steps as a :class:`~ortho_gym.evaluation.results.Trace`.
@@ -143,6 +144,7 @@ def run_episode(
     options: Mapping[str, Any] | None = None,
     record: Sequence[str] = (),
     frame_every: int = 0,
+    ticks: bool = False,
 ) -> EpisodeRun:
     """Run one episode of ``env`` and return its figures.
 
@@ -163,8 +165,12 @@ def run_episode(
     frame_every
         Keep ``env.render()`` after the reset and every ``frame_every``-th policy step (the
         env made with ``render_mode="rgb_array"``); 0 keeps none.
+    ticks
+        Also record every physics tick (``EpisodeRun.ticks``, the names of a dataset).
     """
     start = time.perf_counter()
+    if ticks:
+        contact_env(env).record_ticks(True)
     obs, info = env.reset(seed=seed, options=dict(options) if options is not None else None)
     trial = int(info.get("trial", 0))
     plant = dict(info.get("plant", {}))
@@ -184,6 +190,11 @@ def run_episode(
             frames.append(np.asarray(env.render()))
         if terminated or truncated:
             break
+    tick_arrays: dict[str, np.ndarray] = {}
+    if ticks:
+        inner = contact_env(env)
+        tick_arrays = inner.take_tick_log()
+        inner.record_ticks(False)
     return EpisodeRun(
         metrics=dict(info["metrics"]),
         trial=trial,
@@ -193,4 +204,5 @@ def run_episode(
         recorded=recorder.arrays(),
         plant=plant,
         frames=tuple(frames),
+        ticks=tick_arrays,
     )

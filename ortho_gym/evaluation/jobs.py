@@ -246,6 +246,7 @@ class EpisodeJob:
     controller_params: Mapping[str, Any] | None = None
     policy: PolicySource | None = None
     out_dir: str = ""  # where a job's videos go (the run's output directory)
+    trace_rate: str = "step"  # "step" or "tick": the rate of the datasets
 
     @property
     def renders(self) -> bool:

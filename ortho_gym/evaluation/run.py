@@ -48,7 +48,8 @@ class RunOptions:
     progress: show a progress bar (on stderr, when it is a terminal). save_traces:
     ``"first"`` (plot traces of the first episodes), ``"all"`` (also every episode's
     dataset, :mod:`ortho_gym.evaluation.datasets`) or ``"none"``. video: film the first
-    ``video`` episodes of every contender (:mod:`ortho_gym.evaluation.video`).
+    ``video`` episodes of every contender (:mod:`ortho_gym.evaluation.video`). trace_rate:
+    the datasets' rate, ``"step"`` (every policy step) or ``"tick"`` (every physics tick).
     """
 
     out_dir: Path
@@ -58,6 +59,7 @@ class RunOptions:
     progress: bool = True
     save_traces: str = "first"
     video: int = 0
+    trace_rate: str = "step"
 
 
 @dataclass(frozen=True)
@@ -90,6 +92,8 @@ def run_evaluation(config: EvaluationConfig, options: RunOptions) -> EvaluationO
         raise ValueError(f"video must be a number of episodes ≥ 0, got {options.video!r}")
     if options.video:
         require_video()
+    if options.trace_rate not in ("step", "tick"):
+        raise ValueError(f"trace_rate must be 'step' or 'tick', got {options.trace_rate!r}")
     with directory_lock(options.out_dir, "ortho-gym evaluate"):
         return _run_locked(config, options)
 
@@ -112,7 +116,7 @@ def _run_locked(config: EvaluationConfig, options: RunOptions) -> EvaluationOutc
         },
     )
     jobs = [
-        replace(job, out_dir=str(out_dir))
+        replace(job, out_dir=str(out_dir), trace_rate=options.trace_rate)
         for job in plan_jobs(config, done, options.save_traces, options.video)
     ]
     wanted = sum(config.episodes_of(c) for c in config.contenders()) * len(config.env_ids)

@@ -133,6 +133,7 @@ def run_one(env: gym.Env, job: EpisodeJob, spec: EpisodeSpec, first: bool) -> Ep
         options={"reset_learning": first or not job.learning},
         record=(*(TRACE_KEYS if spec.record else ()), *(DATASET_KEYS if spec.dataset else ())),
         frame_every=stride,
+        ticks=spec.dataset and job.trace_rate == "tick",
     )
     if spec.video:  # frames are large: written here, by the process that rendered them
         fps = contact_env(env).metadata["render_fps"] / stride
@@ -150,7 +151,7 @@ def run_one(env: gym.Env, job: EpisodeJob, spec: EpisodeSpec, first: bool) -> Ep
             run.trial,
             run.plant,
             run.metrics,
-            run.recorded,
+            run.ticks if job.trace_rate == "tick" else run.recorded,
         )
     return EpisodeResult(
         job_id=job.job_id,

@@ -95,3 +95,15 @@ def test_a_file_that_is_not_a_dataset_is_named(tmp_path: Path) -> None:
     bad.write_bytes(b"not hdf5")
     with pytest.raises(ValueError, match=r"bad\.h5"):
         load_traces(bad)
+
+
+def test_datasets_at_the_tick_rate(tmp_path: Path) -> None:
+    out = tmp_path / "ticks"
+    args = ["evaluate", "--env", ENV, "--controllers", "hybrid", "--episodes", "1", "--no-plots"]
+    args += ["--save-traces", "all", "--trace-rate", "tick", "--out", str(out), "duration=0.3"]
+    assert main(args) == 0
+    (data,) = load_traces(out)
+    time = data.arrays["time"]
+    assert len(time) == 300 and np.allclose(np.diff(time), 1e-3)  # every 1 ms tick
+    assert data.arrays["q"].shape == (300, 2)
+    np.testing.assert_array_equal(data.arrays["base_torque"], data.arrays["torque"])
