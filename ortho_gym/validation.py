@@ -2,18 +2,26 @@
 
 Run ``python -m ortho_gym.validation`` (or ``make validation``); ``--out DIR`` writes elsewhere,
 ``--quick`` shortens the experiments whose claims a shorter run still tests (about 1 min, run by
-the default tests). The exit status is 1 when a claim fails. Each claim of the paper becomes one
-experiment, one row of the table and one figure:
+the default tests). The exit status is 1 when a verdict is "does not hold". Each claim becomes
+one row: its equation, the experiment, the outcome that would refute it, the figure of the
+paper's exact law (``hybrid_paper``, ``adaptive_paper``) and of the extended law, a verdict
+for each. The claims:
 
-1. V(s, ΔF) of eq. (19) decays exponentially under eq. (16) (fitted rate against the design
-   rate c = 2 min(λ, γ) of the inertia-shaped extension);
-2. Δq → 0 and Δf → 0 from initial errors inside Theorem 1's basin, and where the basin ends;
-3. the conventional computed-torque law of eq. (31) does not converge from the same error;
-4. the adaptive controller, eqs. (34)-(40), converges under parameter error (unknown payload,
-   inertias 30% off) where the exact-model controller given the wrong model does not;
-5. the learning controller, eqs. (46)-(50), converges over trials from u₀ = 0;
+1. V(s, ΔF) of eq. (19) decays exponentially (eq. (16) against the bound of eq. (18), the
+   extended law against its design rate 2 min(λ, γ)), and Δf → 0, eq. (27);
+2. the refutable checks of :mod:`ortho_gym.validation_checks`: eq. (31) against eq. (16) from
+   the same Δq(0) ≠ 0 (and eq. (31) from Δq(0) = 0, reported), Δq → 0 in joint space (all n
+   joints, the iiwa's null space of J_x) and at the tip, the Δf relation eq. (26) along a
+   trajectory, Theorem 1's α/2 ≥ c₀ sup‖q̇_d‖ as a scan over α, the β = 0 remark, and the
+   passivity balance of eqs. (4)–(7) per tick;
+3. Theorem 1's basin: convergence against the initial offset;
+4. the adaptive controller, eqs. (34)-(45), under parameter error (unknown payload, inertias
+   30% off), on 20 s episodes (the default episode is 8 s);
+5. the learning controller, eqs. (46)-(50), over trials from u₀ = 0;
 6. Raibert-Craig hybrid control with its constraint frame fixed at the start of the task,
    against the orthogonalization on curved surfaces.
+
+β is in rad/(N·m·s²) (the joint-space impulse ΔF is in N·m·s), α and γ in 1/s.
 """
 
 from __future__ import annotations
@@ -36,6 +44,8 @@ import numpy as np
 
 import ortho_gym  # noqa: F401  (registers the ids)
 from ortho_gym import evaluation as runner
+from ortho_gym import paper_laws
+from ortho_gym import validation_checks as checks
 from ortho_gym.baselines import HybridConfig
 from ortho_gym.files import write_text_atomic
 
@@ -45,12 +55,27 @@ SPHERE = "OrthoGym/PolishSphere-v0"
 
 @dataclass(frozen=True)
 class Claim:
-    """One row of the report: what the paper claims, what was measured, whether it holds."""
+    """One row of the report: what the paper claims, what was measured, whether it holds.
+
+    ``measured`` and ``holds`` are the extended law's figure and verdict (or the one law's,
+    for claims about one law); ``paper`` and ``paper_holds`` the paper's exact law's, when it
+    was run (None: not run, the row says why). ``holds`` of the row is both verdicts.
+    """
 
     claim: str
     measured: str
     holds: bool
     figure: str
+    equation: str = ""
+    experiment: str = ""
+    refuted_if: str = ""
+    paper: str = ""
+    paper_holds: bool | None = None
+
+    @property
+    def verdict(self) -> bool:
+        """True when every verdict of the row holds."""
+        return self.holds and self.paper_holds is not False
 
 
 @dataclass(frozen=True)
@@ -116,24 +141,24 @@ def _save(fig: Any, path: Path) -> str:
 
 # ------------------------------------------------------------------------------ experiments
 def claim_decay(figures: Path, quick: bool) -> list[Claim]:
-    """Claims 1-3: exponential decay of V, Δq, Δf → 0, and eq. (31) for contrast."""
+    """V of eq. (19) decays exponentially and Δf → 0, the paper's law and the extended one.
+
+    The paper's law (``hybrid_paper``) from :func:`ortho_gym.paper_laws.hybrid_convergence`
+    on PlanarCircle: its measured rate against the bound 2λ_min(B₀)/λ_max(H) of eq. (18).
+    The extended ``hybrid`` on both tasks against its design rate 2 min(λ, γ).
+    """
     duration = 1.5 if quick else 3.0
     design = HybridConfig().design_rate
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
-    rows: list[Claim] = []
-    rates, finals, forces, ff_results = [], [], [], []
-    for column, env_id in enumerate((PLANAR, SPHERE)):
+    paper = paper_laws.hybrid_convergence(PLANAR, duration=2.0 if quick else 4.0)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    rates, forces = [], []
+    for ax, env_id in zip(axes[:2], (PLANAR, SPHERE), strict=True):
         kwargs = dict(duration=duration, initial_joint_noise=0.02, policy_rate=1000.0)
         hybrid = episode(env_id, "hybrid", randomize=True, **kwargs)
-        feedforward = episode(env_id, "feedforward", randomize=True, **kwargs)
         rate = fitted_rate(hybrid.time, hybrid.lyapunov)
         rates.append(rate)
         late = hybrid.time > 0.6 * duration
-        finals.append((hybrid.tangential_mm[0], float(np.max(hybrid.tangential_mm[late]))))
         forces.append(float(np.sqrt(np.mean(hybrid.force_error[late] ** 2))))
-        ff_results.append((feedforward.metrics["failure"], float(feedforward.tangential_mm[-1])))
-        name = env_id.split("/")[1]
-        ax = axes[0, column]
         ax.semilogy(hybrid.time, hybrid.lyapunov, label="V(s, ΔF), eq. (19)")
         v0 = hybrid.lyapunov[0]
         ax.semilogy(
@@ -143,65 +168,60 @@ def claim_decay(figures: Path, quick: bool) -> list[Claim]:
             label=f"design rate c = {design:.0f} 1/s",
         )
         ax.set_ylim(max(hybrid.lyapunov.min() / 3, 1e-12), v0 * 3)
-        ax.set_title(f"{name}: hybrid, fitted rate {rate:.1f} 1/s")
+        ax.set_title(f"{env_id.split('/')[1]}: hybrid, fitted rate {rate:.1f} 1/s", fontsize=10)
         ax.set_ylabel("V (J)")
-        ax.legend(fontsize=8)
-        ax = axes[1, column]
-        ax.semilogy(hybrid.time, np.maximum(hybrid.tangential_mm, 1e-5), label="hybrid, eq. (16)")
-        ax.semilogy(
-            feedforward.time,
-            np.maximum(feedforward.tangential_mm, 1e-5),
-            label="conventional computed torque, eq. (31)",
-        )
-        ax.set_ylabel("tangential error (mm)")
         ax.set_xlabel("time t (s)")
         ax.legend(fontsize=8)
+    ax = axes[2]
+    ax.semilogy(
+        paper.paper.time,
+        paper.paper.lyapunov,
+        color="C3",
+        label=f"hybrid_paper: {paper.rate:.2f} 1/s",
+    )
+    t = paper.paper.time
+    v0 = float(paper.paper.lyapunov[np.searchsorted(t, paper.window[0])])
+    ax.semilogy(
+        t,
+        v0 * np.exp(-paper.bound * (t - paper.window[0])),
+        "k:",
+        label=f"bound 2λ_min(B₀)/λ_max(H) = {paper.bound:.2f} 1/s",
+    )
+    ax.set_title("PlanarCircle: hybrid_paper (λ = 0)", fontsize=10)
+    ax.set_xlabel("time t (s)")
+    ax.legend(fontsize=8)
     figure = _save(fig, figures / "validation_decay.png")
-    rows.append(
+    late = paper.paper.time > 0.6 * paper.paper.time[-1]
+    paper_force = float(np.sqrt(np.mean(paper.paper.force_error_n[late] ** 2)))
+    return [
         Claim(
-            "V(s, ΔF) decays exponentially, eqs. (20)-(21)",
-            f"fitted rate {rates[0]:.1f} 1/s (PlanarCircle), {rates[1]:.1f} 1/s "
-            f"(PolishSphere); design {design:.0f} 1/s",
+            "V(s, ΔF) decays exponentially",
+            f"hybrid: fitted rate {rates[0]:.1f} 1/s (PlanarCircle), {rates[1]:.1f} 1/s "
+            f"(PolishSphere); design 2 min(λ, γ) = {design:.0f} 1/s",
             all(r >= 0.8 * design for r in rates),
             figure,
-        )
-    )
-    rows.append(
+            equation="(18)–(21)",
+            experiment="tangential joint offset σ = 0.02 rad; rate = least-squares slope of "
+            "−ln V until V nears its floor",
+            refuted_if="paper law: rate below 2λ_min(B₀)/λ_max(H) (the c eq. (18) guarantees); "
+            "extended: below 0.8 × 2 min(λ, γ)",
+            paper=f"hybrid_paper (paper_laws.hybrid_convergence), PlanarCircle: {paper.rate:.2f} "
+            f"1/s (fit {paper.window[0]:g}–{paper.window[1]:.2f} s); bound {paper.bound:.2f} 1/s",
+            paper_holds=bool(paper.rate >= paper.bound),
+        ),
         Claim(
-            "Δq → 0 inside Theorem 1's basin, eq. (30)",
-            f"tangential error {finals[0][0]:.2f} mm → {finals[0][1]:.3f} mm (PlanarCircle), "
-            f"{finals[1][0]:.2f} mm → {finals[1][1]:.3f} mm "
-            "(PolishSphere)",
-            all(f < 0.05 * i for i, f in finals),
-            figure,
-        )
-    )
-    rows.append(
-        Claim(
-            "Δf → 0, eq. (27)",
-            f"RMS force error after the transient {forces[0]:.4f} N (PlanarCircle), "
+            "Δf → 0",
+            f"hybrid: RMS Δf_tip after the transient {forces[0]:.4f} N (PlanarCircle), "
             f"{forces[1]:.4f} N (PolishSphere)",
             all(f < 0.1 for f in forces),
             figure,
-        )
-    )
-    rows.append(
-        Claim(
-            "eq. (31) does not converge from Δq(0) ≠ 0",
-            "; ".join(
-                f"{name}: {fail or 'no failure'}, final error {err:.2f} mm"
-                for name, (fail, err) in zip(
-                    ("PlanarCircle", "PolishSphere"), ff_results, strict=True
-                )
-            ),
-            all(
-                fail is not None or err > finals[i][0] * 0.5
-                for i, (fail, err) in enumerate(ff_results)
-            ),
-            figure,
-        )
-    )
-    return rows
+            equation="(27)",
+            experiment="as the row above; RMS of f_tip − f_d over the last 40 % of the episode",
+            refuted_if="RMS above 0.1 N",
+            paper=f"hybrid_paper, PlanarCircle: {paper_force:.4f} N",
+            paper_holds=paper_force < 0.1,
+        ),
+    ]
 
 
 def claim_basin(figures: Path, quick: bool) -> list[Claim]:
@@ -236,6 +256,11 @@ def claim_basin(figures: Path, quick: bool) -> list[Claim]:
             + ", ".join(f"σ={n:g} rad ({e:.0f} mm): {c:.0%}" for n, e, c in table),
             all(c == 1.0 for c in inside),
             figure,
+            equation="Theorem 1",
+            experiment="hybrid, PlanarCircle, 2 s, random joint offsets of growing σ",
+            refuted_if="an episode with σ ≤ 0.05 rad that fails or ends above 1 mm",
+            paper="not run: the basin's edge is set by the contact and the joint limits, the "
+            "same for both laws; eq. (16)'s slow s (8 1/s) would need longer episodes",
         )
     ]
 
@@ -249,7 +274,6 @@ ADAPTIVE_DURATION = 20.0
 
 def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
     """Claim 4: the adaptive controller under parameter error (20 s episodes, quick or not)."""
-    del quick  # see ADAPTIVE_DURATION: the claim needs the full episode
     duration = ADAPTIVE_DURATION
     rows: list[Claim] = []
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
@@ -267,6 +291,16 @@ def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
         adaptive = episode(SPHERE, "adaptive", randomize=False, duration=duration, **kwargs)
         wrong_t, wrong_f = last_quarter_rms(wrong)
         ada_t, ada_f = last_quarter_rms(adaptive)
+        paper_text, paper_ok = "not run with --quick (20 s on the iiwa)", None
+        if not quick:
+            paper = episode(SPHERE, "adaptive_paper", randomize=False, duration=duration, **kwargs)
+            pap_t, pap_f = last_quarter_rms(paper)
+            paper_ok = (
+                paper.metrics["failure"] is None and wrong_t >= 3 * pap_t and wrong_f >= 3 * pap_f
+            )
+            paper_text = f"adaptive_paper: {pap_t:.4f} mm / {pap_f:.5f} N" + (
+                f" ({paper.metrics['failure']})" if paper.metrics["failure"] else ""
+            )
         for trace, name in (
             (exact, "hybrid, exact model"),
             (wrong, "hybrid, wrong model"),
@@ -287,6 +321,14 @@ def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
                 and wrong_t >= 3 * ada_t
                 and wrong_f >= 3 * ada_f,
                 "validation_adaptive.png",
+                equation="(35), (39), (41)–(45)",
+                experiment=f"PolishSphere, {label}, {duration:g} s episodes (the default 8 s "
+                "episode measures the transient), randomize=False",
+                refuted_if="extended: last-quarter RMS e_t or Δf above 2× hybrid's with the exact "
+                "model, or the wrong-model hybrid within 3× of it; paper law: within 3× of the "
+                "wrong-model hybrid, or a failure",
+                paper=paper_text,
+                paper_holds=paper_ok,
             )
         )
     axes[0].set_ylabel("tangential error (mm)")
@@ -331,6 +373,11 @@ def claim_learning(figures: Path, quick: bool) -> list[Claim]:
                 f"{hybrid['rms_force_error_N']:.4f} N",
                 fall_t >= 10 and fall_f >= 10 and worse.max() <= 1.05,
                 "validation_learning.png",
+                equation="(46)–(50), (55)–(57)",
+                experiment=f"ilc from u₀ = 0, {trials} trials, seed 0",
+                refuted_if="RMS e_t or Δf falling less than 10×, or a rise of more than 5 % "
+                "from one trial to the next after trial 3",
+                paper="ilc_paper not rerun here (100+ trials, ~4 min): see docs/paper_laws.md",
             )
         )
     _save(fig, figures / "validation_learning.png")
@@ -385,12 +432,23 @@ def claim_raibert_craig(figures: Path, quick: bool) -> list[Claim]:
             fixed[0] < 3 * max(hybrid[0], 0.01)
             and all(f > 10 * h for f, h in zip(fixed[1:], hybrid[1:], strict=True)),
             figure,
+            equation="section 1",
+            experiment="hybrid against raibert_craig with its frame fixed at the start",
+            refuted_if="fixed frame above 3× hybrid on the plane, or within 10× on a curved "
+            "surface",
+            paper="not run: the claim is about the constraint frame, which both laws share",
         )
     ]
 
 
 EXPERIMENTS: tuple[Callable[[Path, bool], list[Claim]], ...] = (
     claim_decay,
+    checks.check_conventional,
+    checks.check_joint_space,
+    checks.check_eq26,
+    checks.check_alpha_scan,
+    checks.check_beta_zero,
+    checks.check_passivity,
     claim_basin,
     claim_adaptive,
     claim_learning,
@@ -407,6 +465,10 @@ def run_claims(figures: Path, quick: bool) -> list[Claim]:
     return claims
 
 
+def _verdict(holds: bool | None) -> str:
+    return "—" if holds is None else ("holds" if holds else "**does not hold**")
+
+
 def render(claims: Sequence[Claim], seconds: float, quick: bool) -> str:
     lines = [
         "# The paper's claims, measured",
@@ -415,23 +477,21 @@ def render(claims: Sequence[Claim], seconds: float, quick: bool) -> str:
         + (" with `--quick`" if quick else "")
         + f" in {seconds:.0f} s. Do not edit by hand: rerun the command.",
         "",
-        *(
-            [
-                f"`--quick` shortens every experiment except the adaptive claims, which run "
-                f"{ADAPTIVE_DURATION:g} s episodes as the full report does: Θ̂ converges over "
-                "about 15-20 s under the payload, so a shorter episode would test the transient.",
-                "",
-            ]
-            if quick
-            else []
-        ),
-        "| # | claim | measured | holds | figure |",
-        "|---|---|---|---|---|",
+        "Each row: the claim and its equation, the experiment, the outcome that would refute "
+        "it, the figure of the paper's exact law (`hybrid_paper`: eq. (16) with λ = 0; "
+        "`adaptive_paper`; —: not run here) and of the extended law, and a verdict for each. "
+        "The adaptive claims run 20 s episodes (the default episode is 8 s): Θ̂ converges over "
+        "about 15-20 s under the payload. β is in rad/(N·m·s²), γ and α in 1/s.",
+        "",
+        "| # | claim | equation | experiment | refuted if | paper law | verdict | extended law "
+        "| verdict | figure |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for i, c in enumerate(claims, 1):
-        mark = "yes" if c.holds else "**no**"
         lines.append(
-            f"| {i} | {c.claim} | {c.measured} | {mark} | [{c.figure}](figures/{c.figure}) |"
+            f"| {i} | {c.claim} | {c.equation or '—'} | {c.experiment or '—'} | "
+            f"{c.refuted_if or '—'} | {c.paper or '—'} | {_verdict(c.paper_holds)} | "
+            f"{c.measured} | {_verdict(c.holds)} | [{c.figure}](figures/{c.figure}) |"
         )
     lines += ["", "Figures:", ""]
     for name in dict.fromkeys(c.figure for c in claims):
@@ -455,9 +515,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(args.out / "validation.md", text + "\n")
     for c in claims:
-        print(f"[{'holds' if c.holds else 'FAILS'}] {c.claim}: {c.measured}")
+        print(f"[{'holds' if c.verdict else 'FAILS'}] {c.claim}: {c.paper} | {c.measured}")
     print(f"wrote {args.out / 'validation.md'}")
-    failed = [c.claim for c in claims if not c.holds]
+    failed = [c.claim for c in claims if not c.verdict]
     if failed:
         print(f"{len(failed)} of {len(claims)} claims FAIL", file=sys.stderr)
         return 1

@@ -25,13 +25,13 @@ def test_render_marks_failed_claims() -> None:
         validation.Claim("b fails", "2", False, "b.png"),
     ]
     text = validation.render(claims, 1.0, quick=True)
-    assert "| 1 | a holds | 1 | yes | [a.png](figures/a.png) |" in text
-    assert "**no**" in text and "![b.png](figures/b.png)" in text
+    assert "| 1 | a holds | — | — | — | — | — | 1 | holds | [a.png](figures/a.png) |" in text
+    assert "**does not hold**" in text and "![b.png](figures/b.png)" in text
 
 
-#: Claims of the report: decay, Δq → 0, Δf → 0, eq. (31), basin, adaptive ×2, learning ×2,
-#: Raibert-Craig.
-N_CLAIMS = 10
+#: Claims of the report: decay, Δf → 0, eq. (31) ×2, joint space, eq. (26), α scan, β = 0,
+#: passivity, basin, adaptive ×2, learning ×2, Raibert-Craig.
+N_CLAIMS = 15
 
 
 def _table_rows(text: str) -> list[list[str]]:
@@ -52,7 +52,7 @@ def test_main_exits_non_zero_when_a_claim_fails(tmp_path: Path, monkeypatch) -> 
     monkeypatch.setattr(validation, "EXPERIMENTS", (holds, fails))
     assert validation.main(["--quick", "--out", str(tmp_path / "bad")]) == 1
     rows = _table_rows((tmp_path / "bad" / "validation.md").read_text())
-    assert [(r[1], r[3]) for r in rows] == [("holds", "yes"), ("fails", "**no**")]
+    assert [(r[1], r[8]) for r in rows] == [("holds", "holds"), ("fails", "**does not hold**")]
 
 
 def test_quick_report_holds_every_claim(tmp_path: Path) -> None:
@@ -60,10 +60,12 @@ def test_quick_report_holds_every_claim(tmp_path: Path) -> None:
     text = (tmp_path / "validation.md").read_text()
     rows = _table_rows(text)
     assert len(rows) == N_CLAIMS, text
-    failing = [f"{r[1]}: {r[2]}" for r in rows if r[3] != "yes"]
+    failing = [
+        f"{r[1]}: {r[5]} | {r[7]}" for r in rows if r[8] != "holds" or r[6] == "**does not hold**"
+    ]
     assert not failing, "\n".join(failing)
     assert status == 0
     figures = sorted((tmp_path / "figures").glob("*.png"))
-    assert len(figures) == 5
+    assert len(figures) == 11
     for png in figures:
         assert png.stat().st_size > 10_000
