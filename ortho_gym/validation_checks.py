@@ -247,11 +247,12 @@ def check_joint_space(
 
 #: Eq. (26) is checked after the contact transient (t ≥ this, s): before it the compliant
 #: contact's normal acceleration d(J_φq̇)/dt, zero on the paper's rigid constraint, is of
-#: the size of Δf itself (measured in the first 0.1 s: 90 % of the RMS of Δf).
+#: the size of Δf itself (hybrid_paper on PlanarCircle, 0.02–0.1 s: RMS Δf 0.053 N·m, RMS
+#: miss of eq. (26) 0.053 N·m, 0.015 N·m with the compliance term added).
 EQ26_SETTLED = 0.5
-#: Tolerance of eq. (26): RMS(Δf − Δf₍₂₆₎) ≤ this × RMS(Δf) after the transient (measured:
-#: 0.08 for hybrid_paper and 0.34 for hybrid on PlanarCircle, 0.56 for hybrid on the iiwa,
-#: where the unmodelled compliance term stays comparable to the 1e-3 N·m residual).
+#: Tolerance of eq. (26): RMS(Δf − Δf₍₂₆₎) ≤ this × RMS(Δf) after the transient (measured
+#: on PlanarCircle: 0.06 for hybrid_paper, 0.34 for hybrid, whose Δf after the transient is
+#: 15× smaller, 4e-5 N·m, so the compliance term it leaves out weighs more).
 EQ26_TOLERANCE = 0.75
 
 
@@ -349,7 +350,8 @@ def check_alpha_scan(
     fig, ax = plt.subplots(figsize=(6, 4))
     texts: dict[str, str] = {}
     verdicts: dict[str, bool | None] = {law.label: None for law in laws}
-    threshold = c0 = c1 = float("nan")
+    thresholds: list[float] = []
+    c0 = float("nan")
     for i, law in enumerate(laws):
         if law.label not in scans:
             continue
@@ -362,14 +364,15 @@ def check_alpha_scan(
             )
             ok, ratio = _converges(tr)
             results.append((alpha, ok, ratio, tr.metrics["failure"]))
-        if not np.isfinite(threshold):
-            c0, c1 = signals.normal_lipschitz(tr.model, tr.surface, tr.q_d, tr.dq_d)
-            threshold = 2.0 * c0 * c1
+        # c₁ = sup‖q̇_d‖ depends on the episode's length (the same path, traversed in it)
+        c0, c1 = signals.normal_lipschitz(tr.model, tr.surface, tr.q_d, tr.dq_d)
+        threshold = 2.0 * c0 * c1
+        thresholds.append(threshold)
         lost = [a for a, ok, *_ in results if not ok]
         text = ", ".join(f"α={a:g}: {r:.2g}{' (' + f + ')' if f else ''}" for a, _, r, f in results)
         texts[law.label] = (
-            f"{duration:g} s, ‖Δq‖ end/start: {text}; not converged for α ≤ "
-            f"{max(lost) if lost else '— (none)'}"
+            f"{duration:g} s: c₁ = {c1:.3g} rad/s, 2c₀c₁ = {threshold:.3g} 1/s; ‖Δq‖ end/start: "
+            f"{text}; not converged for α ≤ {max(lost) if lost else '— (none)'}"
         )
         verdicts[law.label] = all(ok for a, ok, *_ in results if a >= threshold)
         ax.loglog(
@@ -379,7 +382,7 @@ def check_alpha_scan(
             color=f"C{i}",
             label=f"{law.label}, {duration:g} s",
         )
-    ax.axvline(threshold, color="k", ls="--", label=f"2c₀ sup‖q̇_d‖ = {threshold:.1f} 1/s")
+        ax.axvline(threshold, color=f"C{i}", ls="--", label=f"2c₀c₁ = {threshold:.1f} 1/s")
     ax.axhline(0.2, color="grey", lw=0.8)
     ax.set_xlabel("α (1/s)")
     ax.set_ylabel("max ‖Δq‖ over the last 10 % / ‖Δq(0)‖")
@@ -393,7 +396,7 @@ def check_alpha_scan(
             equation="Theorem 1, (A-2)",
             experiment=f"PlanarCircle, offset σ = {OFFSET} rad, α scanned; c₀ = max_t "
             f"‖∂J_φ/∂q(q_d(t))‖₂ = {c0:.3g} 1/rad (central differences, every 50th tick of "
-            f"q_d), c₁ = sup‖q̇_d‖ = {c1:.3g} rad/s, so 2c₀c₁ = {threshold:.3g} 1/s",
+            "q_d), c₁ = sup‖q̇_d‖ of the episode's reference",
             refuted_if="an α ≥ 2c₀c₁ without convergence (‖Δq‖ over the last 10 % ≥ 20 % of "
             "its start, or a failure); no convergence below it is allowed (sufficient only)",
             paper=texts.get(paper.label, "not run with --quick"),
@@ -466,9 +469,9 @@ def check_beta_zero(
 # ---------------------------------------------------------------------------- eqs. (4)-(7)
 
 #: Tolerance of the balance: Σ|residual| ≤ this × Σ(|supplied| + |stored| + |dissipated| +
-#: |contact|) over the episode (measured 6e-4 on PlanarCircle: the simulator's
-#: semi-implicit Euler step against the trapezoid of U and H at the tick's start; leaving
-#: B₀ out of the balance gives 3e-2).
+#: |contact|) over the episode (measured 4e-4 to 8e-4 on PlanarCircle and PolishSphere: the
+#: simulator's semi-implicit Euler step against the trapezoid of U and H at the tick's
+#: start; leaving B₀ out of the balance gives 3e-2).
 PASSIVITY_TOLERANCE = 2e-3
 
 

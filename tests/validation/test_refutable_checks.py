@@ -50,9 +50,7 @@ def test_flipped_force_feedback_fails_eq26(tmp_path: Path, flipped: checks.Law) 
     assert claim.holds is False, claim.measured
 
 
-def test_flipped_force_feedback_fails_beta_zero(
-    tmp_path: Path, flipped: checks.Law
-) -> None:
+def test_flipped_force_feedback_fails_beta_zero(tmp_path: Path, flipped: checks.Law) -> None:
     (claim,) = checks.check_beta_zero(tmp_path, True, laws=(checks.PAPER, flipped))
     assert claim.holds is False, claim.measured
 
