@@ -437,7 +437,9 @@ def check_beta_zero(
             initial_joint_noise=OFFSET,
             duration=duration,
         )
-        force_rms = float(np.sqrt(np.mean(point.force_error_n[point.time >= 0.5 * duration] ** 2)))
+        second_half = point.force_error_n[point.time >= 0.5 * duration]
+        # NaN (and so no verdict of convergence) when the episode ended in its first half
+        force_rms = float(np.sqrt(np.mean(second_half**2))) if second_half.size else float("nan")
         ok = ok and force_rms <= 0.05
         verdicts.append(ok)
         texts.append(
