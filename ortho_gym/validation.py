@@ -48,34 +48,10 @@ from ortho_gym import paper_laws
 from ortho_gym import validation_checks as checks
 from ortho_gym.baselines import HybridConfig
 from ortho_gym.files import write_text_atomic
+from ortho_gym.validation_checks import Claim
 
 PLANAR = "OrthoGym/PlanarCircle-v0"
 SPHERE = "OrthoGym/PolishSphere-v0"
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One row of the report: what the paper claims, what was measured, whether it holds.
-
-    ``measured`` and ``holds`` are the extended law's figure and verdict (or the one law's,
-    for claims about one law); ``paper`` and ``paper_holds`` the paper's exact law's, when it
-    was run (None: not run, the row says why). ``holds`` of the row is both verdicts.
-    """
-
-    claim: str
-    measured: str
-    holds: bool
-    figure: str
-    equation: str = ""
-    experiment: str = ""
-    refuted_if: str = ""
-    paper: str = ""
-    paper_holds: bool | None = None
-
-    @property
-    def verdict(self) -> bool:
-        """True when every verdict of the row holds."""
-        return self.holds and self.paper_holds is not False
 
 
 @dataclass(frozen=True)

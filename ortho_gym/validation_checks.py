@@ -13,7 +13,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -24,8 +23,31 @@ import numpy as np
 from ortho_gym import paper_laws
 from ortho_gym import validation_signals as signals
 
-if TYPE_CHECKING:
-    from ortho_gym.validation import Claim
+
+@dataclass(frozen=True)
+class Claim:
+    """One row of the report: what the paper claims, what was measured, whether it holds.
+
+    ``measured`` and ``holds`` are the extended law's figure and verdict (or the one law's,
+    for claims about one law); ``paper`` and ``paper_holds`` the paper's exact law's, when it
+    was run (None: not run, the row says why). ``holds`` of the row is both verdicts.
+    """
+
+    claim: str
+    measured: str
+    holds: bool
+    figure: str
+    equation: str = ""
+    experiment: str = ""
+    refuted_if: str = ""
+    paper: str = ""
+    paper_holds: bool | None = None
+
+    @property
+    def verdict(self) -> bool:
+        """True when every verdict of the row holds."""
+        return self.holds and self.paper_holds is not False
+
 
 PLANAR = "OrthoGym/PlanarCircle-v0"
 SPHERE = "OrthoGym/PolishSphere-v0"
@@ -52,8 +74,6 @@ CONVENTIONAL = Law("feedforward (eq. 31)", "feedforward")
 
 
 def _claim(**fields: object) -> Claim:
-    from ortho_gym.validation import Claim
-
     for key in ("holds", "paper_holds"):  # numpy booleans to bool
         if fields.get(key) is not None:
             fields[key] = bool(fields[key])

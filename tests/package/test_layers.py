@@ -42,6 +42,8 @@ LAYERS: dict[str, float] = {
     "ilc_curves": 5,
     "site": 5,
     "paper_laws": 5,
+    "validation_signals": 5,
+    "validation_checks": 5,
 }
 
 
