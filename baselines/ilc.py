@@ -111,8 +111,6 @@ together with the task identity.
 from __future__ import annotations
 
 import os
-import tempfile
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -125,7 +123,12 @@ from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector
 
 from .base import ControllerContext, ControlState, check_finite_gain
-from .memory_files import check_memory_identity, read_memory_file
+from .memory_files import (
+    MemoryPersistence,
+    check_memory_identity,
+    read_memory_file,
+    write_memory_file,
+)
 from .orthogonal import OrthogonalTerms
 
 #: Format number written into saved memories.
@@ -292,7 +295,7 @@ class TrialRecord:
     rms_force_signal: float
 
 
-class LearningController:
+class LearningController(MemoryPersistence):
     """Eqs. (46)–(50): iterative learning of the torque and force memories u_k(t), σ_k(t).
 
     Parameters
@@ -531,32 +534,6 @@ class LearningController:
         return np.asarray(sosfiltfilt(self._sos, values, axis=0, padtype="even"))
 
     # ------------------------------------------------------------------ persistence
-    #: Why the last automatic save to ``memory_file`` failed (None after a successful one).
-    save_error: str | None = None
-
-    def _save_or_roll_back(self, path: str, before: tuple[Array, Array, int]) -> None:
-        """Save after a trial; if that fails, keep the memory the file still holds.
-
-        A full disk or a read-only directory must not end the episode with an exception
-        (its metrics would be lost): the update of this trial is undone instead, so that the
-        trial count and memories in the controller equal those on disk, and the error is
-        kept in :attr:`save_error` (the env puts it in ``info["memory_save_error"]``) and
-        issued as a ``RuntimeWarning``.
-        """
-        try:
-            self.save(path)
-        except OSError as err:
-            self._u, self._sigma, self._trial = before
-            if self.history:
-                self.history.pop()
-            self.save_error = (
-                f"cannot save the learning memory to {path!r} ({type(err).__name__}: {err}); "
-                f"the update of trial {self._trial} was undone, so the controller and the file "
-                "agree"
-            )
-            warnings.warn(self.save_error, RuntimeWarning, stacklevel=3)
-        else:
-            self.save_error = None
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the memories, trial count and task identity to ``path`` (``.npz``).
@@ -564,28 +541,21 @@ class LearningController:
         The file is written to a temporary file in the same directory and moved into place
         with :func:`os.replace`, so a reader never sees a partial file.
         """
-        target = Path(path)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                np.savez(
-                    handle,
-                    format=np.array(MEMORY_FORMAT),
-                    task_id=np.array(self.context.task_id),
-                    n=np.array(self._n),
-                    n_ticks=np.array(self._n_ticks),
-                    time_step=np.array(self._dt),
-                    gains=self.config.gain_vector(),
-                    inertia_scale=self.inertia_scale,
-                    trial=np.array(self._trial),
-                    torque_memory=self._u,
-                    force_memory=self._sigma,
-                )
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_memory_file(
+            Path(path),
+            dict(
+                format=np.array(MEMORY_FORMAT),
+                task_id=np.array(self.context.task_id),
+                n=np.array(self._n),
+                n_ticks=np.array(self._n_ticks),
+                time_step=np.array(self._dt),
+                gains=self.config.gain_vector(),
+                inertia_scale=self.inertia_scale,
+                trial=np.array(self._trial),
+                torque_memory=self._u,
+                force_memory=self._sigma,
+            ),
+        )
 
     def load(self, path: str | os.PathLike[str]) -> None:
         """Read memories written by :meth:`save` (and their trial count).

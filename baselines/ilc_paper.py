@@ -53,7 +53,6 @@ Memories persist across :meth:`~PaperLearningController.reset`;
 from __future__ import annotations
 
 import os
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,7 +64,12 @@ from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector
 
 from .base import ControllerContext, ControlState, check_finite_gain
-from .memory_files import check_memory_identity, read_memory_file
+from .memory_files import (
+    MemoryPersistence,
+    check_memory_identity,
+    read_memory_file,
+    write_memory_file,
+)
 from .orthogonal import OrthogonalTerms
 
 #: Format number written into saved memories.
@@ -143,7 +147,7 @@ class PaperTrialRecord:
     rms_force_error: float
 
 
-class PaperLearningController:
+class PaperLearningController(MemoryPersistence):
     """Eqs. (46)–(49) exactly (see the module docstring).
 
     Parameters
@@ -309,30 +313,6 @@ class PaperLearningController:
         if self.config.memory_file is not None:
             self._save_or_roll_back(self.config.memory_file, before)
 
-    #: Why the last automatic save to ``memory_file`` failed (None after a successful one).
-    save_error: str | None = None
-
-    def _save_or_roll_back(self, path: str, before: tuple[np.ndarray, np.ndarray, int]) -> None:
-        """Save after a trial; if that fails, undo the trial's update (memory = file).
-
-        The same rule as the extended controller's: the episode's metrics are kept, the error
-        goes to :attr:`save_error` (``info["memory_save_error"]``) and a ``RuntimeWarning``.
-        """
-        try:
-            self.save(path)
-        except OSError as err:
-            self._u, self._sigma, self._trial = before
-            if self.history:
-                self.history.pop()
-            self.save_error = (
-                f"cannot save the learning memory to {path!r} ({type(err).__name__}: {err}); "
-                f"the update of trial {self._trial} was undone, so the controller and the file "
-                "agree"
-            )
-            warnings.warn(self.save_error, RuntimeWarning, stacklevel=3)
-        else:
-            self.save_error = None
-
     def diagnostics(self) -> dict[str, float]:
         """σ_k(t), ‖u_k(t)‖ (N·m), ‖Q(q)Δq̇‖ (rad/s) and Δf (N·m) at the last tick."""
         return dict(self._diagnostics)
@@ -344,30 +324,23 @@ class PaperLearningController:
         Written to a temporary file in the same directory and moved into place with
         :func:`os.replace`, so a reader never sees a partial file.
         """
-        target = Path(path)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                np.savez(
-                    handle,
-                    format=np.array(PAPER_MEMORY_FORMAT),
-                    law=np.array(self.name),
-                    task_id=np.array(self.context.task_id),
-                    n=np.array(self._n),
-                    n_ticks=np.array(self._n_ticks),
-                    time_step=np.array(self._dt),
-                    gains=self.config.gain_vector(),
-                    inertia_scale=self.inertia_scale,
-                    trial=np.array(self._trial),
-                    torque_memory=self._u,
-                    initialised=self._initialised,
-                    force_memory=self._sigma,
-                )
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_memory_file(
+            Path(path),
+            dict(
+                format=np.array(PAPER_MEMORY_FORMAT),
+                law=np.array(self.name),
+                task_id=np.array(self.context.task_id),
+                n=np.array(self._n),
+                n_ticks=np.array(self._n_ticks),
+                time_step=np.array(self._dt),
+                gains=self.config.gain_vector(),
+                inertia_scale=self.inertia_scale,
+                trial=np.array(self._trial),
+                torque_memory=self._u,
+                initialised=self._initialised,
+                force_memory=self._sigma,
+            ),
+        )
 
     def load(self, path: str | os.PathLike[str]) -> None:
         """Read memories written by :meth:`save` (and their trial count).

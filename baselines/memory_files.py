@@ -9,13 +9,21 @@ gains and for this robot's inertias.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import io
+import os
+import warnings
+from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from ortho_gym.files import write_bytes_atomic
 
-def read_memory_file(path: Path, required: Iterable[str], what: str) -> dict[str, np.ndarray]:
+
+def read_memory_file(
+    path: str | os.PathLike[str], required: Iterable[str], what: str
+) -> dict[str, np.ndarray]:
     """The arrays of the memory file ``path``; ``ValueError`` naming it when unreadable.
 
     ``what`` names the kind of memory in the messages (``"a learning"``, ``"an ilc_paper"``).
@@ -36,7 +44,7 @@ def read_memory_file(path: Path, required: Iterable[str], what: str) -> dict[str
 
 
 def check_memory_identity(
-    path: Path,
+    path: str | os.PathLike[str],
     saved: dict[str, np.ndarray],
     task_id: str,
     n: int,
@@ -74,3 +82,49 @@ def check_memory_identity(
 def _short(value: object) -> str:
     text = repr(value)
     return text if len(text) <= 120 else text[:117] + "..."
+
+
+def write_memory_file(path: str | os.PathLike[str], arrays: Mapping[str, np.ndarray]) -> None:
+    """Write ``arrays`` to the ``.npz`` ``path`` atomically (a reader never sees a part)."""
+    buffer = io.BytesIO()
+    np.savez(buffer, **{name: np.asarray(value) for name, value in arrays.items()})
+    write_bytes_atomic(Path(path), buffer.getvalue())
+
+
+class MemoryPersistence:
+    """Saving after a trial, for a learning controller with memories ``_u``, ``_sigma``.
+
+    A full disk or a read-only directory must not end the episode with an exception (its
+    metrics would be lost): the update of the trial is undone instead, so that the trial
+    count and the memories in the controller equal those on disk, and the error is kept in
+    :attr:`save_error` (the env puts it in ``info["memory_save_error"]``) and issued as a
+    ``RuntimeWarning``. Subclasses provide ``save(path)``, ``_u``, ``_sigma``, ``_trial`` and
+    ``history``.
+    """
+
+    #: Why the last automatic save to ``memory_file`` failed (None after a successful one).
+    save_error: str | None = None
+    _u: np.ndarray
+    _sigma: np.ndarray
+    _trial: int
+    history: list[Any]
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        raise NotImplementedError
+
+    def _save_or_roll_back(self, path: str, before: tuple[np.ndarray, np.ndarray, int]) -> None:
+        """Save after a trial; if that fails, keep the memory the file still holds."""
+        try:
+            self.save(path)
+        except OSError as err:
+            self._u, self._sigma, self._trial = before
+            if self.history:
+                self.history.pop()
+            self.save_error = (
+                f"cannot save the learning memory to {path!r} ({type(err).__name__}: {err}); "
+                f"the update of trial {self._trial} was undone, so the controller and the file "
+                "agree"
+            )
+            warnings.warn(self.save_error, RuntimeWarning, stacklevel=3)
+        else:
+            self.save_error = None
