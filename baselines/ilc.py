@@ -125,7 +125,6 @@ from ortho_gym.type_aliases import Array, JointMatrix, JointVector
 from .base import ControllerContext, ControlState, check_finite_gain
 from .memory_files import (
     MemoryPersistence,
-    check_memory_identity,
     read_memory_file,
     write_memory_file,
 )
@@ -351,11 +350,6 @@ class LearningController(MemoryPersistence):
 
     # ------------------------------------------------------------------ memories
     @property
-    def trial(self) -> int:
-        """Index k of the coming trial: memory updates since the memories were cleared."""
-        return self._trial
-
-    @property
     def torque_memory(self) -> Array:
         """u_k(t) (n_ticks, n), N·m (a copy)."""
         return self._u.copy()
@@ -545,13 +539,7 @@ class LearningController(MemoryPersistence):
             Path(path),
             dict(
                 format=np.array(MEMORY_FORMAT),
-                task_id=np.array(self.context.task_id),
-                n=np.array(self._n),
-                n_ticks=np.array(self._n_ticks),
-                time_step=np.array(self._dt),
-                gains=self.config.gain_vector(),
-                inertia_scale=self.inertia_scale,
-                trial=np.array(self._trial),
+                **self._identity_arrays(),
                 torque_memory=self._u,
                 force_memory=self._sigma,
             ),
@@ -576,17 +564,7 @@ class LearningController(MemoryPersistence):
             raise ValueError(
                 f"{name!r} has memory format {int(saved['format'])}, expected {MEMORY_FORMAT}"
             )
-        check_memory_identity(
-            path,
-            saved,
-            self.context.task_id,
-            self._n,
-            self._n_ticks,
-            self._dt,
-            self.config.gain_vector(),
-            "LearningConfig",
-            self.inertia_scale,
-        )
+        self._check_identity(path, saved)
         u, sigma = saved["torque_memory"], saved["force_memory"]
         if u.shape != (self._n_ticks, self._n) or sigma.shape != (self._n_ticks,):
             raise ValueError(f"{name!r} holds memories of the wrong shape")

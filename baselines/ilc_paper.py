@@ -66,7 +66,6 @@ from ortho_gym.type_aliases import Array, JointMatrix, JointVector
 from .base import ControllerContext, ControlState, check_finite_gain
 from .memory_files import (
     MemoryPersistence,
-    check_memory_identity,
     read_memory_file,
     write_memory_file,
 )
@@ -199,11 +198,6 @@ class PaperLearningController(MemoryPersistence):
 
     # ------------------------------------------------------------------ memories
     @property
-    def trial(self) -> int:
-        """Index k of the coming trial: memory updates since the memories were cleared."""
-        return self._trial
-
-    @property
     def torque_memory(self) -> Array:
         """u_k(t) (n_ticks, n), N·m (a copy); ticks not yet visited hold 0 (u₀ comes then)."""
         return self._u.copy()
@@ -329,13 +323,7 @@ class PaperLearningController(MemoryPersistence):
             dict(
                 format=np.array(PAPER_MEMORY_FORMAT),
                 law=np.array(self.name),
-                task_id=np.array(self.context.task_id),
-                n=np.array(self._n),
-                n_ticks=np.array(self._n_ticks),
-                time_step=np.array(self._dt),
-                gains=self.config.gain_vector(),
-                inertia_scale=self.inertia_scale,
-                trial=np.array(self._trial),
+                **self._identity_arrays(),
                 torque_memory=self._u,
                 initialised=self._initialised,
                 force_memory=self._sigma,
@@ -362,17 +350,7 @@ class PaperLearningController(MemoryPersistence):
                 f"{name!r} holds a {str(saved['law'])!r} memory of format "
                 f"{int(saved['format'])}, expected {self.name!r} format {PAPER_MEMORY_FORMAT}"
             )
-        check_memory_identity(
-            path,
-            saved,
-            self.context.task_id,
-            self._n,
-            self._n_ticks,
-            self._dt,
-            self.config.gain_vector(),
-            "PaperLearningConfig",
-            self.inertia_scale,
-        )
+        self._check_identity(path, saved)
         u, init, sigma = saved["torque_memory"], saved["initialised"], saved["force_memory"]
         shapes = (
             u.shape == (self._n_ticks, self._n)

@@ -107,10 +107,47 @@ class MemoryPersistence:
     _u: np.ndarray
     _sigma: np.ndarray
     _trial: int
+    _n: int
+    _n_ticks: int
+    _dt: float
     history: list[Any]
+    context: Any  # the ControllerContext (its task_id)
+    config: Any  # the frozen config (its gain_vector())
+    inertia_scale: np.ndarray
+
+    @property
+    def trial(self) -> int:
+        """Index k of the coming trial: memory updates since the memories were cleared."""
+        return self._trial
 
     def save(self, path: str | os.PathLike[str]) -> None:
         raise NotImplementedError
+
+    def _identity_arrays(self) -> dict[str, np.ndarray]:
+        """What a saved memory records of the task, the gains, the inertias and the trial."""
+        return {
+            "task_id": np.array(self.context.task_id),
+            "n": np.array(self._n),
+            "n_ticks": np.array(self._n_ticks),
+            "time_step": np.array(self._dt),
+            "gains": self.config.gain_vector(),
+            "inertia_scale": self.inertia_scale,
+            "trial": np.array(self._trial),
+        }
+
+    def _check_identity(self, path: str | os.PathLike[str], saved: dict[str, np.ndarray]) -> None:
+        """``ValueError`` unless ``saved`` was learned for this task, gains and inertias."""
+        check_memory_identity(
+            path,
+            saved,
+            self.context.task_id,
+            self._n,
+            self._n_ticks,
+            self._dt,
+            self.config.gain_vector(),
+            type(self.config).__name__,
+            self.inertia_scale,
+        )
 
     def _save_or_roll_back(self, path: str, before: tuple[np.ndarray, np.ndarray, int]) -> None:
         """Save after a trial; if that fails, keep the memory the file still holds."""
