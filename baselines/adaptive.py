@@ -75,6 +75,16 @@ payload on top of a dome) is seen only through s₁ = −βJ_φᵀΔF_φ with Δ
 small force error that follows the path). A larger β speeds it up but makes the release
 transient lose contact (see ``docs/adaptive.md``); β = 0.01 is the hybrid controller's.
 
+**Composite force term (opt-in).** ``force_adaptation_rate`` r > 0 adds the normalised
+gradient of a force prediction error: along the constraint, where s and ṡ are small,
+z = Δf_φ + γΔF_φ ≈ Y_f ΔΘ with Y_f = m_φ J_φ H₀⁻¹ Y and m_φ = 1/(J_φ H₀⁻¹ J_φᵀ), so the update
+becomes dΘ̂/dt = −Γ⁻¹Yᵀs + r θ_c² Ȳ_f z̄/(c + ‖θ_c Ȳ_f‖²), Ȳ_f and z̄ filtered with time constant
+τ, active from t = T_w. It brings the normal-only directions in at rate r instead of ~ρσ²β/γ:
+PolishSphere under a 1.5 kg payload meets 2× hybrid's exact-model errors within 8 s with
+r = 300 1/s, but the relation is quasi-static and the term costs force accuracy on other
+tasks, so it is off by default (``docs/adaptive.md`` has the figures). No Lyapunov proof
+covers it; the projection still bounds Θ̂.
+
 **Discretisation.** Θ̂ is integrated by explicit Euler on the tick grid:
 Θ̂_{k+1} = Π(Θ̂_k − Δt Γ_k⁻¹ Y_kᵀ s_k); u_k uses Θ̂_k.
 
@@ -92,7 +102,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ortho_gym.constraint import Gains
+from ortho_gym.constraint import Gains, TickDecomposition
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import Array, JointVector
 
@@ -152,6 +162,13 @@ class AdaptiveConfig:
     adaptation_rate: ρ (1/J), overall rate of the update law: Γ⁻¹ = ρ diag(θ_c²).
     typical_magnitudes: θ_c of the classes (mass kg, first moment kg·m, inertia kg·m²,
         damping N·m·s/rad); ``None`` takes the RMS of each class in the nominal Θ₀.
+    force_adaptation_rate: r (1/s) of the composite force-error term of the update (see the
+        module docstring), active from t = ``warmup_time``; 0 turns it off (the update is then
+        eq. (39) with the projection).
+    force_filter_time: τ (s) of the first-order filter applied to the force-error signal z
+        and to its regressor Y_f before they enter the composite term.
+    force_regularizer: c ((N·m)²) of the normalisation r/(c + ‖Y_f‖²_θc) of the composite
+        term, which bounds it where Y_f vanishes.
     max_deviation: R (dimensionless), radius of the ball around Θ₀ that Θ̂ is projected on,
         in typical magnitudes: Σ_j ((Θ̂_j − Θ₀_j)/θ_c(j))² ≤ R². ``math.inf`` turns the
         projection off.
@@ -170,6 +187,9 @@ class AdaptiveConfig:
     typical_magnitudes: tuple[float, float, float, float] | None = None
     max_deviation: float = 10.0
     warmup_time: float = 1.0
+    force_adaptation_rate: float = 0.0
+    force_filter_time: float = 0.2
+    force_regularizer: float = 1.0
     adapt_damping: bool = True
     keep_estimate: bool = False
     compensate_friction: bool = True
@@ -181,6 +201,9 @@ class AdaptiveConfig:
         check_finite_gain("damping", self.damping)
         check_finite_gain("adaptation_rate", self.adaptation_rate)
         check_finite_gain("warmup_time", self.warmup_time)
+        check_finite_gain("force_adaptation_rate", self.force_adaptation_rate)
+        check_finite_gain("force_filter_time", self.force_filter_time, positive=True)
+        check_finite_gain("force_regularizer", self.force_regularizer, positive=True)
         if self.typical_magnitudes is not None:
             values = tuple(self.typical_magnitudes)
             if len(values) != len(PARAMETER_CLASSES):
@@ -252,6 +275,10 @@ class AdaptiveController:
         self._projections = 0
         self._residual = np.zeros(self._n)
         self._diagnostics: dict[str, float] = {}
+        # filtered force-error regressor Y_f and signal z of the composite term
+        self._force_regressor = np.zeros(theta0.shape)
+        self._force_signal = 0.0
+        self._force_filter_started = False
 
     # ------------------------------------------------------------------ read-only views
 
@@ -336,6 +363,9 @@ class AdaptiveController:
         self._terms.reset()
         self._residual = np.zeros(self._n)
         self._diagnostics = {}
+        self._force_regressor = np.zeros(self._theta0.shape)
+        self._force_signal = 0.0
+        self._force_filter_started = False
 
     def reset_learning(self) -> None:
         """Forget what was learnt: Θ̂ = Θ₀ (``env.reset(options={"reset_learning": True})``)."""
@@ -386,6 +416,31 @@ class AdaptiveController:
         self._theta_hat = theta
         self._pending = None
 
+    def _force_term(self, dec: TickDecomposition, y: Array, h0: Array) -> Array:
+        """The composite term r θ_c² Ȳ_f z̄ / (c + ‖Ȳ_f‖²_θc) (units of Θ per s).
+
+        Y_f = m_φ J_φ H₀⁻¹ Y (N·m per unit of Θ), m_φ = 1/(J_φ H₀⁻¹ J_φᵀ), and
+        z = Δf_φ + γΔF_φ (N·m), both through the first-order filter of time constant τ
+        (the filter starts from the first sample it sees).
+        """
+        cfg = self.config
+        normal = dec.normal
+        h_inv_normal = np.linalg.solve(h0, normal)
+        force_regressor = (h_inv_normal @ y) / float(normal @ h_inv_normal)
+        force_signal = dec.delta_force + cfg.gamma * dec.delta_impulse
+        if self._force_filter_started:
+            a = min(1.0, self._dt / cfg.force_filter_time)
+            self._force_regressor += a * (force_regressor - self._force_regressor)
+            self._force_signal += a * (force_signal - self._force_signal)
+        else:
+            self._force_regressor = force_regressor
+            self._force_signal = force_signal
+            self._force_filter_started = True
+        scaled = self._scale * self._force_regressor
+        weight = cfg.force_adaptation_rate / (cfg.force_regularizer + float(scaled @ scaled))
+        term = (weight * self._force_signal) * (self._scale**2 * self._force_regressor)
+        return term if self._all_adapted else np.where(self._adapted, term, 0.0)
+
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         """u = YΘ̂ − J_φᵀ(f_φ,d − γΔF_φ) − λH₀s + ξJ_xᵀJ_x q̇_r (N·m), and the update of Θ̂."""
         if self._pending is not None:
@@ -410,6 +465,8 @@ class AdaptiveController:
             u = u + self._xi * (jac.T @ (jac @ dq_r))
         self._warmup = self._warmup_factor(state.tick)
         pending = (self._warmup * self._gain_inv) * (y.T @ s)
+        if cfg.force_adaptation_rate > 0 and (state.tick + 1) * self._dt >= cfg.warmup_time:
+            pending = pending - self._force_term(dec, y, h0)
         # a non-finite state must not poison an estimate that outlives the episode
         self._pending = pending if np.all(np.isfinite(pending)) else None
         self._pending_tick = state.tick

@@ -148,6 +148,9 @@ def _state(tick: int, q: np.ndarray, dq: np.ndarray, force: float = 5.0) -> Cont
         ({"typical_magnitudes": (1.0, 0.1, 0.01)}, "4 entries"),
         ({"typical_magnitudes": (1.0, 0.0, 0.01, 0.5)}, "first_moment"),
         ({"keep_estimate": 1}, "keep_estimate"),
+        ({"force_adaptation_rate": -1.0}, "force_adaptation_rate"),
+        ({"force_filter_time": 0.0}, "force_filter_time"),
+        ({"force_regularizer": 0.0}, "force_regularizer"),
     ],
 )
 def test_bad_config_values_raise(params: dict[str, object], match: str) -> None:
@@ -219,6 +222,64 @@ def test_update_is_explicit_euler_of_eq_39(planar_context) -> None:
     np.testing.assert_array_equal(ctrl.parameter_estimate(), model.parameters())  # Θ̂_k used
     ctrl.compute(_state(301, state.q, state.dq), reference.point(301))
     np.testing.assert_allclose(ctrl.parameter_estimate(), expected, rtol=1e-12, atol=1e-15)
+
+
+def test_force_term_is_the_normalized_composite_update(planar_context) -> None:
+    """r > 0: Θ̂_{k+1} = Θ̂_k − Δt(Γ⁻¹Yᵀs − r θ_c² Y_f z/(c + ‖θ_c Y_f‖²)) on the first sample,
+    Y_f = J_φH₀⁻¹Y/(J_φH₀⁻¹J_φᵀ), z = Δf_φ + γΔF_φ (the filter starts at its first sample)."""
+    ctx, reference = planar_context
+    cfg = AdaptiveConfig(warmup_time=0.01, force_adaptation_rate=50.0, force_regularizer=0.5)
+    ctrl = AdaptiveController(ctx, cfg)
+    model = ctx.model
+    ref = reference.point(300)
+    state = _state(300, ref.q + 2e-3, ref.dq - 0.05, force=7.0)
+    ctrl.compute(state, ref)
+    from ortho_gym.baselines.orthogonal import OrthogonalTerms
+
+    dec, _ = OrthogonalTerms(model, ctx.tip_surface, ctx.time_step, cfg.gains).evaluate(state, ref)
+    y = model.regressor(state.q, state.dq, dec.nominal_velocity, dec.nominal_acceleration)
+    h0 = model.mass_matrix(state.q)
+    h_inv_n = np.linalg.inv(h0) @ dec.normal
+    y_f = (h_inv_n @ y) / (dec.normal @ h_inv_n)
+    z = dec.delta_force + cfg.gamma * dec.delta_impulse
+    assert abs(z) > 1e-3  # the term is exercised
+    scale = np.asarray(ctrl.typical_magnitudes)[parameter_classes(model.n)]
+    force_term = cfg.force_adaptation_rate * z * scale**2 * y_f / (0.5 + np.sum((scale * y_f) ** 2))
+    expected = model.parameters() - ctx.time_step * (
+        ctrl.adaptation_gain_inverse * (y.T @ ctrl.residual) - force_term
+    )
+    ctrl.compute(_state(301, state.q, state.dq), reference.point(301))
+    np.testing.assert_allclose(ctrl.parameter_estimate(), expected, rtol=1e-10, atol=1e-14)
+
+
+def test_force_term_waits_for_the_warm_up(planar_context) -> None:
+    """Before t = warmup_time the composite term is off: the update is eq. (39)'s."""
+    ctx, reference = planar_context
+    with_term = AdaptiveController(ctx, AdaptiveConfig(force_adaptation_rate=50.0))
+    without = AdaptiveController(ctx)
+    ref = reference.point(100)
+    for ctrl in (with_term, without):
+        state = _state(100, ref.q + 2e-3, ref.dq - 0.05, force=7.0)
+        ctrl.compute(state, ref)
+        ctrl.compute(_state(101, state.q, state.dq), reference.point(101))
+    np.testing.assert_array_equal(with_term.parameter_estimate(), without.parameter_estimate())
+
+
+def test_force_term_converges_within_the_default_episode() -> None:
+    """PolishSphere, 1.5 kg payload, 8 s: with r = 300 1/s the last-quarter force error is
+    ≤ 2× hybrid's on the exact model (eq. (39) alone: 8.5×; docs/adaptive.md)."""
+    exact = _make(SPHERE, "hybrid")
+    base = _episode(exact).last_quarter()
+    exact.close()
+    env = _make(
+        SPHERE, "adaptive", payload_mass=1.5, controller_params={"force_adaptation_rate": 300.0}
+    )
+    episode = _episode(env)
+    env.close()
+    assert episode.metrics["failure"] is None
+    tangential, force = episode.last_quarter()
+    assert tangential <= 2.0 * base[0]
+    assert force <= 2.0 * base[1]
 
 
 def test_lyapunov_s_uses_the_estimated_inertia(planar_context) -> None:
