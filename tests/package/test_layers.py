@@ -40,6 +40,7 @@ LAYERS: dict[str, float] = {
     "validation": 5,
     "demo": 5,
     "ilc_curves": 5,
+    "experience": 5,
     "site": 5,
     "paper_laws": 5,
     "validation_signals": 5,
