@@ -43,7 +43,7 @@ mutation: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/model_functions.py
 	$(PY) benchmarks/reference_build.py
-	$(PY) benchmarks/env_step.py
+	$(PY) benchmarks/step_cost.py --all
 
 clean:
 	rm -rf $(VENV) build site *.egg-info .pytest_cache .ruff_cache .mutation
