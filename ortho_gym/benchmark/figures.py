@@ -28,6 +28,7 @@ def plot_intervals(directory: Path, result: Mapping[str, Any]) -> list[Path]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     from ortho_gym.evaluation.results import env_slug
 
@@ -51,6 +52,7 @@ def plot_intervals(directory: Path, result: Mapping[str, Any]) -> list[Path]:
                 ax.barh(k, high - low, left=low, height=0.6, color=colour, alpha=0.5)
                 ax.plot([stats["iqm"]] * 2, [k - 0.3, k + 0.3], color="black", lw=1.5)
             ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())  # labels of 2×10³, 3×10³… overlap
             ax.set_yticks(range(len(names)), names)
             ax.set_xlabel(label)
             ax.grid(axis="x", which="both", alpha=0.3)
