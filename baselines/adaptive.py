@@ -85,6 +85,30 @@ r = 300 1/s, but the relation is quasi-static and the term costs force accuracy 
 tasks, so it is off by default (``docs/adaptive.md`` has the figures). No Lyapunov proof
 covers it; the projection still bounds Θ̂.
 
+**Composite torque term (opt-in).** ``torque_adaptation_rate`` r_τ > 0 adds the prediction
+error of the *filtered torque*, the composite adaptation of Slotine and Li (1989), which needs
+no acceleration. With the momentum p = Hq̇ = Y_p(q, q̇)Θ and Ḣ = C + Cᵀ, eq. (1) reads
+
+    ṗ + Y_r(q, q̇)Θ = u + J_φᵀ f_φ − ξ J_xᵀJ_x q̇,      Y_rΘ = −Cᵀq̇ + g + B₀q̇
+
+(:meth:`RobotModel.momentum_regressor`, :meth:`~RobotModel.momentum_rate_regressor`; the
+contact enters with the measured f_φ, the tip friction with the known ξ). Through the filter
+λ_f/(p + λ_f) both sides give WΘ = τ_f with W = λ_f(Y_p − LPF[Y_p]) + LPF[Y_r] and τ_f the
+filtered right-hand side (:class:`_TorqueFilter`, exact in discrete time with the sensor
+reading of the next tick), so e = WΘ̂ − τ_f = −WΔΘ sees *every* direction of ΔΘ, the normal
+ones included, and the update becomes
+
+    dΘ̂/dt = −Γ⁻¹Yᵀs − r_τ θ_c² Wᵀe / (c_τ + ‖W diag(θ_c)‖²_F),
+
+the second term active from t = T_w (from the release, r_τ = 150 1/s lost contact at
+t = 0.15 s). With Θ̂ = Θ the prediction error is what the simulator does differently from
+eq. (1): 5e-4 N·m RMS on PolishSphere against 11 N·m with a 1.5 kg payload. The torque u is the
+commanded one: with torque limits or an actuation delay the relation is wrong. The term adds
+−r_τ eᵀe/(c_τ + ‖W̃‖²) ≤ 0 to dV/dt in the form V = ½ΔΘᵀΓΔΘ + ..., up to the normalisation
+being outside Γ (Slotine and Li's proof needs the gain Γ⁻¹ on both terms, which holds here
+with a time-varying scalar weight, the argument of normalised composite laws). Figures in
+``docs/adaptive.md``.
+
 **Discretisation.** Θ̂ is integrated by explicit Euler on the tick grid:
 Θ̂_{k+1} = Π(Θ̂_k − Δt Γ_k⁻¹ Y_kᵀ s_k); u_k uses Θ̂_k.
 
@@ -104,6 +128,7 @@ import numpy as np
 
 from ortho_gym.constraint import Gains, TickDecomposition
 from ortho_gym.reference.task import ReferencePoint
+from ortho_gym.robot.model import TickTerms
 from ortho_gym.type_aliases import Array, JointVector
 
 from .base import ControllerContext, ControlState, check_finite_gain
@@ -169,6 +194,13 @@ class AdaptiveConfig:
         and to its regressor Y_f before they enter the composite term.
     force_regularizer: c ((N·m)²) of the normalisation r/(c + ‖Y_f‖²_θc) of the composite
         term, which bounds it where Y_f vanishes.
+    torque_adaptation_rate: r_τ (1/s) of the composite *torque* prediction-error term of
+        Slotine and Li (see the module docstring), active from t = ``warmup_time`` (its
+        filters run from the first tick); 0 turns it off.
+    torque_filter_rate: λ_f (1/s) of the first-order filter λ_f/(p + λ_f) that the
+        torque prediction is built with.
+    torque_regularizer: c_τ ((N·m)²) of the normalisation r_τ/(c_τ + ‖W diag(θ_c)‖²_F) of
+        the torque term, which bounds it where the filtered regressor W vanishes.
     max_deviation: R (dimensionless), radius of the ball around Θ₀ that Θ̂ is projected on,
         in typical magnitudes: Σ_j ((Θ̂_j − Θ₀_j)/θ_c(j))² ≤ R². ``math.inf`` turns the
         projection off.
@@ -190,6 +222,9 @@ class AdaptiveConfig:
     force_adaptation_rate: float = 0.0
     force_filter_time: float = 0.2
     force_regularizer: float = 1.0
+    torque_adaptation_rate: float = 0.0
+    torque_filter_rate: float = 30.0
+    torque_regularizer: float = 1.0
     adapt_damping: bool = True
     keep_estimate: bool = False
     compensate_friction: bool = True
@@ -204,6 +239,9 @@ class AdaptiveConfig:
         check_finite_gain("force_adaptation_rate", self.force_adaptation_rate)
         check_finite_gain("force_filter_time", self.force_filter_time, positive=True)
         check_finite_gain("force_regularizer", self.force_regularizer, positive=True)
+        check_finite_gain("torque_adaptation_rate", self.torque_adaptation_rate)
+        check_finite_gain("torque_filter_rate", self.torque_filter_rate, positive=True)
+        check_finite_gain("torque_regularizer", self.torque_regularizer, positive=True)
         if self.typical_magnitudes is not None:
             values = tuple(self.typical_magnitudes)
             if len(values) != len(PARAMETER_CLASSES):
@@ -218,7 +256,11 @@ class AdaptiveConfig:
                 f"max_deviation must be > 0 (math.inf disables the projection), "
                 f"got {self.max_deviation!r}"
             )
-        for flag in ("adapt_damping", "keep_estimate", "compensate_friction"):
+        for flag in (
+            "adapt_damping",
+            "keep_estimate",
+            "compensate_friction",
+        ):
             if not isinstance(getattr(self, flag), bool):
                 raise ValueError(f"{flag} must be True or False, got {getattr(self, flag)!r}")
 
@@ -279,6 +321,8 @@ class AdaptiveController:
         self._force_regressor = np.zeros(theta0.shape)
         self._force_signal = 0.0
         self._force_filter_started = False
+        self._torque_filter = _TorqueFilter(self._theta0.shape[0], self._n)
+        self._torque_error = 0.0
 
     # ------------------------------------------------------------------ read-only views
 
@@ -366,6 +410,7 @@ class AdaptiveController:
         self._force_regressor = np.zeros(self._theta0.shape)
         self._force_signal = 0.0
         self._force_filter_started = False
+        self._torque_filter.reset()
 
     def reset_learning(self) -> None:
         """Forget what was learnt: Θ̂ = Θ₀ (``env.reset(options={"reset_learning": True})``)."""
@@ -441,6 +486,44 @@ class AdaptiveController:
         term = (weight * self._force_signal) * (self._scale**2 * self._force_regressor)
         return term if self._all_adapted else np.where(self._adapted, term, 0.0)
 
+    def _torque_term(
+        self, state: ControlState, dec: TickDecomposition, terms: TickTerms, u: JointVector
+    ) -> Array:
+        """r_τ θ_c² Wᵀe / (c_τ + ‖W diag(θ_c)‖²_F), e = W Θ̂ − τ_f (units of Θ per s).
+
+        Feeds :class:`_TorqueFilter` with this tick's regressors and the torque u that is
+        commanded now (it acts during the coming tick, whose contact force the next tick's
+        sensor reads), and returns 0 until the filter has seen one full tick.
+        """
+        cfg = self.config
+        flt = self._torque_filter
+        q, dq = state.q, state.dq
+        momentum = self._model.momentum_regressor(q, dq)
+        rate = self._model.momentum_rate_regressor(q, dq)
+        # generalized force of a unit tip force along the normal: J_xᵀ∇φ = ν J_φᵀ (m/rad)
+        contact = dec.normal_norm * dec.normal
+        applied = u
+        if self._xi:
+            jac = terms.jacobian
+            applied = u - self._xi * (jac.T @ (jac @ dq))
+        regressor, torque = flt.tick(
+            cfg.torque_filter_rate * self._dt,
+            cfg.torque_filter_rate,
+            momentum,
+            rate,
+            applied,
+            contact,
+            float(state.force),
+        )
+        if regressor is None:
+            return np.zeros(self._theta0.shape)
+        error = regressor @ self._theta_hat - torque
+        scaled = regressor * self._scale
+        self._torque_error = math.sqrt(float(error @ error))
+        weight = cfg.torque_adaptation_rate / (cfg.torque_regularizer + float(np.sum(scaled**2)))
+        term = weight * self._scale**2 * (regressor.T @ error)
+        return term if self._all_adapted else np.where(self._adapted, term, 0.0)
+
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         """u = YΘ̂ − J_φᵀ(f_φ,d − γΔF_φ) − λH₀s + ξJ_xᵀJ_x q̇_r (N·m), and the update of Θ̂."""
         if self._pending is not None:
@@ -467,6 +550,11 @@ class AdaptiveController:
         pending = (self._warmup * self._gain_inv) * (y.T @ s)
         if cfg.force_adaptation_rate > 0 and (state.tick + 1) * self._dt >= cfg.warmup_time:
             pending = pending - self._force_term(dec, y, h0)
+        if cfg.torque_adaptation_rate > 0:
+            # the filters run from the first tick; the term acts from t = T_w
+            term = self._torque_term(state, dec, terms, u)
+            if (state.tick + 1) * self._dt >= cfg.warmup_time:
+                pending = pending + term
         # a non-finite state must not poison an estimate that outlives the episode
         self._pending = pending if np.all(np.isfinite(pending)) else None
         self._pending_tick = state.tick
@@ -482,4 +570,57 @@ class AdaptiveController:
             "parameter_deviation": self.deviation(),
             "projections": float(self._projections),
         }
+        if cfg.torque_adaptation_rate > 0:
+            self._diagnostics["torque_prediction_error"] = self._torque_error
         return u
+
+
+class _TorqueFilter:
+    """The filtered regressor W and torque τ_f of the composite torque term, in discrete time.
+
+    With a = λ_f Δt and the tick-k quantities p_k = Y_p,k Θ (momentum), Y_r,k, and the torque
+    τ_k = u_k − ξ J_xᵀJ_x q̇_k + J_xᵀ∇φ f_{k+1} that acts over tick k (f_{k+1} is the sensor
+    reading of the next tick), the plant obeys (p_{k+1} − p_k)/Δt + Y_r,k Θ ≈ τ_k. The
+    first-order filter y_k = (1 − a) y_{k−1} + a x_{k−1} of both sides gives exactly
+
+        W_k Θ = τ_f,k,   W_k = λ_f (Y_p,k − P_k) + R_k,
+
+    P, R, τ_f the filters of Y_p, Y_r, τ (started at P = Y_p, R = 0, τ_f = 0 on the first
+    tick of an episode): no acceleration is needed.
+    """
+
+    def __init__(self, p: int, n: int) -> None:
+        self._p = p
+        self._n = n
+        self.reset()
+
+    def reset(self) -> None:
+        self._started = False
+        self._momentum = np.zeros((self._n, self._p))  # P
+        self._rate = np.zeros((self._n, self._p))  # R
+        self._torque = np.zeros(self._n)  # τ_f
+        self._last: tuple[Array, Array, Array, Array] | None = None
+
+    def tick(
+        self,
+        a: float,
+        rate_constant: float,
+        momentum: Array,
+        rate: Array,
+        applied: JointVector,
+        contact: JointVector,
+        force: float,
+    ) -> tuple[Array | None, Array]:
+        """Advance with this tick's Y_p, Y_r, commanded torque and contact row; (W, τ_f)."""
+        a = min(1.0, a)
+        last = self._last
+        self._last = (momentum, rate, applied, contact)
+        if last is None:
+            self._momentum = momentum.copy()
+            return None, self._torque
+        last_momentum, last_rate, last_applied, last_contact = last
+        self._momentum += a * (last_momentum - self._momentum)
+        self._rate += a * (last_rate - self._rate)
+        self._torque += a * (last_applied + force * last_contact - self._torque)
+        regressor = rate_constant * (momentum - self._momentum) + self._rate
+        return regressor, self._torque

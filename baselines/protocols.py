@@ -84,6 +84,14 @@ class DynamicsModel(Protocol):
         """Y_T(q, v) (10 n,) with ½ vᵀH(q)v = Y_T Θ[:10 n]."""
         ...
 
+    def momentum_regressor(self, q: JointVector, dq: JointVector) -> Array:
+        """Y_p(q, q̇) (n, 11 n) with Y_p Θ = H(q) q̇."""
+        ...
+
+    def momentum_rate_regressor(self, q: JointVector, dq: JointVector) -> Array:
+        """Y_r(q, q̇) (n, 11 n) with Y_r Θ = −Cᵀ(q, q̇) q̇ + g(q) + B₀ q̇."""
+        ...
+
 
 @runtime_checkable
 class LearningController(Protocol):

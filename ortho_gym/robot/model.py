@@ -444,6 +444,49 @@ class RobotModel:
         out.flat[self._damping_diagonal] = dq_r  # diag(q̇_r), without building it
         return out
 
+    def momentum_regressor(self, q: JointVector, dq: JointVector) -> Array:
+        """Y_p(q, q̇) (n, 11 n): the generalized momentum H(q) q̇ = Y_p Θ (N·m·s).
+
+        The RNEA regressor without gravity at zero velocity and acceleration q̇; the damping
+        block is zero.
+        """
+        n = self._n
+        out = np.zeros((n, 11 * n))
+        out[:, : 10 * n] = pin.computeJointTorqueRegressor(
+            self._free_model, self._free_data, self._vec(q, "q"), self._zeros, self._vec(dq, "dq")
+        )
+        return out
+
+    def momentum_rate_regressor(self, q: JointVector, dq: JointVector, step: float = 1e-6) -> Array:
+        """Y_r(q, q̇) (n, 11 n): −Cᵀ(q, q̇) q̇ + g(q) + B₀ q̇ = Y_r Θ (N·m).
+
+        With the momentum p = H q̇ of :meth:`momentum_regressor`, the equation of motion
+        H q̈ + C q̇ + g + B₀ q̇ = τ reads ṗ + Y_r Θ = τ, since Ḣ = C + Cᵀ (no q̈ needed).
+        Cᵀq̇ = ∂T/∂q with T = ½ q̇ᵀH(q)q̇ (Lagrange: d/dt ∂T/∂q̇ − ∂T/∂q = H q̈ + C q̇), taken
+        by central differences of :meth:`kinetic_energy_regressor` in each joint coordinate
+        (``step`` rad; relative error ~1e-9 at the default).
+        """
+        q = self._vec(q, "q")
+        dq = self._vec(dq, "dq")
+        n = self._n
+        out = np.zeros((n, 11 * n))
+        inertial = out[:, : 10 * n]
+        inertial[...] = pin.computeJointTorqueRegressor(
+            self._model, self._data, q, self._zeros, self._zeros
+        )
+        shifted = q.copy()
+        for i in range(n):
+            shifted[i] = q[i] + step
+            plus = np.ravel(pin.computeKineticEnergyRegressor(self._model, self._data, shifted, dq))
+            shifted[i] = q[i] - step
+            minus = np.ravel(
+                pin.computeKineticEnergyRegressor(self._model, self._data, shifted, dq)
+            )
+            shifted[i] = q[i]
+            inertial[i] -= (plus - minus) / (2.0 * step)
+        out.flat[self._damping_diagonal] = dq
+        return out
+
     def kinetic_energy_regressor(self, q: JointVector, v: JointVector) -> Array:
         """Y_T(q, v) (10 n,): the kinetic energy ½ vᵀH(q)v = Y_T · Θ[:10 n] (J).
 
