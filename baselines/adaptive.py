@@ -103,11 +103,12 @@ ones included, and the update becomes
 the second term active from t = T_w (from the release, r_τ = 150 1/s lost contact at
 t = 0.15 s). With Θ̂ = Θ the prediction error is what the simulator does differently from
 eq. (1): 5e-4 N·m RMS on PolishSphere against 11 N·m with a 1.5 kg payload. The torque u is the
-commanded one: with torque limits or an actuation delay the relation is wrong. The term adds
-−r_τ eᵀe/(c_τ + ‖W̃‖²) ≤ 0 to dV/dt in the form V = ½ΔΘᵀΓΔΘ + ..., up to the normalisation
-being outside Γ (Slotine and Li's proof needs the gain Γ⁻¹ on both terms, which holds here
-with a time-varying scalar weight, the argument of normalised composite laws). Figures in
-``docs/adaptive.md``.
+commanded one: with torque limits or an actuation delay the relation is wrong. Lyapunov: the
+added term is κ Γ(t)⁻¹Wᵀe with the scalar κ = r_τ/(wρ(c_τ + ‖W diag(θ_c)‖²_F)) ≥ 0 (for
+ρ > 0), so with e = −WΔΘ the dV/dt of V above gains the term −κ‖e‖² ≤ 0: the argument of
+eq. (43) holds, up to the residual of the prediction (compliant contact, zero-order hold,
+sensor bias: a biased force reading is a phantom normal force that Θ̂ is bent to explain).
+Figures in ``docs/adaptive.md``.
 
 **Discretisation.** Θ̂ is integrated by explicit Euler on the tick grid:
 Θ̂_{k+1} = Π(Θ̂_k − Δt Γ_k⁻¹ Y_kᵀ s_k); u_k uses Θ̂_k.

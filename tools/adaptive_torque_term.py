@@ -9,7 +9,7 @@ For the default law (r_τ = 0) and each setting in ``SETTINGS`` it prints, first
 (c) every registered id × {nominal, payload 1.5 kg, inertias ×1.3} (target: no worse than
     r_τ = 0 by more than 25 %, no new failure).
 
-    PYTHONPATH=. .venv/bin/python tools/adaptive_torque_term.py      # about 4 minutes
+    PYTHONPATH=. .venv/bin/python tools/adaptive_torque_term.py      # about 6 minutes
 """
 
 from __future__ import annotations
@@ -68,6 +68,35 @@ def main() -> None:
         trace = episode(env_id, "hybrid")
         t, f = last_quarter_rms(trace)
         print(f"| {env_id} | {t:.4f} / {f:.5f} |", flush=True)
+    scenarios()
+
+
+#: Named scenarios of the suite whose plant breaks an assumption of the prediction WΘ = τ_f.
+SCENARIOS = (
+    "coulomb_friction",
+    "surface_pose_error",
+    "sensor_noise",
+    "actuation_delay",
+    "torque_limits",
+)
+
+
+def scenarios() -> None:
+    """(d) PolishSphere-v0 (8 s, ``randomize=False``) under the named scenarios, with and
+    without the 1.5 kg payload: e_t mm / Δf N for every setting."""
+    print("\n(d): PolishSphere-v0 under the named scenarios, e_t mm / Δf N\n")
+    head = " | ".join(str(p or "r_τ = 0") for p in SETTINGS)
+    print(f"| scenario | payload | {head} |")
+    print("|---" * (2 + len(SETTINGS)) + "|")
+    for name in SCENARIOS:
+        for mass in (None, 1.5):
+            cells = []
+            for params in SETTINGS:
+                t, f, label = _cell(
+                    SPHERE, params, randomize=False, scenario=name, payload_mass=mass
+                )
+                cells.append(f"{t:.4f} / {f:.5f}{label}")
+            print(f"| {name} | {mass or 0} kg | {' | '.join(cells)} |", flush=True)
 
 
 if __name__ == "__main__":
