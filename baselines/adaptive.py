@@ -6,7 +6,11 @@ Control law (eq. 35 with the sign of erratum 3, the analytic q̈_r of
 
     u = Y(q, q̇, q̇_r, q̈_r) Θ̂ − J_φᵀ (f_φ,d − γ ΔF_φ) − λ H₀(q) s + ξ J_xᵀJ_x q̇_r      (N·m)
 
-    dΘ̂/dt = −Γ⁻¹ Yᵀ(q, q̇, q̇_r, q̈_r) s,      Θ̂(0) = Θ₀                                   (39)
+    dΘ̂/dt = −Γ⁻¹ Yᵀ(q, q̇, q̇_r, q̈_r) s  −  r_τ θ_c² Wᵀe / (c_τ + ‖W diag θ_c‖²),   Θ̂(0) = Θ₀
+
+The first term of the update is eq. (39); the second, the composite torque term of Slotine and
+Li (e the filtered torque prediction error; see "Composite torque term" below), is an extension
+that brings in the directions eq. (39) reaches only through βΔF (on by default since v1).
 
 Y is the Slotine–Li regressor of :meth:`RobotModel.regressor` (eq. 34, erratum 2):
 Y Θ = H q̈_r + {B₀ + C} q̇_r + g, with Θ the 11 n vector of ten inertial parameters per body
@@ -75,19 +79,10 @@ payload on top of a dome) is seen only through s₁ = −βJ_φᵀΔF_φ with Δ
 small force error that follows the path). A larger β speeds it up but makes the release
 transient lose contact (see ``docs/adaptive.md``); β = 0.01 is the hybrid controller's.
 
-**Composite force term (opt-in).** ``force_adaptation_rate`` r > 0 adds the normalised
-gradient of a force prediction error: along the constraint, where s and ṡ are small,
-z = Δf_φ + γΔF_φ ≈ Y_f ΔΘ with Y_f = m_φ J_φ H₀⁻¹ Y and m_φ = 1/(J_φ H₀⁻¹ J_φᵀ), so the update
-becomes dΘ̂/dt = −Γ⁻¹Yᵀs + r θ_c² Ȳ_f z̄/(c + ‖θ_c Ȳ_f‖²), Ȳ_f and z̄ filtered with time constant
-τ, active from t = T_w. It brings the normal-only directions in at rate r instead of ~ρσ²β/γ:
-PolishSphere under a 1.5 kg payload meets 2× hybrid's exact-model errors within 8 s with
-r = 300 1/s, but the relation is quasi-static and the term costs force accuracy on other
-tasks, so it is off by default (``docs/adaptive.md`` has the figures). No Lyapunov proof
-covers it; the projection still bounds Θ̂.
-
-**Composite torque term (opt-in).** ``torque_adaptation_rate`` r_τ > 0 adds the prediction
-error of the *filtered torque*, the composite adaptation of Slotine and Li (1989), which needs
-no acceleration. With the momentum p = Hq̇ = Y_p(q, q̇)Θ and Ḣ = C + Cᵀ, eq. (1) reads
+**Composite torque term (on by default since v1).** ``torque_adaptation_rate`` r_τ > 0 adds
+the prediction error of the *filtered torque*, the composite adaptation of Slotine and Li
+(1989), which needs no acceleration. With the momentum p = Hq̇ = Y_p(q, q̇)Θ and
+Ḣ = C + Cᵀ, eq. (1) reads
 
     ṗ + Y_r(q, q̇)Θ = u + J_φᵀ f_φ − ξ J_xᵀJ_x q̇,      Y_rΘ = −Cᵀq̇ + g + B₀q̇
 
@@ -188,16 +183,11 @@ class AdaptiveConfig:
     adaptation_rate: ρ (1/J), overall rate of the update law: Γ⁻¹ = ρ diag(θ_c²).
     typical_magnitudes: θ_c of the classes (mass kg, first moment kg·m, inertia kg·m²,
         damping N·m·s/rad); ``None`` takes the RMS of each class in the nominal Θ₀.
-    force_adaptation_rate: r (1/s) of the composite force-error term of the update (see the
-        module docstring), active from t = ``warmup_time``; 0 turns it off (the update is then
-        eq. (39) with the projection).
-    force_filter_time: τ (s) of the first-order filter applied to the force-error signal z
-        and to its regressor Y_f before they enter the composite term.
-    force_regularizer: c ((N·m)²) of the normalisation r/(c + ‖Y_f‖²_θc) of the composite
-        term, which bounds it where Y_f vanishes.
     torque_adaptation_rate: r_τ (1/s) of the composite *torque* prediction-error term of
         Slotine and Li (see the module docstring), active from t = ``warmup_time`` (its
-        filters run from the first tick); 0 turns it off.
+        filters run from the first tick); 0 turns it off (eq. (39) with the projection alone,
+        the law of the ids' v0). Default 300 1/s: r_τΔt = 0.3 at 1 kHz, a factor 6.7 under the
+        explicit Euler step's limit of 2 (3000 1/s diverges on PolishSphere).
     torque_filter_rate: λ_f (1/s) of the first-order filter λ_f/(p + λ_f) that the
         torque prediction is built with.
     torque_regularizer: c_τ ((N·m)²) of the normalisation r_τ/(c_τ + ‖W diag(θ_c)‖²_F) of
@@ -220,10 +210,7 @@ class AdaptiveConfig:
     typical_magnitudes: tuple[float, float, float, float] | None = None
     max_deviation: float = 10.0
     warmup_time: float = 1.0
-    force_adaptation_rate: float = 0.0
-    force_filter_time: float = 0.2
-    force_regularizer: float = 1.0
-    torque_adaptation_rate: float = 0.0
+    torque_adaptation_rate: float = 300.0
     torque_filter_rate: float = 30.0
     torque_regularizer: float = 1.0
     adapt_damping: bool = True
@@ -237,9 +224,6 @@ class AdaptiveConfig:
         check_finite_gain("damping", self.damping)
         check_finite_gain("adaptation_rate", self.adaptation_rate)
         check_finite_gain("warmup_time", self.warmup_time)
-        check_finite_gain("force_adaptation_rate", self.force_adaptation_rate)
-        check_finite_gain("force_filter_time", self.force_filter_time, positive=True)
-        check_finite_gain("force_regularizer", self.force_regularizer, positive=True)
         check_finite_gain("torque_adaptation_rate", self.torque_adaptation_rate)
         check_finite_gain("torque_filter_rate", self.torque_filter_rate, positive=True)
         check_finite_gain("torque_regularizer", self.torque_regularizer, positive=True)
@@ -318,10 +302,6 @@ class AdaptiveController:
         self._projections = 0
         self._residual = np.zeros(self._n)
         self._diagnostics: dict[str, float] = {}
-        # filtered force-error regressor Y_f and signal z of the composite term
-        self._force_regressor = np.zeros(theta0.shape)
-        self._force_signal = 0.0
-        self._force_filter_started = False
         self._torque_filter = _TorqueFilter(self._theta0.shape[0], self._n)
         self._torque_error = 0.0
 
@@ -408,9 +388,6 @@ class AdaptiveController:
         self._terms.reset()
         self._residual = np.zeros(self._n)
         self._diagnostics = {}
-        self._force_regressor = np.zeros(self._theta0.shape)
-        self._force_signal = 0.0
-        self._force_filter_started = False
         self._torque_filter.reset()
 
     def reset_learning(self) -> None:
@@ -461,31 +438,6 @@ class AdaptiveController:
                 self._projections += 1
         self._theta_hat = theta
         self._pending = None
-
-    def _force_term(self, dec: TickDecomposition, y: Array, h0: Array) -> Array:
-        """The composite term r θ_c² Ȳ_f z̄ / (c + ‖Ȳ_f‖²_θc) (units of Θ per s).
-
-        Y_f = m_φ J_φ H₀⁻¹ Y (N·m per unit of Θ), m_φ = 1/(J_φ H₀⁻¹ J_φᵀ), and
-        z = Δf_φ + γΔF_φ (N·m), both through the first-order filter of time constant τ
-        (the filter starts from the first sample it sees).
-        """
-        cfg = self.config
-        normal = dec.normal
-        h_inv_normal = np.linalg.solve(h0, normal)
-        force_regressor = (h_inv_normal @ y) / float(normal @ h_inv_normal)
-        force_signal = dec.delta_force + cfg.gamma * dec.delta_impulse
-        if self._force_filter_started:
-            a = min(1.0, self._dt / cfg.force_filter_time)
-            self._force_regressor += a * (force_regressor - self._force_regressor)
-            self._force_signal += a * (force_signal - self._force_signal)
-        else:
-            self._force_regressor = force_regressor
-            self._force_signal = force_signal
-            self._force_filter_started = True
-        scaled = self._scale * self._force_regressor
-        weight = cfg.force_adaptation_rate / (cfg.force_regularizer + float(scaled @ scaled))
-        term = (weight * self._force_signal) * (self._scale**2 * self._force_regressor)
-        return term if self._all_adapted else np.where(self._adapted, term, 0.0)
 
     def _torque_term(
         self, state: ControlState, dec: TickDecomposition, terms: TickTerms, u: JointVector
@@ -549,8 +501,6 @@ class AdaptiveController:
             u = u + self._xi * (jac.T @ (jac @ dq_r))
         self._warmup = self._warmup_factor(state.tick)
         pending = (self._warmup * self._gain_inv) * (y.T @ s)
-        if cfg.force_adaptation_rate > 0 and (state.tick + 1) * self._dt >= cfg.warmup_time:
-            pending = pending - self._force_term(dec, y, h0)
         if cfg.torque_adaptation_rate > 0:
             # the filters run from the first tick; the term acts from t = T_w
             term = self._torque_term(state, dec, terms, u)

@@ -38,6 +38,7 @@ thread, e.g. one per vector-env worker). Every returned array is a fresh copy.
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -461,29 +462,29 @@ class RobotModel:
         """Y_r(q, q̇) (n, 11 n): −Cᵀ(q, q̇) q̇ + g(q) + B₀ q̇ = Y_r Θ (N·m).
 
         With the momentum p = H q̇ of :meth:`momentum_regressor`, the equation of motion
-        H q̈ + C q̇ + g + B₀ q̇ = τ reads ṗ + Y_r Θ = τ, since Ḣ = C + Cᵀ (no q̈ needed).
-        Cᵀq̇ = ∂T/∂q with T = ½ q̇ᵀH(q)q̇ (Lagrange: d/dt ∂T/∂q̇ − ∂T/∂q = H q̈ + C q̇), taken
-        by central differences of :meth:`kinetic_energy_regressor` in each joint coordinate
-        (``step`` rad; relative error ~1e-9 at the default).
+        H q̈ + C q̇ + g + B₀ q̇ = τ reads ṗ + Y_r Θ = τ, since Ḣ = C + Cᵀ (no q̈ needed). It is
+        computed as −Cᵀq̇ = C q̇ − Ḣ q̇ with three regressor passes: C(q, q̇) q̇ + g from the
+        RNEA regressor at (q, q̇, 0), and Ḣ q̇ = d/dε [H(q + ε q̇) q̇] at ε = 0, the derivative
+        of the momentum along q̇, by a central difference with ε‖q̇‖ = ``step`` (rad; relative
+        error ~1e-9). The damping block is diag(q̇).
         """
         q = self._vec(q, "q")
         dq = self._vec(dq, "dq")
         n = self._n
         out = np.zeros((n, 11 * n))
         inertial = out[:, : 10 * n]
-        inertial[...] = pin.computeJointTorqueRegressor(
-            self._model, self._data, q, self._zeros, self._zeros
-        )
-        shifted = q.copy()
-        for i in range(n):
-            shifted[i] = q[i] + step
-            plus = np.ravel(pin.computeKineticEnergyRegressor(self._model, self._data, shifted, dq))
-            shifted[i] = q[i] - step
-            minus = np.ravel(
-                pin.computeKineticEnergyRegressor(self._model, self._data, shifted, dq)
+        inertial[...] = pin.computeJointTorqueRegressor(self._model, self._data, q, dq, self._zeros)
+        speed = math.sqrt(float(dq @ dq))
+        if speed > 0.0:
+            eps = step / speed
+            plus = pin.computeJointTorqueRegressor(
+                self._free_model, self._free_data, q + eps * dq, self._zeros, dq
             )
-            shifted[i] = q[i]
-            inertial[i] -= (plus - minus) / (2.0 * step)
+            inertial -= plus / (2.0 * eps)
+            minus = pin.computeJointTorqueRegressor(
+                self._free_model, self._free_data, q - eps * dq, self._zeros, dq
+            )
+            inertial += minus / (2.0 * eps)
         out.flat[self._damping_diagonal] = dq
         return out
 

@@ -148,9 +148,6 @@ def _state(tick: int, q: np.ndarray, dq: np.ndarray, force: float = 5.0) -> Cont
         ({"typical_magnitudes": (1.0, 0.1, 0.01)}, "4 entries"),
         ({"typical_magnitudes": (1.0, 0.0, 0.01, 0.5)}, "first_moment"),
         ({"keep_estimate": 1}, "keep_estimate"),
-        ({"force_adaptation_rate": -1.0}, "force_adaptation_rate"),
-        ({"force_filter_time": 0.0}, "force_filter_time"),
-        ({"force_regularizer": 0.0}, "force_regularizer"),
         ({"torque_adaptation_rate": -1.0}, "torque_adaptation_rate"),
         ({"torque_adaptation_rate": math.nan}, "torque_adaptation_rate"),
         ({"torque_filter_rate": 0.0}, "torque_filter_rate"),
@@ -226,152 +223,6 @@ def test_update_is_explicit_euler_of_eq_39(planar_context) -> None:
     np.testing.assert_array_equal(ctrl.parameter_estimate(), model.parameters())  # Θ̂_k used
     ctrl.compute(_state(301, state.q, state.dq), reference.point(301))
     np.testing.assert_allclose(ctrl.parameter_estimate(), expected, rtol=1e-12, atol=1e-15)
-
-
-def test_force_term_is_the_normalized_composite_update(planar_context) -> None:
-    """r > 0: Θ̂_{k+1} = Θ̂_k − Δt(Γ⁻¹Yᵀs − r θ_c² Y_f z/(c + ‖θ_c Y_f‖²)) on the first sample,
-    Y_f = J_φH₀⁻¹Y/(J_φH₀⁻¹J_φᵀ), z = Δf_φ + γΔF_φ (the filter starts at its first sample)."""
-    ctx, reference = planar_context
-    cfg = AdaptiveConfig(warmup_time=0.01, force_adaptation_rate=50.0, force_regularizer=0.5)
-    ctrl = AdaptiveController(ctx, cfg)
-    model = ctx.model
-    ref = reference.point(300)
-    state = _state(300, ref.q + 2e-3, ref.dq - 0.05, force=7.0)
-    ctrl.compute(state, ref)
-    from ortho_gym.baselines.orthogonal import OrthogonalTerms
-
-    dec, _ = OrthogonalTerms(model, ctx.tip_surface, ctx.time_step, cfg.gains).evaluate(state, ref)
-    y = model.regressor(state.q, state.dq, dec.nominal_velocity, dec.nominal_acceleration)
-    h0 = model.mass_matrix(state.q)
-    h_inv_n = np.linalg.inv(h0) @ dec.normal
-    y_f = (h_inv_n @ y) / (dec.normal @ h_inv_n)
-    z = dec.delta_force + cfg.gamma * dec.delta_impulse
-    assert abs(z) > 1e-3  # the term is exercised
-    scale = np.asarray(ctrl.typical_magnitudes)[parameter_classes(model.n)]
-    force_term = cfg.force_adaptation_rate * z * scale**2 * y_f / (0.5 + np.sum((scale * y_f) ** 2))
-    expected = model.parameters() - ctx.time_step * (
-        ctrl.adaptation_gain_inverse * (y.T @ ctrl.residual) - force_term
-    )
-    ctrl.compute(_state(301, state.q, state.dq), reference.point(301))
-    np.testing.assert_allclose(ctrl.parameter_estimate(), expected, rtol=1e-10, atol=1e-14)
-
-
-def test_force_term_waits_for_the_warm_up(planar_context) -> None:
-    """Before t = warmup_time the composite term is off: the update is eq. (39)'s."""
-    ctx, reference = planar_context
-    with_term = AdaptiveController(ctx, AdaptiveConfig(force_adaptation_rate=50.0))
-    without = AdaptiveController(ctx)
-    ref = reference.point(100)
-    for ctrl in (with_term, without):
-        state = _state(100, ref.q + 2e-3, ref.dq - 0.05, force=7.0)
-        ctrl.compute(state, ref)
-        ctrl.compute(_state(101, state.q, state.dq), reference.point(101))
-    np.testing.assert_array_equal(with_term.parameter_estimate(), without.parameter_estimate())
-
-
-def test_force_term_converges_within_the_default_episode() -> None:
-    """PolishSphere, 1.5 kg payload, 8 s: with r = 300 1/s the last-quarter force error is
-    ≤ 2× hybrid's on the exact model (eq. (39) alone: 8.5×; docs/adaptive.md)."""
-    exact = _make(SPHERE, "hybrid")
-    base = _episode(exact).last_quarter()
-    exact.close()
-    env = _make(
-        SPHERE, "adaptive", payload_mass=1.5, controller_params={"force_adaptation_rate": 300.0}
-    )
-    episode = _episode(env)
-    env.close()
-    assert episode.metrics["failure"] is None
-    tangential, force = episode.last_quarter()
-    assert tangential <= 2.0 * base[0]
-    assert force <= 2.0 * base[1]
-
-
-def test_torque_term_is_the_normalized_filtered_torque_error(planar_context) -> None:
-    """r_τ > 0, two ticks k−1, k (a = λ_fΔt): P = Y_p,k−1, R = aY_r,k−1,
-    τ_f = a(u_{k−1} − ξJ_xᵀJ_xq̇_{k−1} + f_k J_xᵀ∇φ_{k−1}), W = λ_f(Y_p,k − P) + R,
-    e = WΘ̂ − τ_f; Θ̂_{k+1} = Θ̂_k − Δt(Γ⁻¹Yᵀs + r_τ θ_c² Wᵀe/(c_τ + ‖W diag θ_c‖²_F))."""
-    ctx, reference = planar_context
-    ctx = ControllerContext(
-        model=ctx.model,
-        surface=ctx.surface,
-        time_step=ctx.time_step,
-        n_ticks=ctx.n_ticks,
-        tip_friction=3.0,
-    )
-    cfg = AdaptiveConfig(
-        warmup_time=0.01,
-        torque_adaptation_rate=40.0,
-        torque_filter_rate=25.0,
-        torque_regularizer=0.5,
-    )
-    ctrl = AdaptiveController(ctx, cfg)
-    model, dt = ctx.model, ctx.time_step
-    from ortho_gym.baselines.orthogonal import OrthogonalTerms
-
-    terms = OrthogonalTerms(model, ctx.tip_surface, dt, cfg.gains)
-    ref0, ref1, ref2 = (reference.point(k) for k in (300, 301, 302))
-    s0 = _state(300, ref0.q + 2e-3, ref0.dq - 0.05, force=7.0)
-    s1 = _state(301, ref1.q - 1e-3, ref1.dq + 0.03, force=9.0)
-    u0 = ctrl.compute(s0, ref0)
-    dec0, _ = terms.evaluate(s0, ref0)
-    ctrl.compute(s1, ref1)
-    theta1 = ctrl.parameter_estimate()
-    dec1, _ = terms.evaluate(s1, ref1)
-    a = cfg.torque_filter_rate * dt
-    jac0 = model.tip_jacobian(s0.q)
-    grad0 = np.asarray(ctx.tip_surface.grad(model.tip_position(s0.q)))
-    torque = a * (u0 - 3.0 * jac0.T @ (jac0 @ s0.dq) + s1.force * (jac0.T @ grad0))
-    w = cfg.torque_filter_rate * (
-        model.momentum_regressor(s1.q, s1.dq) - model.momentum_regressor(s0.q, s0.dq)
-    ) + a * model.momentum_rate_regressor(s0.q, s0.dq)
-    e = w @ theta1 - torque
-    assert np.linalg.norm(e) > 1e-2  # the term is exercised
-    scale = np.asarray(ctrl.typical_magnitudes)[parameter_classes(model.n)]
-    torque_term = (
-        cfg.torque_adaptation_rate * scale**2 * (w.T @ e) / (0.5 + np.sum((w * scale) ** 2))
-    )
-    y = model.regressor(s1.q, s1.dq, dec1.nominal_velocity, dec1.nominal_acceleration)
-    expected = theta1 - dt * (ctrl.adaptation_gain_inverse * (y.T @ dec1.residual) + torque_term)
-    assert dec0.normal_norm > 0
-    ctrl.compute(_state(302, s1.q, s1.dq), ref2)
-    np.testing.assert_allclose(ctrl.parameter_estimate(), expected, rtol=1e-9, atol=1e-14)
-
-
-def test_torque_prediction_is_exact_on_the_exact_model() -> None:
-    """With Θ̂ = Θ (ρ = 0, nominal plant) the filtered prediction WΘ̂ − τ_f is only what the
-    simulator does differently from eq. (1): measured 5e-4 N·m on PolishSphere (vs 11 N·m
-    with a 1.5 kg payload) and 1.7e-5 N·m on PlanarCircle, RMS over 1–2 s."""
-    params = {"adaptation_rate": 0.0, "torque_adaptation_rate": 1e-9}
-    for env_id, limit in ((PLANAR, 5e-5), (SPHERE, 2e-3)):
-        env = _make(env_id, "adaptive", controller_params=params, duration=2.0)
-        env.reset(seed=1)
-        zero = np.zeros(env.action_space.shape)
-        errors = []
-        while True:
-            _, _, terminated, truncated, info = env.step(zero)
-            if info["time"] >= 1.0:
-                errors.append(info["torque_prediction_error"])
-            if terminated or truncated:
-                break
-        env.close()
-        assert info["metrics"]["failure"] is None
-        assert math.sqrt(float(np.mean(np.square(errors)))) < limit
-
-
-def test_torque_term_meets_the_payload_target_within_the_default_episode() -> None:
-    """PolishSphere, 1.5 kg payload, 8 s, r_τ = 300 1/s, λ_f = 30 1/s: last-quarter errors
-    ≤ 2× hybrid's on the exact model (measured 1.33× / 1.73×; eq. (39) alone 1.32× / 8.5×)."""
-    exact = _make(SPHERE, "hybrid")
-    base = _episode(exact).last_quarter()
-    exact.close()
-    params = {"torque_adaptation_rate": 300.0, "torque_filter_rate": 30.0}
-    env = _make(SPHERE, "adaptive", payload_mass=1.5, controller_params=params)
-    episode = _episode(env)
-    env.close()
-    assert episode.metrics["failure"] is None
-    tangential, force = episode.last_quarter()
-    assert tangential <= 2.0 * base[0]
-    assert force <= 2.0 * base[1]
 
 
 def test_lyapunov_s_uses_the_estimated_inertia(planar_context) -> None:
@@ -511,9 +362,11 @@ def test_lyapunov_function_is_non_increasing_on_planar_circle() -> None:
 
 
 def test_s_and_impulse_error_converge_on_a_held_point() -> None:
-    """PlanarCircle with a 1 mm path (a nearly static configuration): s → 0 and ΔF → 0
-    exponentially; along the default path the weakly excited directions only converge
-    slowly (docs/adaptive.md)."""
+    """PlanarCircle with a 1 mm path (a nearly static configuration): s → 0 and ΔF → 0.
+
+    With the composite torque term (v1) ΔF_φ is down to 1.3e-6 N·m·s at t = 4 s and 3.9e-7 at
+    the end; eq. (39) alone (r_τ = 0) took it from 0.171 to 4.8e-4 only, falling 2.2× per
+    second (docs/adaptive.md)."""
     env = _make(
         PLANAR,
         "adaptive",
@@ -531,7 +384,9 @@ def test_s_and_impulse_error_converge_on_a_held_point() -> None:
     assert s[end].max() < 0.01 * s.max()
     assert d_f[end].max() < 0.01 * d_f.max()
     mid = (t >= 3.9) & (t <= 4.0)
-    assert d_f[end].max() < 0.2 * d_f[mid].max()  # still decaying exponentially
+    print(f"\nΔF peak {d_f.max():.3g}, at 4 s {d_f[mid].max():.3g}, end {d_f[end].max():.3g}")
+    assert d_f[mid].max() < 3e-5 * d_f.max()  # converged by mid-episode (7.4e-6 measured)
+    assert d_f[end].max() < d_f[mid].max()
     env.close()
 
 

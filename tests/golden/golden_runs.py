@@ -48,6 +48,8 @@ TRAJECTORY_RUNS: tuple[tuple[str, tuple[str, ...], float], ...] = (
     ("OrthoGym/PolishSphere-v0", CONTROLLERS, 0.4),
     ("OrthoGym/GrindCylinder-v0", ("hybrid",), 0.3),
     ("OrthoGym/PolishPanel-v0", ("hybrid",), 0.3),
+    # past the 1 s warm-up, so adaptive's composite torque term (v1) acts
+    ("OrthoGym/Contact-v0", ("adaptive",), 1.3),
 )
 #: Columns that change from run to run (not compared).
 VOLATILE_COLUMNS = frozenset({"wall_time_s"})
