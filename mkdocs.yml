@@ -37,13 +37,13 @@ nav:
   - Home: index.md
   - Environments:
       - envs/index.md
-      - PlanarCircle-v0: envs/PlanarCircle-v0.md
-      - PolishPlane-v0: envs/PolishPlane-v0.md
-      - PolishSphere-v0: envs/PolishSphere-v0.md
-      - GrindCylinder-v0: envs/GrindCylinder-v0.md
-      - PolishPanel-v0: envs/PolishPanel-v0.md
-      - WriteBoard-v0: envs/WriteBoard-v0.md
-      - Contact-v0: envs/Contact-v0.md
+      - PlanarCircle-v1: envs/PlanarCircle-v1.md
+      - PolishPlane-v1: envs/PolishPlane-v1.md
+      - PolishSphere-v1: envs/PolishSphere-v1.md
+      - GrindCylinder-v1: envs/GrindCylinder-v1.md
+      - PolishPanel-v1: envs/PolishPanel-v1.md
+      - WriteBoard-v1: envs/WriteBoard-v1.md
+      - Contact-v1: envs/Contact-v1.md
   - Controllers:
       - controllers.md
       - Adaptive hybrid control: adaptive.md

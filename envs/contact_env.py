@@ -213,18 +213,22 @@ class ContactEnv(gym.Env):
     ## Version history
 
     * v0: initial release.
-    * v1 (draft, for the round's one version bump): a joint at the simulator's velocity clamp
-      ends the episode with ``failure="velocity_limit"``; a plant that is numerically unstable
-      at the chosen time step (Δt·λ_max(H⁻¹B₀) > 1 over the task's postures) and URDF
-      inertials that no rigid body has are refused at make time; a NaN action raises
-      ``ValueError``; bad arguments raise instead of being coerced (``randomize="no"``,
-      ``actuation_delay=2.7``, ``policy_rate`` not dividing 1/``time_step``, strings for
-      numbers); ``duration`` is bounded; ``render_mode="human"`` without a display raises
-      ``ValueError``; ``info`` reports the true and the measured force and the episode's
-      ``plant``, the contact ``wrench`` and its friction part; new arguments ``use_cache``,
+    * v1: every id at once (the ids' ``-v0`` are no longer registered: gymnasium refuses them
+      with ``DeprecatedEnv`` naming ``-v1``). On valid input: ``controller="adaptive"`` adds
+      the composite torque term of Slotine and Li to its update (``torque_adaptation_rate``
+      300 1/s from the end of its 1 s warm-up; 0 gives the v0 law), so it converges within
+      the episode under an unknown payload; a joint at the simulator's velocity clamp
+      ends the episode with ``failure="velocity_limit"``; ``info`` reports the true and the
+      measured force, the episode's ``plant``, the contact ``wrench`` and its friction part;
+      ``metadata["render_fps"]`` is the policy rate. Refused now at make time or at the call
+      (was accepted or coerced): a plant numerically unstable at the chosen time step
+      (Δt·λ_max(H⁻¹B₀) > 1 over the task's postures), URDF inertials that no rigid body has,
+      a NaN action (``ValueError``), ``randomize="no"``, ``actuation_delay=2.7``, a
+      ``policy_rate`` not dividing 1/``time_step``, strings for numbers, an unbounded
+      ``duration``, ``render_mode="human"`` without a display. New arguments: ``use_cache``,
       ``plant_ranges`` (randomized scenario families), the sensor model's ``sensor_cutoff``,
-      ``sensor_rate``, ``sensor_delay`` and ``observe_wrench``; ``metadata["render_fps"]``
-      is the policy rate.
+      ``sensor_rate``, ``sensor_delay`` and ``observe_wrench`` (their defaults keep the v0
+      observation and sensor).
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}  # noqa: RUF012

@@ -25,7 +25,7 @@ _TILT = math.radians(20.0)
 
 #: Default arguments of every registered id.
 SUITE: dict[str, dict[str, Any]] = {
-    "OrthoGym/PlanarCircle-v0": {
+    "OrthoGym/PlanarCircle-v1": {
         "robot": "planar2",
         "surface": "cylinder",
         "path": PolylinePath(points=((-0.06, 0.0), (0.06, 0.0))),
@@ -33,21 +33,21 @@ SUITE: dict[str, dict[str, Any]] = {
         "duration": 4.0,
         "placement": Placement(normal=(0.0, 0.0, 1.0), u_direction=(1.0, 0.0, 0.0)),
     },
-    "OrthoGym/PolishPlane-v0": {
+    "OrthoGym/PolishPlane-v1": {
         "robot": "iiwa7",
         "surface": "plane",
         "path": RasterPath(width=0.12, height=0.08, spacing=0.02),
         "force": ConstantForce(value=10.0),
         "duration": 10.0,
     },
-    "OrthoGym/PolishSphere-v0": {
+    "OrthoGym/PolishSphere-v1": {
         "robot": "iiwa7",
         "surface": "sphere",
         "path": SpiralPath(r_start=0.01, r_end=0.05, turns=2.0),
         "force": ConstantForce(value=10.0),
         "duration": 8.0,
     },
-    "OrthoGym/GrindCylinder-v0": {
+    "OrthoGym/GrindCylinder-v1": {
         "robot": "iiwa7",
         "surface": "cylinder",
         "path": PolylinePath(points=((-0.04, -0.08), (0.04, 0.08))),
@@ -55,14 +55,14 @@ SUITE: dict[str, dict[str, Any]] = {
         "duration": 5.0,
         "placement": Placement(normal=(0.0, 0.0, 1.0), u_direction=(1.0, 0.0, 0.0)),
     },
-    "OrthoGym/PolishPanel-v0": {
+    "OrthoGym/PolishPanel-v1": {
         "robot": "iiwa7",
         "surface": "panel",
         "path": LissajousPath(amplitude=(0.06, 0.04), frequency=(1, 2)),
         "force": ConstantForce(value=10.0),
         "duration": 8.0,
     },
-    "OrthoGym/WriteBoard-v0": {
+    "OrthoGym/WriteBoard-v1": {
         "robot": "panda",
         "surface": "plane",
         "path": TextPath(text="ortho", height=0.04),
@@ -72,7 +72,7 @@ SUITE: dict[str, dict[str, Any]] = {
             normal=(-math.sin(_TILT), 0.0, math.cos(_TILT)), u_direction=(0.0, 1.0, 0.0)
         ),
     },
-    "OrthoGym/Contact-v0": {},
+    "OrthoGym/Contact-v1": {},
 }
 
 #: The registered ids.

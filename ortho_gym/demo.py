@@ -2,7 +2,7 @@
 
 Runs the equivalent of::
 
-    ortho-gym evaluate --env OrthoGym/PolishSphere-v0 \\
+    ortho-gym evaluate --env OrthoGym/PolishSphere-v1 \\
         --controllers hybrid,adaptive,ilc,computed_torque,raibert_craig,impedance \\
         --episodes 4 --trials 12 --workers 2 --out results/demo duration=3.0
 
@@ -33,7 +33,7 @@ class DemoConfig:
     a controller that learns across episodes (enough for its learning curve to show).
     """
 
-    env_id: str = "OrthoGym/PolishSphere-v0"
+    env_id: str = "OrthoGym/PolishSphere-v1"
     controllers: tuple[str, ...] = (
         "hybrid",
         "adaptive",

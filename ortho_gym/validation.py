@@ -16,7 +16,7 @@ for each. The claims:
    passivity balance of eqs. (4)–(7) per tick;
 3. Theorem 1's basin: convergence against the initial offset;
 4. the adaptive controller, eqs. (34)-(45), under parameter error (unknown payload, inertias
-   30% off), on 20 s episodes (the default episode is 8 s);
+   30% off), on the default 8 s episode;
 5. the learning controller, eqs. (46)-(50), over trials from u₀ = 0;
 6. Raibert-Craig hybrid control with its constraint frame fixed at the start of the task,
    against the orthogonalization on curved surfaces.
@@ -50,8 +50,8 @@ from ortho_gym.baselines import HybridConfig
 from ortho_gym.files import write_text_atomic
 from ortho_gym.validation_checks import Claim
 
-PLANAR = "OrthoGym/PlanarCircle-v0"
-SPHERE = "OrthoGym/PolishSphere-v0"
+PLANAR = "OrthoGym/PlanarCircle-v1"
+SPHERE = "OrthoGym/PolishSphere-v1"
 
 
 @dataclass(frozen=True)
@@ -221,7 +221,7 @@ def claim_basin(figures: Path, quick: bool) -> list[Claim]:
     ax.set_xscale("log")
     ax.set_xlabel("initial tangential error (mm, mean over seeds)")
     ax.set_ylabel("fraction of episodes converged")
-    ax.set_title("PlanarCircle-v0, hybrid: Theorem 1's basin")
+    ax.set_title("PlanarCircle-v1, hybrid: Theorem 1's basin")
     ax.set_ylim(-0.05, 1.05)
     figure = _save(fig, figures / "validation_basin.png")
     inside = [c for n, _, c in table if n <= 0.05]
@@ -241,15 +241,15 @@ def claim_basin(figures: Path, quick: bool) -> list[Claim]:
     ]
 
 
-#: Episode length (s) of the adaptive claims, also with ``--quick``: under the 1.5 kg payload
-#: Θ̂ needs about 15-20 s to converge at the default rate ρ, so a shorter episode measures the
-#: transient, not the claim (at 6 s the last-quarter force error is 0.0126 N, 20× that of
-#: hybrid with the exact model; at 20 s 0.0012 N, 1.6×).
-ADAPTIVE_DURATION = 20.0
+#: Episode length (s) of the adaptive claims, also with ``--quick``: the default 8 s episode of
+#: PolishSphere. With the composite torque term (v1) Θ̂ converges within it under the 1.5 kg
+#: payload (last quarter 1.34× / 1.75× hybrid's exact-model errors); eq. (39) alone, the v0
+#: law, needed about 15-20 s (at 8 s its force error was 8.5× hybrid's).
+ADAPTIVE_DURATION = 8.0
 
 
 def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
-    """Claim 4: the adaptive controller under parameter error (20 s episodes, quick or not)."""
+    """Claim 4: the adaptive controller under parameter error (8 s episodes, quick or not)."""
     duration = ADAPTIVE_DURATION
     rows: list[Claim] = []
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
@@ -267,7 +267,7 @@ def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
         adaptive = episode(SPHERE, "adaptive", randomize=False, duration=duration, **kwargs)
         wrong_t, wrong_f = last_quarter_rms(wrong)
         ada_t, ada_f = last_quarter_rms(adaptive)
-        paper_text, paper_ok = "not run with --quick (20 s on the iiwa)", None
+        paper_text, paper_ok = "not run with --quick", None
         if not quick:
             paper = episode(SPHERE, "adaptive_paper", randomize=False, duration=duration, **kwargs)
             pap_t, pap_f = last_quarter_rms(paper)
@@ -283,7 +283,7 @@ def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
             (adaptive, "adaptive, wrong model"),
         ):
             ax.semilogy(trace.time, np.maximum(trace.tangential_mm, 1e-5), label=name)
-        ax.set_title(f"PolishSphere-v0, {label}")
+        ax.set_title(f"PolishSphere-v1, {label}")
         ax.set_xlabel("time t (s)")
         ax.legend(fontsize=8)
         rows.append(
@@ -364,10 +364,10 @@ def claim_raibert_craig(figures: Path, quick: bool) -> list[Claim]:
     """Claim 6: a fixed constraint frame against the orthogonalization on curved surfaces."""
     duration = 3.0 if quick else None
     cases = (
-        ("plane", "OrthoGym/PolishPlane-v0"),
+        ("plane", "OrthoGym/PolishPlane-v1"),
         ("sphere", SPHERE),
-        ("cylinder", "OrthoGym/GrindCylinder-v0"),
-        ("panel", "OrthoGym/PolishPanel-v0"),
+        ("cylinder", "OrthoGym/GrindCylinder-v1"),
+        ("panel", "OrthoGym/PolishPanel-v1"),
     )
     controllers = (
         ("hybrid", "hybrid", None),
@@ -456,8 +456,9 @@ def render(claims: Sequence[Claim], seconds: float, quick: bool) -> str:
         "Each row: the claim and its equation, the experiment, the outcome that would refute "
         "it, the figure of the paper's exact law (`hybrid_paper`: eq. (16) with λ = 0; "
         "`adaptive_paper`; —: not run here) and of the extended law, and a verdict for each. "
-        "The adaptive claims run 20 s episodes (the default episode is 8 s): Θ̂ converges over "
-        "about 15-20 s under the payload. β is in rad/(N·m·s²), γ and α in 1/s.",
+        "The adaptive claims run the default 8 s episode; the extended law converges within it "
+        "under the payload through its composite torque term (v1; eq. (39) alone needs about "
+        "15-20 s). β is in rad/(N·m·s²), γ and α in 1/s.",
         "",
         "| # | claim | equation | experiment | refuted if | paper law | verdict | extended law "
         "| verdict | figure |",

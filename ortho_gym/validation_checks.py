@@ -49,8 +49,8 @@ class Claim:
         return self.holds and self.paper_holds is not False
 
 
-PLANAR = "OrthoGym/PlanarCircle-v0"
-SPHERE = "OrthoGym/PolishSphere-v0"
+PLANAR = "OrthoGym/PlanarCircle-v1"
+SPHERE = "OrthoGym/PolishSphere-v1"
 #: Initial joint offset σ (rad) of the checks: Δq(0) = Q(q_d(0))ε, ε ~ N(0, σ²I), seed 0.
 OFFSET = 0.05
 
@@ -137,7 +137,7 @@ def check_conventional(
             k: _value_at(r.time, r.tangential_mm, end) / r.tangential_mm[0] for k, r in runs.items()
         }
         conv = ratios[conventional.label]
-        name = env_id.split("/")[1].removesuffix("-v0")
+        name = env_id.split("/")[1].rsplit("-v", 1)[0]
         for law in laws:
             verdicts[law.label] &= conv >= 1.0 and conv > 3 * ratios[law.label]
             texts[law.label].append(
@@ -208,7 +208,7 @@ def check_joint_space(
     texts: dict[str, list[str]] = {law.label: [] for law in laws}
     verdicts: dict[str, bool] = {law.label: True for law in laws}
     for ax, (env_id, duration) in zip(axes, cases, strict=True):
-        name = env_id.split("/")[1].removesuffix("-v0")
+        name = env_id.split("/")[1].rsplit("-v", 1)[0]
         for i, law in enumerate(laws):
             if quick and env_id == SPHERE and law.damping == 0.0:
                 continue  # eq. (16) needs ~20 s on the iiwa (0.46 1/s): full report only
@@ -513,7 +513,7 @@ def check_passivity(
     texts: dict[str, list[str]] = {law.label: [] for law in laws}
     verdicts = {law.label: True for law in laws}
     for ax, env_id in zip(axes[0], envs, strict=True):
-        name = env_id.split("/")[1].removesuffix("-v0")
+        name = env_id.split("/")[1].rsplit("-v", 1)[0]
         for i, law in enumerate(laws):
             tr = signals.record_states(
                 env_id,

@@ -3,7 +3,7 @@
 For the default law (r_τ = 0) and each setting in ``SETTINGS`` it prints, first episode from
 Θ̂ = Θ₀, last-quarter RMS tangential (mm) and force (N) errors:
 
-(a) PolishSphere-v0 (8 s, ``randomize=False``), payload 1.5 kg, as ratios to ``hybrid`` on
+(a) PolishSphere-v1 (8 s, ``randomize=False``), payload 1.5 kg, as ratios to ``hybrid`` on
     the exact model (target ≤ 2 in both);
 (b) the same with a 3 kg payload (target: no failure);
 (c) every registered id × {nominal, payload 1.5 kg, inertias ×1.3} (target: no worse than
@@ -39,8 +39,8 @@ def _cell(env_id: str, params: dict[str, Any], **kwargs: Any) -> tuple[float, fl
 
 def main() -> None:
     base_t, base_f = last_quarter_rms(episode(SPHERE, "hybrid", randomize=False))
-    print(f"hybrid, exact model, PolishSphere-v0 8 s: {base_t:.4f} mm, {base_f:.5f} N")
-    print("\n(a), (b): PolishSphere-v0, ratios to hybrid exact (e_t / Δf)\n")
+    print(f"hybrid, exact model, PolishSphere-v1 8 s: {base_t:.4f} mm, {base_f:.5f} N")
+    print("\n(a), (b): PolishSphere-v1, ratios to hybrid exact (e_t / Δf)\n")
     print("| setting | payload 1.5 kg | payload 3 kg |")
     print("|---|---|---|")
     for params in SETTINGS:
@@ -82,9 +82,9 @@ SCENARIOS = (
 
 
 def scenarios() -> None:
-    """(d) PolishSphere-v0 (8 s, ``randomize=False``) under the named scenarios, with and
+    """(d) PolishSphere-v1 (8 s, ``randomize=False``) under the named scenarios, with and
     without the 1.5 kg payload: e_t mm / Δf N for every setting."""
-    print("\n(d): PolishSphere-v0 under the named scenarios, e_t mm / Δf N\n")
+    print("\n(d): PolishSphere-v1 under the named scenarios, e_t mm / Δf N\n")
     head = " | ".join(str(p or "r_τ = 0") for p in SETTINGS)
     print(f"| scenario | payload | {head} |")
     print("|---" * (2 + len(SETTINGS)) + "|")

@@ -25,8 +25,8 @@ from ortho_gym.baselines.adaptive import (
 from ortho_gym.baselines.hybrid import HybridController
 from ortho_gym.reference.paths import PolylinePath
 
-PLANAR = "OrthoGym/PlanarCircle-v0"
-SPHERE = "OrthoGym/PolishSphere-v0"
+PLANAR = "OrthoGym/PlanarCircle-v1"
+SPHERE = "OrthoGym/PolishSphere-v1"
 #: Episode length of the PolishSphere comparisons (s): long enough for Θ̂ to settle.
 SPHERE_DURATION = 20.0
 

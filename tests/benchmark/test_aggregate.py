@@ -81,7 +81,7 @@ def test_performance_profile_counts_the_scores_above_tau() -> None:
 def _row(label: str, episode: int, cost: float, rms_t: float, rms_f: float) -> dict[str, object]:
     row: dict[str, object] = {k: 0.0 for k in METRIC_KEYS}
     row.update(
-        env_id="OrthoGym/PlanarCircle-v0",
+        env_id="OrthoGym/PlanarCircle-v1",
         controller=label,
         episode=episode,
         seed=2_000_000 + episode,

@@ -9,7 +9,7 @@ import pytest
 
 from ortho_gym import experience
 
-ENV = "OrthoGym/PlanarCircle-v0"
+ENV = "OrthoGym/PlanarCircle-v1"
 
 
 def _fake_run(directory: Path) -> Path:

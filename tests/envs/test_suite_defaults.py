@@ -32,6 +32,15 @@ def test_hybrid_keeps_contact_on_every_id(env_id: str) -> None:
 
 
 def test_polish_sphere_accuracy() -> None:
-    metrics = _episode_metrics("OrthoGym/PolishSphere-v0")
+    metrics = _episode_metrics("OrthoGym/PolishSphere-v1")
     assert metrics["rms_tangential_error_mm"] <= 0.08  # measured 0.0268 mm (seed 0)
     assert metrics["rms_force_error_N"] <= 0.0035  # measured 0.00113 N
+
+
+@pytest.mark.parametrize("env_id", ortho_gym.ENV_IDS)
+def test_the_v0_ids_are_refused_naming_v1(env_id: str) -> None:
+    """v1 bumped every id at once; gymnasium refuses the old -v0 and names the new id."""
+    assert env_id.endswith("-v1")
+    old = env_id.removesuffix("-v1") + "-v0"
+    with pytest.raises(gym.error.DeprecatedEnv, match=f"{env_id}"):
+        gym.make(old)

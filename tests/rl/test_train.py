@@ -25,12 +25,12 @@ from ortho_gym.rl.hyperparams import (
 from ortho_gym.rl.residual import init_residual_policy
 from ortho_gym.rl.train import latest_checkpoint
 
-ENV = "OrthoGym/PlanarCircle-v0"
+ENV = "OrthoGym/PlanarCircle-v1"
 REPO = Path(__file__).resolve().parents[2]
 SHIPPED = REPO / "hyperparams" / "ortho_gym.yml"
 #: A small SAC for the tests: updates from step 100, every step, on a tiny network.
 TINY_SAC = """\
-OrthoGym/PlanarCircle-v0:
+OrthoGym/PlanarCircle-v1:
   n_timesteps: 400
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
@@ -264,7 +264,7 @@ def test_shipped_file_has_an_entry_for_every_id() -> None:
         params = load_hyperparams("sac", env_id, SHIPPED)
         assert params.policy == "MlpPolicy" and params.n_timesteps >= 1
         assert parse_policy_kwargs(params.policy_kwargs or "dict()")["net_arch"]
-    assert load_hyperparams("sac", "OrthoGym/PolishSphere-v0", SHIPPED).n_timesteps <= 200_000
+    assert load_hyperparams("sac", "OrthoGym/PolishSphere-v1", SHIPPED).n_timesteps <= 200_000
 
 
 def test_entry_validation() -> None:
@@ -344,7 +344,7 @@ def test_subprocess_training_workers_end_when_the_trainer_is_killed() -> None:
 
     script = (
         "from ortho_gym.rl.envs import make_training_vec_env\n"
-        "make_training_vec_env('OrthoGym/PolishSphere-v0', 'hybrid', "
+        "make_training_vec_env('OrthoGym/PolishSphere-v1', 'hybrid', "
         "{'duration': 120.0, 'use_cache': False}, 2, 0)\n"
     )
     trainer = subprocess.Popen([sys.executable, "-c", script])
