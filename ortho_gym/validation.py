@@ -246,6 +246,10 @@ def claim_basin(figures: Path, quick: bool) -> list[Claim]:
 #: payload (last quarter 1.34× / 1.75× hybrid's exact-model errors); eq. (39) alone, the v0
 #: law, needed about 15-20 s (at 8 s its force error was 8.5× hybrid's).
 ADAPTIVE_DURATION = 8.0
+#: Episode length (s) of the paper's exact law in the same claim: eq. (39) alone converges over
+#: about 15-20 s under the payload (at 8 s its force error is 1.12 N), so it is judged at 20 s,
+#: against hybrid with the wrong model over the same 20 s.
+PAPER_ADAPTIVE_DURATION = 20.0
 
 
 def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
@@ -269,13 +273,16 @@ def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
         ada_t, ada_f = last_quarter_rms(adaptive)
         paper_text, paper_ok = "not run with --quick", None
         if not quick:
-            paper = episode(SPHERE, "adaptive_paper", randomize=False, duration=duration, **kwargs)
+            long = PAPER_ADAPTIVE_DURATION
+            paper = episode(SPHERE, "adaptive_paper", randomize=False, duration=long, **kwargs)
+            wrong_long = episode(SPHERE, "hybrid", randomize=False, duration=long, **kwargs)
             pap_t, pap_f = last_quarter_rms(paper)
-            paper_ok = (
-                paper.metrics["failure"] is None and wrong_t >= 3 * pap_t and wrong_f >= 3 * pap_f
-            )
-            paper_text = f"adaptive_paper: {pap_t:.4f} mm / {pap_f:.5f} N" + (
-                f" ({paper.metrics['failure']})" if paper.metrics["failure"] else ""
+            wl_t, wl_f = last_quarter_rms(wrong_long)
+            paper_ok = paper.metrics["failure"] is None and wl_t >= 3 * pap_t and wl_f >= 3 * pap_f
+            paper_text = (
+                f"adaptive_paper, last quarter of {long:g} s: {pap_t:.4f} mm / {pap_f:.5f} N"
+                + (f" ({paper.metrics['failure']})" if paper.metrics["failure"] else "")
+                + f" (hybrid, wrong model: {wl_t:.3f} mm / {wl_f:.4f} N)"
             )
         for trace, name in (
             (exact, "hybrid, exact model"),
@@ -298,8 +305,9 @@ def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
                 and wrong_f >= 3 * ada_f,
                 "validation_adaptive.png",
                 equation="(35), (39), (41)–(45)",
-                experiment=f"PolishSphere, {label}, {duration:g} s episodes (the default 8 s "
-                "episode measures the transient), randomize=False",
+                experiment=f"PolishSphere, {label}, the default {duration:g} s episode for the "
+                f"extended law, {PAPER_ADAPTIVE_DURATION:g} s for the paper's (eq. (39) alone "
+                "converges over 15-20 s), randomize=False",
                 refuted_if="extended: last-quarter RMS e_t or Δf above 2× hybrid's with the exact "
                 "model, or the wrong-model hybrid within 3× of it; paper law: within 3× of the "
                 "wrong-model hybrid, or a failure",
@@ -456,9 +464,9 @@ def render(claims: Sequence[Claim], seconds: float, quick: bool) -> str:
         "Each row: the claim and its equation, the experiment, the outcome that would refute "
         "it, the figure of the paper's exact law (`hybrid_paper`: eq. (16) with λ = 0; "
         "`adaptive_paper`; —: not run here) and of the extended law, and a verdict for each. "
-        "The adaptive claims run the default 8 s episode; the extended law converges within it "
-        "under the payload through its composite torque term (v1; eq. (39) alone needs about "
-        "15-20 s). β is in rad/(N·m·s²), γ and α in 1/s.",
+        "The adaptive claims run the default 8 s episode for the extended law, which converges "
+        "within it under the payload through its composite torque term (v1), and 20 s for the "
+        "paper's law (eq. (39) alone needs about 15-20 s). β is in rad/(N·m·s²), γ and α in 1/s.",
         "",
         "| # | claim | equation | experiment | refuted if | paper law | verdict | extended law "
         "| verdict | figure |",
