@@ -29,13 +29,14 @@ class Claim:
     """One row of the report: what the paper claims, what was measured, whether it holds.
 
     ``measured`` and ``holds`` are the extended law's figure and verdict (or the one law's,
-    for claims about one law); ``paper`` and ``paper_holds`` the paper's exact law's, when it
-    was run (None: not run, the row says why). ``holds`` of the row is both verdicts.
+    for claims about one law; None: a figure reported without a verdict); ``paper`` and
+    ``paper_holds`` the paper's exact law's, when it was run (None: not run, the row says
+    why). :attr:`verdict` of the row is both verdicts.
     """
 
     claim: str
     measured: str
-    holds: bool
+    holds: bool | None
     figure: str
     equation: str = ""
     experiment: str = ""
@@ -45,8 +46,8 @@ class Claim:
 
     @property
     def verdict(self) -> bool:
-        """True when every verdict of the row holds."""
-        return self.holds and self.paper_holds is not False
+        """True when no verdict of the row is "does not hold"."""
+        return self.holds is not False and self.paper_holds is not False
 
 
 PLANAR = "OrthoGym/PlanarCircle-v1"
@@ -186,7 +187,7 @@ def check_conventional(
             refuted_if="— (the paper says nothing about Δq(0) = 0; the drift is the open "
             "loop's, from the zero-order hold and the compliant contact)",
             measured="; ".join(drift_parts),
-            holds=True,
+            holds=None,
             figure=figure,
         ),
     ]
