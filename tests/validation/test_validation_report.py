@@ -60,9 +60,12 @@ def test_quick_report_holds_every_claim(tmp_path: Path) -> None:
     text = (tmp_path / "validation.md").read_text()
     rows = _table_rows(text)
     assert len(rows) == N_CLAIMS, text
-    failing = [
-        f"{r[1]}: {r[5]} | {r[7]}" for r in rows if r[8] != "holds" or r[6] == "**does not hold**"
+    failing = [  # "—": a row reported without a verdict (eq. (31) from Δq(0) = 0)
+        f"{r[1]}: {r[5]} | {r[7]}"
+        for r in rows
+        if r[8] not in ("holds", "—") or r[6] == "**does not hold**"
     ]
+    assert sum(r[8] == "—" for r in rows) == 1
     assert not failing, "\n".join(failing)
     assert status == 0
     figures = sorted((tmp_path / "figures").glob("*.png"))
