@@ -67,7 +67,7 @@ class Split:
     gradient_steps: int
 
 
-def run_variant(variant: Variant, steps: int) -> Split:
+def run_variant(variant: Variant, steps: int, env_id: str = ENV_ID) -> Split:
     """``steps`` transitions of residual SAC in ``variant``, timed by part."""
     import torch
     from stable_baselines3.common.vec_env import VecEnvWrapper
@@ -97,10 +97,10 @@ def run_variant(variant: Variant, steps: int) -> Split:
             return out
 
     torch.set_num_threads(variant.threads)
-    params = load_hyperparams("sac", ENV_ID, HYPERPARAMS)
+    params = load_hyperparams("sac", ENV_ID, HYPERPARAMS)  # the v1 entry, for any --env
     venv = TimedVecEnv(
         make_training_vec_env(
-            ENV_ID,
+            env_id,
             "hybrid",
             ENV_KWARGS,
             variant.n_envs,
@@ -137,17 +137,20 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=3000, help="transitions per variant")
     parser.add_argument("--variants", nargs="*", default=[v.name for v in VARIANTS])
+    parser.add_argument(
+        "--env", default=ENV_ID, help="env id (e.g. the -v0 name when run against older code)"
+    )
     args = parser.parse_args(argv)
     chosen = [v for v in VARIANTS if v.name in args.variants]
     print(f"machine: {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f} (1 min) at start")
-    print(f"{ENV_ID} {ENV_KWARGS}, hybrid base, SAC of {HYPERPARAMS.name}, {args.steps} steps\n")
+    print(f"{args.env} {ENV_KWARGS}, hybrid base, SAC of {HYPERPARAMS.name}, {args.steps} steps\n")
     print(
         "| variant | transitions/s | env s | updates s | other s | gradient steps "
         "| ms/update | env ms/vec step |"
     )
     print("|---|---|---|---|---|---|---|---|")
     for variant in chosen:
-        split = run_variant(variant, args.steps)
+        split = run_variant(variant, args.steps, args.env)
         other = split.total - split.env - split.updates
         per_update = 1e3 * split.updates / max(split.gradient_steps, 1)
         per_vec_step = 1e3 * split.env / split.transitions * variant.n_envs
