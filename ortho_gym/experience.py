@@ -220,8 +220,8 @@ def markdown(
     for name, points in curves.items():
         for p in points:
             lines.append(
-                f"| {name} | {p.episodes:g} | {p.rms_tangential_error_mm:.4f} | "
-                f"{p.rms_force_error_N:.4f} | {p.failures} |"
+                f"| {name} | {p.episodes:g} | {p.rms_tangential_error_mm:.3g} | "
+                f"{p.rms_force_error_N:.3g} | {p.failures} |"
             )
     lines += [
         "",
@@ -230,8 +230,8 @@ def markdown(
         "|---|---|---|---|",
     ]
     for band in bands:
-        t = " / ".join(f"{v:.4f}" for v in band.tangential_mm)
-        f = " / ".join(f"{v:.4f}" for v in band.force_N)
+        t = " / ".join(f"{v:.3g}" for v in band.tangential_mm)
+        f = " / ".join(f"{v:.3g}" for v in band.force_N)
         lines.append(f"| {band.controller} | {t} | {f} | {band.failures} |")
     return "\n".join(lines) + "\n"
 
