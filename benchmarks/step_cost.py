@@ -212,32 +212,46 @@ def make_and_reset(env_id: str) -> tuple[float, float, float]:
     return cold, warm, reset
 
 
-def vector_throughput(env_id: str, steps: int) -> tuple[float, float]:
-    """(env steps/s of one env in this process, of a 2-worker AsyncVectorEnv)."""
-    single = gym.make(env_id)
-    zero = np.zeros(single.action_space.shape, dtype=np.float32)
-    single.reset(seed=0)
+def _single_rate(env: gym.Env, steps: int) -> float:
+    """Env steps per second of ``env`` stepped ``steps`` times with the zero action."""
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
     start = time.perf_counter()
     for _ in range(steps):
-        *_, terminated, truncated, _ = single.step(zero)
+        *_, terminated, truncated, _ = env.step(zero)
         if terminated or truncated:
-            single.reset()
-    one = steps / (time.perf_counter() - start)
-    single.close()
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
+def _vector_rate(vector: gym.vector.VectorEnv, steps: int) -> float:
+    """Env steps per second (both workers counted) of a 2-env vector env."""
+    actions = np.zeros(vector.action_space.shape, dtype=np.float32)
+    start = time.perf_counter()
+    for _ in range(steps):
+        vector.step(actions)
+    return 2 * steps / (time.perf_counter() - start)
+
+
+def vector_throughput(env_id: str, steps: int, repeats: int = 3) -> tuple[float, float, float]:
+    """(median steps/s of one env in this process, of a 2-worker AsyncVectorEnv, median of the
+    per-round ratios), over ``repeats`` interleaved rounds (one env, then the vector env)."""
+    single = gym.make(env_id)
+    single.reset(seed=0)
     vector = gym.vector.AsyncVectorEnv(
         [lambda: gym.make(f"ortho_gym:{env_id}")] * 2, context="spawn"
     )
+    ones, twos = [], []
     try:
         vector.reset(seed=0)
-        actions = np.zeros((2, *zero.shape), dtype=np.float32)
-        vector.step(actions)  # workers warm
-        start = time.perf_counter()
-        for _ in range(steps):
-            vector.step(actions)
-        two = 2 * steps / (time.perf_counter() - start)
+        _vector_rate(vector, 1)  # workers warm
+        for _ in range(repeats):
+            ones.append(_single_rate(single, steps))
+            twos.append(_vector_rate(vector, steps))
     finally:
         vector.close()
-    return one, two
+        single.close()
+    ratios = [t / o for o, t in zip(ones, twos, strict=True)]
+    return statistics.median(ones), statistics.median(twos), statistics.median(ratios)
 
 
 def report(env_id: str, repeats: int, steps: int, ticks: int, controllers: Sequence[str]) -> None:
@@ -305,10 +319,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     for env_id in env_ids:
         report(env_id, args.repeats, steps, ticks, CONTROLLERS)
     if not args.no_vector:
-        one, two = vector_throughput(env_ids[0], 4 * steps)
+        one, two, ratio = vector_throughput(env_ids[0], 4 * steps, args.repeats)
         print(
-            f"\nvector env on {env_ids[0]}: 1 env {one:.0f} steps/s, 2-worker AsyncVectorEnv "
-            f"{two:.0f} steps/s ({two / one:.2f}×); load {os.getloadavg()[0]:.2f}"
+            f"\nvector env on {env_ids[0]} (median of {args.repeats} interleaved rounds): 1 env "
+            f"{one:.0f} steps/s, 2-worker AsyncVectorEnv {two:.0f} steps/s (ratio {ratio:.2f}×); "
+            f"load {os.getloadavg()[0]:.2f}"
         )
     print(f"\nlegend: ratios against the floor measured in the same round; {Path(__file__).name}")
 
