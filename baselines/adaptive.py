@@ -129,6 +129,7 @@ from ortho_gym.type_aliases import Array, JointVector
 
 from .base import ControllerContext, ControlState, check_finite_gain
 from .orthogonal import OrthogonalTerms
+from .protocols import DynamicsModel
 
 #: The parameter classes of Θ, in the order of :attr:`AdaptiveConfig.typical_magnitudes`.
 PARAMETER_CLASSES: tuple[str, ...] = ("mass", "first_moment", "inertia", "damping")
@@ -168,6 +169,62 @@ def default_typical_magnitudes(theta: Array, n: int) -> tuple[float, float, floa
             )
         out.append(rms)
     return (out[0], out[1], out[2], out[3])
+
+
+def check_typical_magnitudes(values: tuple[float, float, float, float] | None) -> None:
+    """``ValueError`` unless ``values`` is None or 4 finite positive θ_c, one per class."""
+    if values is None:
+        return
+    entries = tuple(values)
+    if len(entries) != len(PARAMETER_CLASSES):
+        raise ValueError(
+            f"typical_magnitudes must have {len(PARAMETER_CLASSES)} entries "
+            f"({_CLASS_LIST}), got {values!r}"
+        )
+    for name, value in zip(PARAMETER_CLASSES, entries, strict=True):
+        check_finite_gain(f"typical_magnitudes[{name}]", value, positive=True)
+
+
+@dataclass(frozen=True)
+class ParameterScaling:
+    """What both adaptive laws derive from the nominal model before the first tick.
+
+    nominal: Θ₀ (11 n,), read-only. magnitudes: θ_c of the classes (kg, kg·m, kg·m²,
+    N·m·s/rad). scale: θ_c(j) of every entry (11 n,). adapted: which entries adapt (11 n,).
+    """
+
+    nominal: Array
+    magnitudes: tuple[float, float, float, float]
+    scale: Array
+    adapted: Array
+
+    def gain_inverse(self, rate: float) -> Array:
+        """Diagonal of Γ⁻¹ = ρ diag(θ_c²) (read-only), 0 for the entries that do not adapt."""
+        gain_inv = np.where(self.adapted, rate * self.scale**2, 0.0)
+        gain_inv.flags.writeable = False
+        return gain_inv
+
+
+def parameter_scaling(
+    model: DynamicsModel,
+    typical_magnitudes: tuple[float, float, float, float] | None,
+    adapt_damping: bool,
+) -> ParameterScaling:
+    """Θ₀ of ``model``, the class magnitudes (given, or the RMS of each class) and the mask."""
+    n = int(model.n)
+    theta0 = np.asarray(model.parameters(), dtype=np.float64)
+    theta0.flags.writeable = False
+    magnitudes = typical_magnitudes or default_typical_magnitudes(theta0, n)
+    values = tuple(float(v) for v in magnitudes)
+    adapted = np.ones(theta0.shape, dtype=bool)
+    if not adapt_damping:
+        adapted[10 * n :] = False
+    return ParameterScaling(
+        nominal=theta0,
+        magnitudes=(values[0], values[1], values[2], values[3]),
+        scale=np.asarray(values)[parameter_classes(n)],
+        adapted=adapted,
+    )
 
 
 @dataclass(frozen=True)
@@ -227,15 +284,7 @@ class AdaptiveConfig:
         check_finite_gain("torque_adaptation_rate", self.torque_adaptation_rate)
         check_finite_gain("torque_filter_rate", self.torque_filter_rate, positive=True)
         check_finite_gain("torque_regularizer", self.torque_regularizer, positive=True)
-        if self.typical_magnitudes is not None:
-            values = tuple(self.typical_magnitudes)
-            if len(values) != len(PARAMETER_CLASSES):
-                raise ValueError(
-                    f"typical_magnitudes must have {len(PARAMETER_CLASSES)} entries "
-                    f"({_CLASS_LIST}), got {self.typical_magnitudes!r}"
-                )
-            for name, value in zip(PARAMETER_CLASSES, values, strict=True):
-                check_finite_gain(f"typical_magnitudes[{name}]", value, positive=True)
+        check_typical_magnitudes(self.typical_magnitudes)
         if math.isnan(self.max_deviation) or not self.max_deviation > 0:
             raise ValueError(
                 f"max_deviation must be > 0 (math.inf disables the projection), "
@@ -279,22 +328,15 @@ class AdaptiveController:
         self._terms = OrthogonalTerms(model, context.tip_surface, self._dt, cfg.gains)
         self._xi = context.tip_friction if cfg.compensate_friction else 0.0
 
-        theta0 = np.asarray(model.parameters(), dtype=np.float64)
-        theta0.flags.writeable = False
+        scaling = parameter_scaling(model, cfg.typical_magnitudes, cfg.adapt_damping)
+        theta0 = scaling.nominal
         self._theta0 = theta0
-        magnitudes = cfg.typical_magnitudes or default_typical_magnitudes(theta0, self._n)
-        self._magnitudes = tuple(float(v) for v in magnitudes)
-        scale = np.asarray(self._magnitudes)[parameter_classes(self._n)]
-        adapted = np.ones(theta0.shape, dtype=bool)
-        if not cfg.adapt_damping:
-            adapted[10 * self._n :] = False
-        self._adapted = adapted
+        self._magnitudes = scaling.magnitudes
+        self._adapted = scaling.adapted
         # every entry adapted (the default): x[adapted] is x itself, so skip the masks
-        self._all_adapted = bool(np.all(adapted))
-        self._scale = scale  # θ_c(j)
-        gain_inv = np.where(adapted, cfg.adaptation_rate * scale**2, 0.0)
-        gain_inv.flags.writeable = False
-        self._gain_inv = gain_inv  # Γ⁻¹ at the full rate
+        self._all_adapted = bool(np.all(scaling.adapted))
+        self._scale = scaling.scale  # θ_c(j)
+        self._gain_inv = scaling.gain_inverse(cfg.adaptation_rate)  # Γ⁻¹ at the full rate
         self._warmup = self._warmup_factor(0)
         self._theta_hat = theta0.copy()
         self._pending: Array | None = None  # Γ⁻¹Yᵀs of the last tick, applied at the next

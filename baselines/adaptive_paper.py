@@ -43,12 +43,7 @@ from ortho_gym.constraint import Gains
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import Array, JointVector
 
-from .adaptive import (
-    PARAMETER_CLASS_UNITS,
-    PARAMETER_CLASSES,
-    default_typical_magnitudes,
-    parameter_classes,
-)
+from .adaptive import check_typical_magnitudes, parameter_scaling
 from .base import ControllerBase, ControllerContext, ControlState, check_finite_gain
 from .orthogonal import OrthogonalTerms
 
@@ -80,19 +75,7 @@ class AdaptivePaperConfig:
         check_finite_gain("beta", self.beta)
         check_finite_gain("gamma", self.gamma, positive=True)
         check_finite_gain("rho", self.rho)
-        if self.typical_magnitudes is not None:
-            values = tuple(self.typical_magnitudes)
-            if len(values) != len(PARAMETER_CLASSES):
-                classes = ", ".join(
-                    f"{c} in {u}"
-                    for c, u in zip(PARAMETER_CLASSES, PARAMETER_CLASS_UNITS, strict=True)
-                )
-                raise ValueError(
-                    f"typical_magnitudes must have {len(PARAMETER_CLASSES)} entries "
-                    f"({classes}), got {self.typical_magnitudes!r}"
-                )
-            for name, value in zip(PARAMETER_CLASSES, values, strict=True):
-                check_finite_gain(f"typical_magnitudes[{name}]", value, positive=True)
+        check_typical_magnitudes(self.typical_magnitudes)
         if not isinstance(self.adapt_damping, bool):
             raise ValueError(f"adapt_damping must be True or False, got {self.adapt_damping!r}")
 
@@ -122,18 +105,12 @@ class AdaptivePaperController(ControllerBase):
         self._dt = float(context.time_step)
         self._terms = OrthogonalTerms(model, context.tip_surface, self._dt, cfg.gains)
         self._xi = float(context.tip_friction)
-        theta0 = np.asarray(model.parameters(), dtype=np.float64)
-        theta0.flags.writeable = False
-        self._theta0 = theta0
-        magnitudes = cfg.typical_magnitudes or default_typical_magnitudes(theta0, self._n)
-        self._magnitudes = tuple(float(v) for v in magnitudes)
-        scale = np.asarray(self._magnitudes)[parameter_classes(self._n)]
-        gain_inv = cfg.rho * scale**2
-        if not cfg.adapt_damping:
-            gain_inv[10 * self._n :] = 0.0
-        gain_inv.flags.writeable = False
-        self._gain_inv = gain_inv
-        self._theta_hat = theta0.copy()
+        scaling = parameter_scaling(model, cfg.typical_magnitudes, cfg.adapt_damping)
+        self._theta0 = scaling.nominal
+        self._magnitudes = scaling.magnitudes
+        self._scale = scaling.scale  # θ_c(j)
+        self._gain_inv = scaling.gain_inverse(cfg.rho)
+        self._theta_hat = self._theta0.copy()
         self._residual = np.zeros(self._n)
 
     @property
@@ -179,9 +156,7 @@ class AdaptivePaperController(ControllerBase):
         if np.all(np.isfinite(rate)):
             self._theta_hat = self._theta_hat + self._dt * rate
         self._residual = s.copy()
-        deviation = (self._theta_hat - self._theta0) / np.asarray(self._magnitudes)[
-            parameter_classes(self._n)
-        ]
+        deviation = (self._theta_hat - self._theta0) / self._scale
         self._diagnostics = {
             "residual_norm": float(np.linalg.norm(s)),
             "tangent_residual_norm": float(np.linalg.norm(dec.residual_tangent)),
