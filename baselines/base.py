@@ -15,7 +15,7 @@ import numpy as np
 
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.surfaces.base import Surface
-from ortho_gym.type_aliases import JointVector
+from ortho_gym.type_aliases import JointMatrix, JointVector
 
 from .protocols import DynamicsModel
 
@@ -122,3 +122,32 @@ def check_finite_gain(name: str, value: float, *, positive: bool = False) -> Non
         raise ValueError(f"{name} must be > 0, got {value!r}")
     if not positive and value < 0:
         raise ValueError(f"{name} must be ≥ 0, got {value!r}")
+
+
+def trial_ticks(context: ControllerContext) -> int:
+    """The ticks of one trial, ``context.n_ticks``, for a controller that learns over trials.
+
+    Raises ``ValueError`` below 2 (a trial needs a next tick to learn from).
+    """
+    n_ticks = int(context.n_ticks)
+    if n_ticks < 2:
+        raise ValueError(f"context.n_ticks must be ≥ 2, got {n_ticks}")
+    return n_ticks
+
+
+#: The valid inertia shapings of the learning controllers' gains.
+INERTIA_SHAPINGS: tuple[str, ...] = ("full", "diagonal")
+
+
+def home_inertia_shaping(model: DynamicsModel, shaping: str) -> JointMatrix:
+    """S (kg·m², n×n): H(q_home) (``"full"``) or its diagonal (any other ``shaping``).
+
+    The gain shaping of the learning controllers, computed once. Raises ``ValueError`` unless S
+    is finite and positive definite.
+    """
+    home = np.asarray(model.home, dtype=float)
+    mass = np.asarray(model.mass_matrix(home), dtype=float)
+    scale = mass if shaping == "full" else np.diag(np.diag(mass))
+    if not (np.all(np.isfinite(scale)) and np.all(np.linalg.eigvalsh(scale) > 0)):
+        raise ValueError(f"H(q_home) must be finite and positive definite, got {mass.tolist()}")
+    return scale

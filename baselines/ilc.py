@@ -122,7 +122,14 @@ from ortho_gym.kernels import oblique_tangent_error
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector
 
-from .base import ControllerContext, ControlState, check_finite_gain
+from .base import (
+    INERTIA_SHAPINGS,
+    ControllerContext,
+    ControlState,
+    check_finite_gain,
+    home_inertia_shaping,
+    trial_ticks,
+)
 from .memory_files import (
     MemoryPersistence,
     read_memory_file,
@@ -133,7 +140,6 @@ from .orthogonal import OrthogonalTerms
 #: Format number written into saved memories.
 MEMORY_FORMAT = 1
 
-_SHAPINGS = ("full", "diagonal")
 _FORCE_DIRECTIONS = ("desired", "measured")
 _TANGENT_ERRORS = ("tip", "joint")
 _UPDATE_PROJECTIONS = ("inertia", "euclidean")
@@ -214,9 +220,9 @@ class LearningConfig:
         _check_int("lead", self.lead, 0, None)
         if not isinstance(self.force_feedforward, bool):
             raise ValueError(f"force_feedforward must be a bool, got {self.force_feedforward!r}")
-        if self.inertia_shaping not in _SHAPINGS:
+        if self.inertia_shaping not in INERTIA_SHAPINGS:
             raise ValueError(
-                f"inertia_shaping must be one of {_SHAPINGS}, got {self.inertia_shaping!r}"
+                f"inertia_shaping must be one of {INERTIA_SHAPINGS}, got {self.inertia_shaping!r}"
             )
         if self.force_direction not in _FORCE_DIRECTIONS:
             raise ValueError(
@@ -249,7 +255,7 @@ class LearningConfig:
                 float(self.filter_order),
                 self.forgetting,
                 float(self.lead),
-                float(_SHAPINGS.index(self.inertia_shaping)),
+                float(INERTIA_SHAPINGS.index(self.inertia_shaping)),
                 float(_FORCE_DIRECTIONS.index(self.force_direction)),
                 float(_TANGENT_ERRORS.index(self.tangent_error)),
                 float(_UPDATE_PROJECTIONS.index(self.update_projection)),
@@ -321,15 +327,9 @@ class LearningController(MemoryPersistence):
         model = context.model
         self._model = model
         self._n = int(model.n)
-        self._n_ticks = int(context.n_ticks)
-        if self._n_ticks < 2:
-            raise ValueError(f"context.n_ticks must be ≥ 2, got {self._n_ticks}")
+        self._n_ticks = trial_ticks(context)
         self._dt = float(context.time_step)
-        home = np.asarray(model.home, dtype=float)
-        mass = np.asarray(model.mass_matrix(home), dtype=float)
-        shaping = mass if cfg.inertia_shaping == "full" else np.diag(np.diag(mass))
-        if not (np.all(np.isfinite(shaping)) and np.all(np.linalg.eigvalsh(shaping) > 0)):
-            raise ValueError(f"H(q_home) must be finite and positive definite, got {mass.tolist()}")
+        shaping = home_inertia_shaping(model, cfg.inertia_shaping)
         #: The gain shaping S (kg·m², n×n): H(q_home) or its diagonal, computed once.
         self.inertia_scale: JointMatrix = shaping
         #: A = ω²S (N·m/rad), B₁ = 2ζωS (N·m·s/rad); Φ_p = κ_p A, Φ = κ_d B₁.

@@ -63,7 +63,14 @@ from ortho_gym.constraint import Gains
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector
 
-from .base import ControllerContext, ControlState, check_finite_gain
+from .base import (
+    INERTIA_SHAPINGS,
+    ControllerContext,
+    ControlState,
+    check_finite_gain,
+    home_inertia_shaping,
+    trial_ticks,
+)
 from .memory_files import (
     MemoryPersistence,
     read_memory_file,
@@ -75,7 +82,6 @@ from .orthogonal import OrthogonalTerms
 PAPER_MEMORY_FORMAT = 1
 
 INITIAL_TORQUES = ("static", "gravity", "zero")
-SHAPINGS = ("full", "diagonal")
 
 
 @dataclass(frozen=True)
@@ -109,8 +115,8 @@ class PaperLearningConfig:
             raise ValueError(
                 f"initial_torque must be one of {INITIAL_TORQUES}, got {self.initial_torque!r}"
             )
-        if self.shaping not in SHAPINGS:
-            raise ValueError(f"shaping must be one of {SHAPINGS}, got {self.shaping!r}")
+        if self.shaping not in INERTIA_SHAPINGS:
+            raise ValueError(f"shaping must be one of {INERTIA_SHAPINGS}, got {self.shaping!r}")
         if self.memory_file is not None and not isinstance(self.memory_file, str):
             raise ValueError(f"memory_file must be a path string or None, got {self.memory_file!r}")
 
@@ -123,7 +129,7 @@ class PaperLearningConfig:
                 self.phi,
                 self.psi,
                 float(INITIAL_TORQUES.index(self.initial_torque)),
-                float(SHAPINGS.index(self.shaping)),
+                float(INERTIA_SHAPINGS.index(self.shaping)),
             ]
         )
 
@@ -174,15 +180,9 @@ class PaperLearningController(MemoryPersistence):
         model = context.model
         self._model = model
         self._n = int(model.n)
-        self._n_ticks = int(context.n_ticks)
-        if self._n_ticks < 2:
-            raise ValueError(f"context.n_ticks must be ≥ 2, got {self._n_ticks}")
+        self._n_ticks = trial_ticks(context)
         self._dt = float(context.time_step)
-        home = np.asarray(model.home, dtype=float)
-        mass = np.asarray(model.mass_matrix(home), dtype=float)
-        shaping = mass if cfg.shaping == "full" else np.diag(np.diag(mass))
-        if not (np.all(np.isfinite(shaping)) and np.all(np.linalg.eigvalsh(shaping) > 0)):
-            raise ValueError(f"H(q_home) must be finite and positive definite, got {mass.tolist()}")
+        shaping = home_inertia_shaping(model, cfg.shaping)
         #: S (kg·m², n×n), computed once.
         self.inertia_scale: JointMatrix = shaping
         #: A, B₁, Φ of eqs. (46) and (49) (N·m/rad, N·m·s/rad, N·m·s/rad).
