@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from .base import Controller, ControllerContext
@@ -55,9 +55,16 @@ def register_controller(entry: ControllerEntry) -> None:
     _REGISTRY[entry.name] = entry
 
 
-def controller_names() -> tuple[str, ...]:
-    """Registered names, in registration order."""
-    return tuple(_REGISTRY)
+#: The families a comparison runs by default: the orthogonalization controllers (the
+#: extended laws) and the classic comparators.
+BASELINE_FAMILIES: tuple[str, ...] = ("orthogonalization", "comparator")
+
+
+def controller_names(families: Sequence[str] | None = None) -> tuple[str, ...]:
+    """Registered names, in registration order; with ``families``, only those of these families."""
+    if families is None:
+        return tuple(_REGISTRY)
+    return tuple(name for name, entry in _REGISTRY.items() if entry.family in families)
 
 
 def controller_entry(name: str) -> ControllerEntry:

@@ -37,18 +37,12 @@ import pybullet
 
 import ortho_gym
 from ortho_gym.baselines import ControlState
+from ortho_gym.baselines.registry import BASELINE_FAMILIES, controller_names
 from ortho_gym.evaluation import contact_env
 
 CONTROLLERS: tuple[str, ...] = ("none", "hybrid", "adaptive", "ilc")
 #: The controllers of ``--compute-only`` by default: the paper's three and the comparators.
-COMPUTE_CONTROLLERS: tuple[str, ...] = (
-    "hybrid",
-    "adaptive",
-    "ilc",
-    "computed_torque",
-    "raibert_craig",
-    "impedance",
-)
+COMPUTE_CONTROLLERS: tuple[str, ...] = controller_names(BASELINE_FAMILIES)
 
 
 #: The clock of the floor, controller and env-tick figures: wall time, or with ``--cpu-time``

@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from ortho_gym.baselines.registry import BASELINE_FAMILIES, controller_names
 from ortho_gym.evaluation import EvaluationConfig, RunOptions, run_evaluation
 
 
@@ -34,14 +35,7 @@ class DemoConfig:
     """
 
     env_id: str = "OrthoGym/PolishSphere-v1"
-    controllers: tuple[str, ...] = (
-        "hybrid",
-        "adaptive",
-        "ilc",
-        "computed_torque",
-        "raibert_craig",
-        "impedance",
-    )
+    controllers: tuple[str, ...] = controller_names(BASELINE_FAMILIES)
     duration: float = 3.0
     episodes: int = 4
     trials: int = 12

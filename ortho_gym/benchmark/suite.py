@@ -43,6 +43,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ortho_gym.baselines.registry import BASELINE_FAMILIES
+
 #: Keys of a suite file: required, then optional.
 REQUIRED_KEYS: tuple[str, ...] = (
     "envs",
@@ -78,7 +80,7 @@ ALGORITHM_KEYS: tuple[str, ...] = (
     "checkpoint_freq",
 )
 #: Registry families of the analytic controllers compared by default.
-DEFAULT_CONTROLLER_FAMILIES: tuple[str, ...] = ("orthogonalization", "comparator")
+DEFAULT_CONTROLLER_FAMILIES: tuple[str, ...] = BASELINE_FAMILIES
 
 
 class SuiteError(ValueError):
@@ -203,7 +205,7 @@ def load_suite(path: Path, check_envs: bool = True) -> Suite:
 def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Suite:
     """A :class:`Suite` from the parsed YAML ``data`` (names and types checked)."""
     import ortho_gym
-    from ortho_gym.baselines.registry import controller_entry, controller_names
+    from ortho_gym.baselines.registry import controller_names
     from ortho_gym.envs.scenarios import SCENARIO_NAMES
     from ortho_gym.rl.envs import TEST_SEED_START, TRAIN_SEED_LIMIT, VALIDATION_SEED_START
 
@@ -238,9 +240,7 @@ def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Su
     if "controllers" in top:
         controllers = _names(top["controllers"], "controllers")
     else:
-        controllers = tuple(
-            n for n in known if controller_entry(n).family in DEFAULT_CONTROLLER_FAMILIES
-        )
+        controllers = controller_names(DEFAULT_CONTROLLER_FAMILIES)
     for k, name in enumerate(controllers):
         if name not in known:
             raise SuiteError(
