@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 from matplotlib.figure import Figure
 
 from ortho_gym.evaluation import run_episode
@@ -72,11 +73,13 @@ class Band:
 
 @dataclass(frozen=True)
 class Task:
-    """The task of a training run: env id, env arguments, steps per episode."""
+    """The task of a training run: env id, env arguments, steps per episode, and the name of
+    the run's policy (``<base>+residual``)."""
 
     env_id: str
     env_kwargs: Mapping[str, Any]
     steps_per_episode: int
+    policy_name: str
 
 
 def task_of_run(run_dir: Path) -> Task:
@@ -91,7 +94,8 @@ def task_of_run(run_dir: Path) -> Task:
         steps = round(setup.task.duration / (setup.time_step * setup.ticks_per_step))
     finally:
         env.close()
-    return Task(config["env_id"], env_kwargs, int(steps))
+    policy = config.get("policy_name", f"{config['controller']}+residual")
+    return Task(config["env_id"], env_kwargs, int(steps), policy)
 
 
 def residual_curve(run_dir: Path, steps_per_episode: int) -> list[CurvePoint]:
@@ -130,8 +134,6 @@ def learner_curve(task: Task, controller: str, n_trials: int) -> list[CurvePoint
 
 
 def _quartiles(values: Sequence[float]) -> tuple[float, float, float]:
-    import numpy as np
-
     q = np.quantile(np.asarray(values, dtype=float), [0.25, 0.5, 0.75])
     return (float(q[0]), float(q[1]), float(q[2]))
 
@@ -254,11 +256,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         if value < 1:
             parser.error(f"{name} must be ≥ 1, got {value}")
     task = task_of_run(args.residual_run)
-    config = json.loads((args.residual_run / "config.json").read_text())
-    residual = (
-        config.get("policy_name", f"{config['controller']}+residual"),
-        residual_curve(args.residual_run, task.steps_per_episode),
-    )
+    residual = (task.policy_name, residual_curve(args.residual_run, task.steps_per_episode))
     learners = {name: learner_curve(task, name, args.trials) for name in args.learners}
     bands = [analytic_band(task, name, args.episodes) for name in args.bands]
     plant = ", ".join(f"{k}={v}" for k, v in task.env_kwargs.items()) or "nominal plant"
