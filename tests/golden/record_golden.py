@@ -12,11 +12,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parent.parent))
+import cpu_kernels  # before numpy: the values are recorded with pinned kernels
 
-import golden_runs as g
+cpu_kernels.pin()
+
+import golden_runs as g  # noqa: E402
+import numpy as np  # noqa: E402
 
 
 def main() -> None:

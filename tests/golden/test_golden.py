@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cpu_kernels
 import golden_runs as g
 import numpy as np
 import pytest
@@ -20,6 +21,16 @@ pytest.importorskip("stable_baselines3")
 
 RTOL = 1e-9
 ATOL = 1e-12
+
+
+def test_the_cpu_kernels_are_pinned_as_when_the_values_were_recorded() -> None:
+    # without the pins an AVX-512 machine runs other numpy/OpenBLAS kernels (cpu_kernels.py)
+    if not cpu_kernels.can_pin():
+        pytest.skip("not an x86-64 machine with AVX2 and FMA: the golden values may differ")
+    assert cpu_kernels.pinned()
+    import numpy._core._multiarray_umath as umath
+
+    assert not umath.__cpu_features__.get("X86_V4", False)  # its AVX-512 loops are off
 
 
 def test_evaluate_rows_equal_the_golden_values(tmp_path: Path) -> None:
