@@ -20,13 +20,14 @@ from ortho_gym.sim.sensor import SignalChain
 from ortho_gym.sim.world import World
 from ortho_gym.surfaces.base import Pose, Surface
 
-from .metrics import EpisodeAccumulator, split_error
+from .metrics import EpisodeAccumulator
 from .observation import observation_space, observe
 from .plants import sample_plant
 from .reward import StepCost
 from .setup import RENDER_MODES, plant_description, resolve_setup
 from .tasks import Placement, TaskChoice
 from .termination import FailureCheck
+from .tick_account import FAILURES, account_tick
 from .variation import task_variant
 
 #: Force below which the tip counts as out of contact (N).
@@ -378,6 +379,7 @@ class ContactEnv(gym.Env):
         )
         self._observed_wrench = np.zeros(6)
         self._failures = FailureCheck(setup.limits)
+        self._step_cost = StepCost(setup.reward)
         self._trial = 0
         self._episode_started = False
         self._tick = 0
@@ -454,38 +456,46 @@ class ContactEnv(gym.Env):
         residual = a * self._action_scale
         self._last_residual = residual
         reward = self.setup.reward
-        step_cost = StepCost(reward)
+        step_cost = self._step_cost
+        step_cost.reset()
         failure: str | None = None
         ticks = 0
         tangential = normal_offset = 0.0
+        # The tick loop: one compiled call does the bookkeeping of a tick (errors, episode
+        # sums, step cost, failure checks; see tick_account.py); locals save attribute reads.
+        world, model, reference = self.world, self.model, self.reference
+        desired, normals, desired_force = reference.position, reference.normal, reference.force
+        last_row = reference.n_ticks - 1
+        sums, settle_ticks = self._acc.sums, self._acc.settle_ticks
+        cost_sums, weights = step_cost.sums, step_cost.kernel_weights
+        checks = self._failures
+        check_state, limits, lower, upper = (
+            checks.state, checks.kernel_limits, checks.lower, checks.upper
+        )
         while ticks < self._ticks_per_step and self._tick < self._last_tick:
             torque = self._base_torque() + residual
             torque_sq = float(torque @ torque)
             if not math.isfinite(torque_sq):  # NaN or ±inf in any entry
                 failure = "unstable"
                 break
-            self.world.step(torque)
+            world.step_owned(torque)
             self._last_torque = torque
             self._tick += 1
             ticks += 1
             if not self._sense():
                 failure = "unstable"
                 break
-            ref = self._point
-            true_force = self.world.contact().force
-            tip = self.model.tip_position(self._q)
-            tangential, normal_offset = split_error(tip, ref.position, ref.normal)
-            force_error = true_force - ref.force
+            tip = model.tip_position(self._q)
+            k = min(self._tick, last_row)  # the row of self._point
+            code, tangential, normal_offset = account_tick(
+                tip, desired[k], normals[k], float(desired_force[k]), self._true_force,
+                self._in_contact, torque_sq, self._q, self._dq, sums, settle_ticks,
+                cost_sums, weights, check_state, limits, lower, upper,
+            )  # fmt: skip
             if self._tick_log is not None:
-                self._log_tick(tip, tangential, normal_offset, true_force)
-            self._acc.add_tick(
-                tangential, normal_offset, true_force, force_error, self._in_contact, torque_sq
-            )
-            step_cost.add_tick(tangential, force_error)
-            failure = self._failures.after_tick(
-                self._q, self._dq, true_force, tangential, self._in_contact, ref.force
-            )
-            if failure is not None:
+                self._log_tick(tip, tangential, normal_offset, self._true_force)
+            if code:
+                failure = FAILURES[code]
                 break
         if self.setup.observe_wrench and self._wrench_chain is None:
             self._observe_wrench_now()  # no chain: the wrench at the end of the step
@@ -646,19 +656,21 @@ class ContactEnv(gym.Env):
         reference point of the new tick is looked up once here, for the errors of this tick
         and the controller of the next.
         """
-        q, dq = self.world.joint_state()
+        world = self.world
+        q, dq = world.joint_state()
         if not math.isfinite(float(q @ q) + float(dq @ dq)):  # NaN or ±inf in any entry
             return False
         self._point = self.reference.point(self._tick)
         self._q, self._dq = q, dq
-        contact = self.world.contact()
-        force = self.world.measured_force(self.np_random)
+        true_force = world.contact_force()
+        force = world.measured_force(self.np_random)
         self._impulse += 0.5 * (self._force + force) * self._dt
         self._force = force
-        self._true_force = contact.force
+        self._true_force = true_force
         if self._wrench_chain is not None:  # the chain needs every tick's wrench
             self._observe_wrench_now()
-        self._in_contact = bool(contact.in_contact) and contact.force > CONTACT_THRESHOLD
+        # a reading's in_contact is force > 0, implied by force > CONTACT_THRESHOLD ≥ 0
+        self._in_contact = true_force > CONTACT_THRESHOLD
         return True
 
     def _start_trial(self, reset_learning: bool) -> None:

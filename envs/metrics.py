@@ -15,6 +15,8 @@ import numpy as np
 
 from ortho_gym.type_aliases import Vec3
 
+from .tick_account import EPISODE_FIELDS, EVERYTHING, SETTLED, add_episode_tick, split_error_kernel
+
 #: Keys of ``info["metrics"]`` (the contract in ARCHITECTURE.md, plus episode bookkeeping).
 METRIC_KEYS: tuple[str, ...] = (
     "rms_tangential_error_mm",
@@ -33,34 +35,34 @@ METRIC_KEYS: tuple[str, ...] = (
 
 def split_error(position: Vec3, desired: Vec3, normal: Vec3) -> tuple[float, float]:
     """(tangential error ‖e_t‖, normal offset e·n) in metres for e = position − desired."""
-    e = position - desired
-    offset = float(e @ normal)
-    tangential = e - offset * normal
-    return float(math.sqrt(float(tangential @ tangential))), offset
+    tangential, offset = split_error_kernel(
+        np.asarray(position, dtype=np.float64),
+        np.asarray(desired, dtype=np.float64),
+        np.asarray(normal, dtype=np.float64),
+    )
+    return float(tangential), float(offset)
 
 
-@dataclass
 class _Sums:
-    count: int = 0
-    tangential_sq: float = 0.0
-    max_tangential: float = 0.0
-    normal_sq: float = 0.0
-    force_error_sq: float = 0.0
-    max_abs_force_error: float = 0.0
-    in_contact: int = 0
-    torque_sq: float = 0.0
+    """One block of tick sums (:data:`~ortho_gym.envs.tick_account.SUM_FIELDS`), read from the
+    episode-sums array that :func:`~ortho_gym.envs.tick_account.add_episode_tick` updates."""
 
-    def add(
-        self, tangential: float, normal: float, force_error: float, contact: bool, tau_sq: float
-    ) -> None:
-        self.count += 1
-        self.tangential_sq += tangential * tangential
-        self.max_tangential = max(self.max_tangential, tangential)
-        self.normal_sq += normal * normal
-        self.force_error_sq += force_error * force_error
-        self.max_abs_force_error = max(self.max_abs_force_error, abs(force_error))
-        self.in_contact += int(contact)
-        self.torque_sq += tau_sq
+    __slots__ = ("_at", "_sums")
+
+    def __init__(self, sums: np.ndarray, at: int) -> None:
+        self._sums, self._at = sums, at
+
+    def _get(self, k: int) -> float:
+        return float(self._sums[self._at + k])
+
+    count = property(lambda self: int(self._sums[self._at]))
+    tangential_sq = property(lambda self: self._get(1))
+    max_tangential = property(lambda self: self._get(2))
+    normal_sq = property(lambda self: self._get(3))
+    force_error_sq = property(lambda self: self._get(4))
+    max_abs_force_error = property(lambda self: self._get(5))
+    in_contact = property(lambda self: int(self._sums[self._at + 6]))
+    torque_sq = property(lambda self: self._get(7))
 
 
 @dataclass
@@ -70,16 +72,33 @@ class EpisodeAccumulator:
     Figures are taken over the ticks after ``settle_ticks``; an episode that ends before the
     settling window is over is summarised over all its ticks instead (so no figure is NaN).
     Each tick goes into exactly one of the two sums: ``everything`` holds the ticks of the
-    settling window, which is all of the episode whenever it is used.
+    settling window, which is all of the episode whenever it is used. The sums live in one
+    float array (``sums``, layout in :mod:`ortho_gym.envs.tick_account`) that the env's
+    compiled tick bookkeeping updates in place; ``cost`` is added once per policy step.
     """
 
     settle_ticks: int
     time_step: float
-    ticks: int = 0
-    max_force: float = 0.0
     cost: float = 0.0
-    settled: _Sums = field(default_factory=_Sums)
-    everything: _Sums = field(default_factory=_Sums)
+    sums: np.ndarray = field(default_factory=lambda: np.zeros(EPISODE_FIELDS))
+
+    @property
+    def ticks(self) -> int:
+        """Ticks recorded."""
+        return int(self.sums[0])
+
+    @property
+    def max_force(self) -> float:
+        """The largest true force of the recorded ticks (N)."""
+        return float(self.sums[1])
+
+    @property
+    def settled(self) -> _Sums:
+        return _Sums(self.sums, SETTLED)
+
+    @property
+    def everything(self) -> _Sums:
+        return _Sums(self.sums, EVERYTHING)
 
     def add_tick(
         self,
@@ -91,10 +110,10 @@ class EpisodeAccumulator:
         torque_sq: float,
     ) -> None:
         """Record one physics tick (errors in m and N, torque² in (N·m)²)."""
-        self.ticks += 1
-        self.max_force = max(self.max_force, force)
-        sums = self.settled if self.ticks > self.settle_ticks else self.everything
-        sums.add(tangential, normal_offset, force_error, contact, torque_sq)
+        add_episode_tick(
+            self.sums, self.settle_ticks, tangential, normal_offset, force, force_error,
+            bool(contact), torque_sq,
+        )  # fmt: skip
 
     def metrics(self, failure: str | None) -> dict[str, float | str | None]:
         """The ``info["metrics"]`` dictionary (keys :data:`METRIC_KEYS`)."""

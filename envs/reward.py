@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .tick_account import add_step_cost_tick
+
 
 @dataclass(frozen=True)
 class RewardConfig:
@@ -53,21 +55,34 @@ class RewardConfig:
 
 
 class StepCost:
-    """The capped tracking cost of one policy step, accumulated tick by tick."""
+    """The capped tracking cost of one policy step, accumulated tick by tick.
+
+    The two sums live in ``sums`` (tangential, force), which the env's compiled tick
+    bookkeeping (:func:`~ortho_gym.envs.tick_account.account_tick`) updates in place with
+    the weights of :attr:`kernel_weights`.
+    """
 
     def __init__(self, config: RewardConfig) -> None:
         self._config = config
-        self._tangential = 0.0
-        self._force = 0.0
+        self.sums = np.zeros(2)
+        self.kernel_weights = np.array([config.tangential, config.force, config.cost_cap, 2.0])
+
+    def reset(self) -> None:
+        """Start a new policy step (zero sums)."""
+        self.sums[:] = 0.0
+
+    @property
+    def _tangential(self) -> float:
+        return float(self.sums[0])
+
+    @property
+    def _force(self) -> float:
+        return float(self.sums[1])
 
     def add_tick(self, tangential: float, force_error: float) -> None:
         """Add one tick's capped (c_t, c_f) for errors e_t (m) and Δf (N)."""
-        cfg = self._config
-        c_t = cfg.tangential * (tangential * 1e3) ** 2
-        c_f = cfg.force * force_error**2
-        scale = min(1.0, cfg.cost_cap / (c_t + c_f)) if c_t + c_f > 0 else 1.0
-        self._tangential += c_t * scale
-        self._force += c_f * scale
+        w = self.kernel_weights
+        add_step_cost_tick(self.sums, tangential, force_error, w[0], w[1], w[2], w[3])
 
     def terms(self, ticks: int, action_cost: float) -> tuple[float, float, float]:
         """(cost_tangential, cost_force, cost_action) of the step: tick means, action cost."""

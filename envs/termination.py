@@ -19,6 +19,8 @@ import numpy as np
 from ortho_gym.sim.stability import MAX_JOINT_VELOCITY
 from ortho_gym.type_aliases import JointVector
 
+from .tick_account import FAILURES, failure_after_tick
+
 #: Joint speed (rad/s) that ends the episode (``"velocity_limit"``): 99% of the simulator's
 #: clamp, where the joint is no longer simulated faithfully.
 VELOCITY_LIMIT = 0.99 * MAX_JOINT_VELOCITY
@@ -72,15 +74,35 @@ class TerminationLimits:
 
 
 class FailureCheck:
-    """The failure checks of one episode (it counts the ticks without contact)."""
+    """The failure checks of one episode (it counts the ticks without contact).
+
+    The count lives in ``state`` and the limits in ``kernel_limits`` (layout
+    :data:`~ortho_gym.envs.tick_account.LIMIT_FIELDS`), so that the env's compiled tick
+    bookkeeping (:func:`~ortho_gym.envs.tick_account.account_tick`) runs the same checks.
+    """
 
     def __init__(self, limits: TerminationLimits) -> None:
         self.limits = limits
-        self._no_contact_ticks = 0
+        self.state = np.zeros(1)
+        self.kernel_limits = np.array(
+            [
+                limits.max_force,
+                limits.contact_wanted,
+                limits.max_tracking_error,
+                limits.contact_loss_ticks,
+                VELOCITY_LIMIT,
+            ]
+        )
+        self.lower = np.ascontiguousarray(limits.lower, dtype=np.float64)
+        self.upper = np.ascontiguousarray(limits.upper, dtype=np.float64)
+
+    @property
+    def _no_contact_ticks(self) -> int:
+        return int(self.state[0])
 
     def reset(self) -> None:
         """Start of an episode."""
-        self._no_contact_ticks = 0
+        self.state[0] = 0.0
 
     def after_tick(
         self,
@@ -95,19 +117,9 @@ class FailureCheck:
 
         q (rad), q̇ (rad/s), the true force (N), the tangential error (m), f_d (N).
         """
-        limits = self.limits
-        if force > limits.max_force:
-            return "force_limit"
-        if (q < limits.lower).any() or (q > limits.upper).any():
-            return "joint_limit"
-        if float(np.max(np.abs(dq))) >= VELOCITY_LIMIT:
-            return "velocity_limit"
-        if tangential > limits.max_tracking_error:
-            return "tracking_lost"
-        if in_contact:
-            self._no_contact_ticks = 0
-        elif force_desired >= limits.contact_wanted:
-            self._no_contact_ticks += 1
-            if self._no_contact_ticks > limits.contact_loss_ticks:
-                return "contact_lost"
-        return None
+        code = failure_after_tick(
+            self.state, self.kernel_limits, self.lower, self.upper,
+            np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64),
+            force, tangential, bool(in_contact), force_desired,
+        )  # fmt: skip
+        return FAILURES[code]

@@ -130,10 +130,6 @@ EQUIVALENT: dict[tuple[str, str, str], str] = {
     ("results", "core/ReplaceComparisonOperator_NotEq_IsNot", _NUMBER_CELL): (
         "the empty string is a singleton in CPython: identity is equality with ''"
     ),
-    ("metrics", "core/RemoveDecorator", "@dataclass"): (
-        "_Sums without @dataclass: its fields become class attributes with the same immutable "
-        "defaults, `+=` creates the instance attributes, and _Sums() takes no argument"
-    ),
 }
 
 

@@ -434,6 +434,7 @@ class World:
     def _clear_cache(self) -> None:
         self._js: tuple[JointVector, JointVector] | None = None
         self._contact: ContactReading | None = None
+        self._force: float | None = None  # the normal force of the last tick's points
         self._link: tuple | None = None
 
     def _require_open(self) -> None:
@@ -562,6 +563,15 @@ class World:
         tau = np.array(tau, dtype=float)  # a copy: the delay line keeps it
         if tau.shape != (self._n,) or not np.isfinite(tau).all():
             self._joint_vector("tau", tau)  # raises with the reason
+        self.step_owned(tau)
+
+    def step_owned(self, tau: JointVector) -> None:
+        """:meth:`step` for a torque the caller hands over: a finite float64 array of shape
+        (n,) that it will not modify afterwards (the delay line may keep it). It is neither
+        copied nor checked again: the env's tick loop, which has checked ‖τ‖² finite, calls
+        this to save the copy and the checks of every tick."""
+        if self._closed:
+            raise RuntimeError("the World is closed")
         if self._limit is not None:
             tau = np.clip(tau, -self._limit, self._limit)
         if self._delay:
@@ -577,6 +587,7 @@ class World:
         self._tick += 1
         self._js = None
         self._contact = None
+        self._force = None
         self._link = None
 
     def _apply_tip_force(self, force: Vec3) -> None:
@@ -606,11 +617,29 @@ class World:
     def contact(self) -> ContactReading:
         """The tip–surface contact resulting from the last tick (see :class:`ContactReading`)."""
         if self._contact is None:
+            self._contact = _read_contact(self._contact_points())
+        return self._contact
+
+    def _contact_points(self) -> tuple:
+        """PyBullet's tip–surface contact points of the last tick (read once per tick)."""
+        if self._force is None:
             self._require_open()
             points = self._p_contacts(self._robot, self._contact_body, self._tool, -1)
             self._points = points
-            self._contact = _read_contact(points)
-        return self._contact
+            # the force of :class:`ContactReading`, without its arrays for the common cases
+            if not points:
+                self._force = 0.0
+            elif len(points) == 1:
+                self._force = float(points[0][9])
+            else:
+                self._force = _read_contact(points).force
+        return self._points
+
+    def contact_force(self) -> float:
+        """``contact().force`` (N) without building the reading: the env's per-tick call."""
+        if self._force is None:
+            self._contact_points()
+        return self._force
 
     def measured_force(self, rng: np.random.Generator) -> float:
         """The force sensor's reading of this tick (N; :mod:`ortho_gym.sim.sensor`).
@@ -619,7 +648,7 @@ class World:
         delay. ``rng`` is drawn from (one standard normal) only when σ is non-zero. The
         reading is not clipped at zero. Call it once per tick.
         """
-        return self._sensor.read(self.contact().force, rng)
+        return self._sensor.read(self.contact_force(), rng)
 
     def contact_wrench(self) -> ContactWrench:
         """The contact force on the tool and its moment about the tool centre, world frame.

@@ -76,7 +76,7 @@ def test_zero_action_is_exactly_the_controller() -> None:
     base = env.unwrapped
     controller_out: list[np.ndarray] = []
     applied: list[np.ndarray] = []
-    compute, step = base.controller.compute, base.world.step
+    compute, step = base.controller.compute, base.world.step_owned
 
     def recording_compute(state, reference):
         tau = compute(state, reference)
@@ -88,7 +88,7 @@ def test_zero_action_is_exactly_the_controller() -> None:
         step(tau)
 
     base.controller.compute = recording_compute
-    base.world.step = recording_step
+    base.world.step_owned = recording_step
     try:
         env.reset(seed=0)
         env.step(np.zeros(2))

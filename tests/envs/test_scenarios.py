@@ -44,7 +44,7 @@ def run(env_id: str, duration: float = 1.0, **kwargs: object) -> tuple[Ticks, gy
     env = gym.make(env_id, controller="hybrid", duration=duration, **kwargs)
     world = env.unwrapped.world  # type: ignore[attr-defined]
     ticks = Ticks()
-    step, sensor = world.step, world.measured_force
+    step, sensor = world.step_owned, world.measured_force
 
     def recording_step(tau: np.ndarray) -> None:
         ticks.commanded.append(np.array(tau, dtype=float))
@@ -63,7 +63,7 @@ def run(env_id: str, duration: float = 1.0, **kwargs: object) -> tuple[Ticks, gy
         ticks.true_force.append(world.contact().force)
         return value
 
-    world.step, world.measured_force = recording_step, recording_sensor
+    world.step_owned, world.measured_force = recording_step, recording_sensor
     try:
         env.reset(seed=0)
         done = False
