@@ -38,6 +38,20 @@ class ControlState:
     impulse: float
 
 
+def control_state(
+    tick: int, time: float, q: JointVector, dq: JointVector, force: float, impulse: float
+) -> ControlState:
+    """``ControlState(tick, time, q, dq, force, impulse)`` for the env's tick loop.
+
+    The same frozen instance, made without the dataclass ``__init__`` (its six
+    ``object.__setattr__`` calls cost 1.5 µs a tick): the instance's ``__dict__`` is filled
+    directly, as :meth:`~ortho_gym.reference.task.Reference.point` does.
+    """
+    state = object.__new__(ControlState)
+    state.__dict__.update(tick=tick, time=time, q=q, dq=dq, force=force, impulse=impulse)
+    return state
+
+
 @dataclass(frozen=True)
 class ControllerContext:
     """What a controller is told about the world when it is made.

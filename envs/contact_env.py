@@ -10,7 +10,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ortho_gym.baselines import ControllerContext, ControlState, make_controller
+from ortho_gym.baselines import ControllerContext, make_controller
+from ortho_gym.baselines.base import control_state
 from ortho_gym.baselines.protocols import EstimatingController, LearningController
 from ortho_gym.reference.task import Reference, ReferencePoint, build_reference
 from ortho_gym.sim.config import Perturbations
@@ -560,14 +561,18 @@ class ContactEnv(gym.Env):
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != (self.n_joints,):
             raise ValueError(f"action must have shape ({self.n_joints},), got {a.shape}")
-        nan = np.flatnonzero(np.isnan(a))
+        if math.isnan(float(a.sum())):  # one call for the common case: no NaN, no ±∞ mix
+            nan = np.flatnonzero(np.isnan(a))
+        else:
+            nan = np.zeros(0, dtype=int)
         if nan.size:
             raise ValueError(
                 f"action has NaN at index {', '.join(str(i) for i in nan)} (action = "
                 f"{a.tolist()}); every entry must be a number (entries beyond ±1, infinities "
                 "included, are clipped)"
             )
-        return np.clip(a, -1.0, 1.0)
+        # np.minimum/np.maximum: the values of np.clip, without its Python-level dispatch
+        return np.minimum(np.maximum(a, -1.0), 1.0)
 
     def record_ticks(self, enabled: bool) -> None:
         """Keep (or stop keeping) a record of every physics tick, for episode datasets.
@@ -636,14 +641,8 @@ class ContactEnv(gym.Env):
 
     def _base_torque(self) -> np.ndarray:
         """The base controller's torque at the current tick (NaN when it cannot compute)."""
-        state = ControlState(
-            tick=self._tick,
-            time=self._tick * self._dt,
-            q=self._q,
-            dq=self._dq,
-            force=self._force,
-            impulse=self._impulse,
-        )
+        tick = self._tick
+        state = control_state(tick, tick * self._dt, self._q, self._dq, self._force, self._impulse)
         try:
             return self.controller.compute(state, self._point)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError):
@@ -658,7 +657,7 @@ class ContactEnv(gym.Env):
         """
         world = self.world
         q, dq = world.joint_state()
-        if not math.isfinite(float(q @ q) + float(dq @ dq)):  # NaN or ±inf in any entry
+        if not world.joint_state_finite():  # NaN or ±inf in any entry
             return False
         self._point = self.reference.point(self._tick)
         self._q, self._dq = q, dq

@@ -168,31 +168,48 @@ class Reference:
     joint_impulse: Array  #: (N,) F_φ,d, N·m·s
     time_step: float = field(default=1e-3)
 
+    def __post_init__(self) -> None:
+        # shared by every env of the process (the memory cache): read-only, so that no env
+        # can change another's reference, and the per-tick scalars below cannot go stale
+        for value in self.__dict__.values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+
     @property
     def n_ticks(self) -> int:
         return int(self.time.shape[0])
+
+    @functools.cached_property
+    def _tick_scalars(self) -> list[tuple[float, ...]]:
+        """Per tick (t, f_d, F_d, pen, ν_d, f_φ,d, F_φ,d) as Python floats, for :meth:`point`."""
+        columns = (self.time, self.force, self.impulse, self.pen, self.normal_gain,
+                   self.joint_force, self.joint_impulse)  # fmt: skip
+        return list(zip(*(c.tolist() for c in columns), strict=True))
 
     def point(self, tick: int) -> ReferencePoint:
         """The reference at tick ``tick`` (clamped to the last sample after the end).
 
         Called at every tick, so it skips the frozen dataclass's ``__init__`` (twelve
-        ``object.__setattr__`` calls) and fills the new instance's ``__dict__`` directly.
+        ``object.__setattr__`` calls), fills the new instance's ``__dict__`` directly, and
+        takes the scalars from a per-tick list of Python floats made on the first call
+        (``float(array[k])`` seven times cost 3 µs a tick).
         """
         k = min(max(tick, 0), self.time.shape[0] - 1)
+        time, force, impulse, pen, normal_gain, joint_force, joint_impulse = self._tick_scalars[k]
         point = object.__new__(ReferencePoint)
         point.__dict__.update(
-            time=float(self.time[k]),
+            time=time,
             q=self.q[k],
             dq=self.dq[k],
             ddq=self.ddq[k],
-            force=float(self.force[k]),
-            impulse=float(self.impulse[k]),
+            force=force,
+            impulse=impulse,
             position=self.position[k],
             normal=self.normal[k],
-            pen=float(self.pen[k]),
-            normal_gain=float(self.normal_gain[k]),
-            joint_force=float(self.joint_force[k]),
-            joint_impulse=float(self.joint_impulse[k]),
+            pen=pen,
+            normal_gain=normal_gain,
+            joint_force=joint_force,
+            joint_impulse=joint_impulse,
         )
         return point
 

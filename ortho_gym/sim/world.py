@@ -433,6 +433,7 @@ class World:
 
     def _clear_cache(self) -> None:
         self._js: tuple[JointVector, JointVector] | None = None
+        self._js_finite = True
         self._contact: ContactReading | None = None
         self._force: float | None = None  # the normal force of the last tick's points
         self._link: tuple | None = None
@@ -605,14 +606,29 @@ class World:
     def joint_state(self) -> tuple[JointVector, JointVector]:
         """Joint positions q (rad) and velocities q̇ (rad/s), each shape (n,), read-only."""
         if self._js is None:
-            self._require_open()
-            states = self._p_joint_states(self._robot, self._joints)
-            q = np.array([s[0] for s in states])
-            dq = np.array([s[1] for s in states])
-            q.setflags(write=False)
-            dq.setflags(write=False)
-            self._js = (q, dq)
+            self._read_joint_state()
         return self._js
+
+    def joint_state_finite(self) -> bool:
+        """Whether every entry of :meth:`joint_state` is finite (else the simulation has gone
+        unstable). From the reading's sums, so without a numpy call."""
+        if self._js is None:
+            self._read_joint_state()
+        return self._js_finite
+
+    def _read_joint_state(self) -> None:
+        self._require_open()
+        states = self._p_joint_states(self._robot, self._joints)
+        positions = [s[0] for s in states]
+        velocities = [s[1] for s in states]
+        # a NaN or ±inf anywhere makes the sum NaN or ±inf (finite values overflow only
+        # beyond 1e308, far past any joint state)
+        self._js_finite = math.isfinite(sum(positions) + sum(velocities))
+        q = np.array(positions)
+        dq = np.array(velocities)
+        q.setflags(write=False)
+        dq.setflags(write=False)
+        self._js = (q, dq)
 
     def contact(self) -> ContactReading:
         """The tip–surface contact resulting from the last tick (see :class:`ContactReading`)."""
@@ -658,17 +674,23 @@ class World:
         along their directions (fields 9–13 of ``getContactPoints``); the moment arm runs
         from the tip centre to the point on the tool (field 5).
         """
-        self.contact()
-        force, torque, friction = np.zeros(3), np.zeros(3), np.zeros(3)
-        if self._points:
-            centre = self.tip_position()
-            for p in self._points:
-                lateral = p[10] * np.asarray(p[11]) + p[12] * np.asarray(p[13])
-                f = p[9] * np.asarray(p[7]) + lateral
-                force += f
-                friction += lateral
-                torque += np.cross(np.asarray(p[5]) - centre, f)
-        return ContactWrench(force=force, torque=torque, friction=friction)
+        points = self._contact_points()
+        force, torque, friction = [0.0] * 3, [0.0] * 3, [0.0] * 3
+        if points:
+            cx, cy, cz = self._link_state()[4]  # the tip centre (tip_position())
+            for p in points:
+                # in Python floats, the arithmetic of numpy's elementwise ops and np.cross
+                # (a × b = [a₁b₂ − a₂b₁, a₂b₀ − a₀b₂, a₀b₁ − a₁b₀]), at a tenth of the cost
+                lateral = [p[10] * a + p[12] * b for a, b in zip(p[11], p[13], strict=True)]
+                f = [p[9] * n + t for n, t in zip(p[7], lateral, strict=True)]
+                rx, ry, rz = p[5][0] - cx, p[5][1] - cy, p[5][2] - cz
+                moment = (ry * f[2] - rz * f[1], rz * f[0] - rx * f[2], rx * f[1] - ry * f[0])
+                for i in range(3):
+                    force[i] += f[i]
+                    friction[i] += lateral[i]
+                    torque[i] += moment[i]
+        return ContactWrench(force=np.array(force), torque=np.array(torque),
+                             friction=np.array(friction))  # fmt: skip
 
     def _link_state(self) -> tuple:
         if self._link is None:

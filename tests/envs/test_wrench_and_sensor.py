@@ -36,9 +36,9 @@ def test_the_wrench_is_what_pybullet_reports_with_friction_tangential() -> None:
         for _ in range(60):
             _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
             force, moment, friction, normal = _points_wrench(env)
-            np.testing.assert_allclose(info["wrench"][:3], force, rtol=1e-12, atol=1e-12)
-            np.testing.assert_allclose(info["wrench"][3:], moment, rtol=1e-12, atol=1e-15)
-            np.testing.assert_allclose(info["friction_force_N"], friction, rtol=1e-12, atol=1e-12)
+            np.testing.assert_array_equal(info["wrench"][:3], force)  # the same arithmetic
+            np.testing.assert_array_equal(info["wrench"][3:], moment)
+            np.testing.assert_array_equal(info["friction_force_N"], friction)
             if normal > 1.0:
                 unit = (force - friction) / np.linalg.norm(force - friction)
                 assert abs(friction @ unit) < 1e-9 * max(1.0, np.linalg.norm(friction))
