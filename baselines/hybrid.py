@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ortho_gym.constraint import Gains
+from ortho_gym.constraint import Gains, TickDecomposition
 from ortho_gym.kernels import hybrid_torque
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.type_aliases import JointVector
@@ -88,10 +88,12 @@ class HybridController(ControllerBase):
         )
         self._xi = float(context.tip_friction) if self.config.compensate_friction else 0.0
         self._damping = np.asarray(context.model.damping, dtype=np.float64)  # B₀, fixed
+        self._last_tick_terms: tuple[float, TickDecomposition] | None = None
 
     def reset(self) -> None:
         super().reset()
         self._terms.reset()
+        self._last_tick_terms = None
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         cfg = self.config
@@ -111,10 +113,22 @@ class HybridController(ControllerBase):
             self._xi,
             terms.jacobian,
         )
-        self._diagnostics = {
-            "lyapunov": 0.5 * (s_h_s + cfg.beta * dec.delta_impulse**2),
+        self._last_tick_terms = (s_h_s, dec)  # the diagnostics, formed when asked
+        return u
+
+    def diagnostics(self) -> dict[str, float]:
+        """V = ½(sᵀHs + βΔF_φ²), ‖s‖, ‖s₀‖ and ΔF_φ of the last :meth:`compute`.
+
+        Formed from that tick's values when asked (the env asks once per policy step, not
+        at every tick); the same numbers as if formed in ``compute``.
+        """
+        if self._last_tick_terms is None:
+            return {}
+        s_h_s, dec = self._last_tick_terms
+        s, s0 = dec.residual, dec.residual_tangent
+        return {
+            "lyapunov": 0.5 * (s_h_s + self.config.beta * dec.delta_impulse**2),
             "residual_norm": math.sqrt(float(s @ s)),
-            "tangent_residual_norm": math.sqrt(float(dec.residual_tangent @ dec.residual_tangent)),
+            "tangent_residual_norm": math.sqrt(float(s0 @ s0)),
             "delta_impulse": dec.delta_impulse,
         }
-        return u
