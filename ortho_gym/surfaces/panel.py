@@ -38,6 +38,11 @@ from ortho_gym.type_aliases import Array, Mat3, Vec3
 
 #: Newton stops once the step is below this (m); the error left is then O(step²·κ).
 NEWTON_TOL = 1e-13
+#: A Newton step that stops shrinking while below this (m) is rounding noise: near some points
+#: the iterate cycles in its last bits with steps of ~1e-13 m that never reach NEWTON_TOL
+#: (seen on an AMD EPYC at the chart corner (0.2, 0.2) m, 8.6 mm off the panel: 1.28e-13 m
+#: for ever), and the solve stops there as converged.
+NEWTON_STALL = 1e-10
 #: Iteration cap of the closest-point Newton solve.
 NEWTON_MAX_ITER = 60
 #: Largest collision mesh accepted (vertices).
@@ -178,13 +183,15 @@ class Panel(LocalFrameSurface):
         Vectorised Newton on f(x, y) = ½‖(x, y, h) − q‖²: ∇f = (x − q_x + e h_x, y − q_y + e h_y),
         ∇²f = I + ∇h∇hᵀ + e ∇²h with e = h − q_z, from (q_x, q_y); the Hessian is shifted to
         stay positive definite and the step is halved until f decreases. Stops when every step
-        is below :data:`NEWTON_TOL`; raises ``RuntimeError`` otherwise.
+        is below :data:`NEWTON_TOL` (or, below :data:`NEWTON_STALL`, no longer shrinks);
+        raises ``RuntimeError`` otherwise.
         """
         q = np.atleast_2d(np.asarray(points, dtype=float))
         if q.ndim != 2 or q.shape[1] != 3 or not np.all(np.isfinite(q)):
             raise ValueError(f"points must be finite with shape (N, 3), got shape {q.shape}")
         qx, qy, qz = q[:, 0], q[:, 1], q[:, 2]
         x, y = qx.copy(), qy.copy()
+        previous = np.full(qx.shape, np.inf)
 
         def cost(xx: Array, yy: Array) -> Array:
             hh = self._derivatives(xx, yy)[0]
@@ -205,8 +212,9 @@ class Panel(LocalFrameSurface):
             dx = -(a22 * g1 - a12 * g2) / det
             dy = -(a11 * g2 - a12 * g1) / det
             step = np.hypot(dx, dy)
-            if np.all(step <= NEWTON_TOL):
+            if np.all((step <= NEWTON_TOL) | ((step <= NEWTON_STALL) & (step >= previous))):
                 return np.stack([x + dx, y + dy], axis=-1)
+            previous = step
             f0 = 0.5 * ((x - qx) ** 2 + (y - qy) ** 2 + e * e)
             t = np.ones_like(x)
             for _ in range(40):
@@ -239,8 +247,8 @@ class Panel(LocalFrameSurface):
             a11, a22 = a11 + shift, a22 + shift
             det = a11 * a22 - a12 * a12
             dx, dy = -(a22 * g1 - a12 * g2) / det, -(a11 * g2 - a12 * g1) / det
-            step = math.hypot(dx, dy)
-            if step <= NEWTON_TOL:
+            previous, step = step, math.hypot(dx, dy)
+            if step <= NEWTON_TOL or NEWTON_STALL >= step >= previous:
                 return x + dx, y + dy
             f0 = 0.5 * ((x - qx) ** 2 + (y - qy) ** 2 + e * e)
             t = 1.0

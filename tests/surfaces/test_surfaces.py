@@ -347,3 +347,19 @@ def test_degenerate_points_raise_for_hess() -> None:
         cyl.hess(centre + 0.1 * POSE.rotation[:, 2])
     assert sphere.phi(centre) == pytest.approx(-0.25)
     np.testing.assert_allclose(np.linalg.norm(sphere.grad(centre)), 1.0)
+
+
+def test_the_panel_closest_point_stops_where_newton_cycles_at_rounding_level() -> None:
+    # the chart corner 1e-5 m off along y: Newton's step stays at 1.28e-13 m (> NEWTON_TOL)
+    # for ever on some machines; it must count as converged, in both the scalar and the
+    # vectorised solve, and agree with a point a hair away
+    s = _surface("panel")
+    x = s.chart(0.2, 0.2)
+    for sign in (1.0, -1.0):
+        point = x + sign * 1e-5 * np.array([0.0, 1.0, 0.0])
+        grad = s.grad(point)
+        assert abs(np.linalg.norm(grad) - 1.0) < 1e-12
+        np.testing.assert_allclose(grad, s.grad(point + 1e-12), atol=1e-9)
+    local = np.array([[0.19999919839276742, 0.2000088247112004, 0.008655619180988519]])
+    xy = s.closest_xy_local(local)
+    assert np.all(np.isfinite(xy))
