@@ -20,7 +20,7 @@ from ortho_gym.constraint import Decomposition, Gains, TickDecomposition, tick_d
 from ortho_gym.kernels import orthogonal_tick
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.robot.model import TickTerms, TipKinematics
-from ortho_gym.surfaces.base import Surface, grad_hess
+from ortho_gym.surfaces.base import Surface, grad_hess_function
 from ortho_gym.type_aliases import Array, Vec3
 
 from .base import ControlState
@@ -37,6 +37,7 @@ class OrthogonalTerms:
     def __init__(self, model: DynamicsModel, tip_surface: Surface, time_step: float, gains: Gains):
         self.model = model
         self.tip_surface = tip_surface
+        self._grad_hess = grad_hess_function(tip_surface)  # resolved once, called every tick
         self.time_step = float(time_step)
         self.gains = gains
         self._n = int(model.n)
@@ -77,7 +78,7 @@ class OrthogonalTerms:
         jacobian_dot: Array,
     ) -> TickDecomposition:
         """f_φ = ν f, F_φ by the trapezoidal rule on the tick grid, and the decomposition."""
-        grad, hess = grad_hess(self.tip_surface, x)
+        grad, hess = self._grad_hess(x)
         tick = state.tick
         # steps < 0 restarts F_φ at 0 (first tick), 0 keeps it (the same tick again)
         steps = -1 if tick <= 0 or self._last_tick < 0 else tick - self._last_tick

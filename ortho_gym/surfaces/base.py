@@ -20,6 +20,7 @@ Conventions (see ``docs/notation.md``):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Literal, Protocol, Self, runtime_checkable
@@ -383,6 +384,23 @@ def grad_hess(surface: Surface, x: Vec3) -> tuple[Vec3, Mat3]:
     if callable(own):
         return own(x)
     return surface.grad(x), surface.hess(x)
+
+
+def grad_hess_function(surface: Surface) -> Callable[[Vec3], tuple[Vec3, Mat3]]:
+    """The function x ↦ :func:`grad_hess` (surface, x), resolved once for a per-tick caller.
+
+    An offset surface's (∇φ, ∇²φ) are its base's, so offset layers are unwrapped; the
+    result is the surface's own bound ``grad_hess`` (or ``grad`` and ``hess`` together), with
+    the dispatch of :func:`grad_hess` done here instead of at every tick.
+    """
+    from ortho_gym.surfaces.offset import OffsetSurface  # here: offset.py imports this module
+
+    while type(surface) is OffsetSurface:
+        surface = surface.base
+    own = getattr(surface, "grad_hess", None)
+    if callable(own):
+        return own
+    return lambda x: (surface.grad(x), surface.hess(x))
 
 
 def tangent_basis(surface: Surface, x: Vec3) -> tuple[Vec3, Vec3]:
