@@ -2,16 +2,24 @@
 
 Prints, for the env ids asked for (default: ``OrthoGym/PolishSphere-v1``):
 
-* **floor**: the raw PyBullet calls of one tick for the same arm and the same tool contact,
-  pressing with 10 N (``getJointStates``, ``getContactPoints``,
-  ``setJointMotorControlArray(TORQUE_CONTROL)``, ``stepSimulation``, called on the
-  ``pybullet`` module with ``physicsClientId``, their cheapest form; for a tangent-plane
-  contact proxy also the proxy placement the world does every tick);
+* **floor**: the raw PyBullet calls of one tick for the same arm and the same tool contact
+  (``getJointStates``, ``getContactPoints``, ``setJointMotorControlArray(TORQUE_CONTROL)``,
+  ``stepSimulation``, called on the ``pybullet`` module with ``physicsClientId``, their
+  cheapest form; for a tangent-plane contact proxy also the proxy placement the world does
+  every tick), applying the torques recorded from a ``hybrid`` episode, so that the arm
+  presses and slides along the path as in the env rows (a constant torque, as in the first
+  version of this script, lets the arm drift off the surface);
 * **controller**: the controller's ``compute`` alone, on states recorded from an episode;
-* **env tick**: ``env.step`` at the default policy rate divided by its ticks, per controller;
+* **env tick**: ``env.step`` at the default policy rate divided by the ticks it ran, per
+  controller. The ``none`` row is the env's own cost: controller ``none`` with its
+  ``compute`` replaced by a lookup of the recorded ``hybrid`` torques (plain ``none`` drops the
+  arm onto the surface and every episode ends after 12 ticks by ``force_limit``, so its figure
+  would be mostly resets);
 * env steps per second at the default policy rate;
 * ``reset()``; ``gym.make`` with an empty reference cache and with a cached reference;
-* the throughput of a 2-worker vector env against one env in this process.
+* the throughput of 2 worker processes against one env: gymnasium's ``AsyncVectorEnv``
+  against one env in this process, and SB3's ``SubprocVecEnv`` as the residual training
+  builds it (``ortho_gym.rl.envs.make_training_vec_env``) against its one-env ``DummyVecEnv``.
 
 Timings are medians over ``--repeats`` interleaved repetitions (floor, then each controller,
 round after round), so a slow moment of the machine hits every row alike; the last table
@@ -58,8 +66,27 @@ def timed(function: Callable[[], object], count: int) -> float:
     return (CLOCK[0]() - start) / count
 
 
-def floor_tick(env_id: str, ticks: int) -> float:
-    """Seconds per tick of the raw PyBullet calls for the env's arm and contact body."""
+def hybrid_torques(env_id: str, ticks: int) -> list[np.ndarray]:
+    """The applied torques of the first ``ticks`` of a zero-action ``hybrid`` episode: the
+    motion the floor and the ``none`` row replay (the arm follows the path, pressing)."""
+    env = gym.make(env_id, controller="hybrid")
+    try:
+        inner = contact_env(env)
+        inner.record_ticks(True)
+        env.reset(seed=0)
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        while inner._tick < ticks:
+            *_, terminated, truncated, _ = env.step(zero)
+            if terminated or truncated:
+                break
+        return list(inner.take_tick_log()["torque"][:ticks])
+    finally:
+        env.close()
+
+
+def floor_tick(env_id: str, torques: Sequence[np.ndarray]) -> float:
+    """Seconds per tick of the raw PyBullet calls for the env's arm and contact body, applying
+    ``torques`` (a recorded ``hybrid`` episode, so the arm presses and slides as in the env)."""
     env = gym.make(env_id, controller="none")
     try:
         env.reset(seed=0)
@@ -68,15 +95,10 @@ def floor_tick(env_id: str, ticks: int) -> float:
         # The world's PyBullet handles (private: a benchmark may look inside).
         cid, robot, joints = world._cid, world._robot, world._joints
         tool, body = world._tool, world._contact_body
-        # A constant torque that holds the arm and presses the tip with 10 N at q_d(0).
-        q0 = inner.reference.q[0]
-        x0 = inner.model.tip_position(q0)
-        normal = inner.task.surface.grad(x0)
-        push = inner.model.tip_jacobian(q0).T @ (10.0 * normal / np.linalg.norm(normal))
-        torque = (inner.model.gravity(q0) - push).tolist()
         proxy = world._place_proxy if world._proxy else None
-
-        def tick() -> None:
+        lists = [t.tolist() for t in torques]
+        start = CLOCK[0]()
+        for torque in lists:
             pybullet.getJointStates(robot, joints, physicsClientId=cid)
             pybullet.getContactPoints(robot, body, tool, -1, physicsClientId=cid)
             pybullet.setJointMotorControlArray(
@@ -86,30 +108,40 @@ def floor_tick(env_id: str, ticks: int) -> float:
                 world._clear_cache()
                 proxy()
             pybullet.stepSimulation(physicsClientId=cid)
-
-        return timed(tick, ticks)
+        return (CLOCK[0]() - start) / len(lists)
     finally:
         env.close()
 
 
-def env_tick(env_id: str, controller: str, steps: int) -> tuple[float, int]:
-    """(seconds per physics tick of ``env.step``, ticks per step), zero action."""
+def env_tick(
+    env_id: str, controller: str, steps: int, replay: Sequence[np.ndarray] | None = None
+) -> tuple[float, int]:
+    """(seconds per physics tick of ``env.step``, ticks per step), zero action.
+
+    The ticks actually run are counted (an episode that fails ends within a step). With
+    ``replay`` the controller's ``compute`` is replaced by a lookup of those torques by tick:
+    the env's own cost, with the arm moving as in the recorded episode.
+    """
     env = gym.make(env_id, controller=controller)
     try:
-        env.reset(seed=0)
         inner = contact_env(env)
+        if replay is not None:
+            held = list(replay)
+            inner.controller.compute = lambda state, reference: held[state.tick % len(held)]
+        env.reset(seed=0)
         per_step = inner._ticks_per_step
         zero = np.zeros(env.action_space.shape, dtype=np.float32)
         total = 0.0
-        done = 0
-        while done < steps:
+        ticks = 0
+        for _ in range(steps):
+            before = inner._tick
             start = CLOCK[0]()
             *_, terminated, truncated, _ = env.step(zero)
             total += CLOCK[0]() - start
-            done += 1
+            ticks += inner._tick - before
             if terminated or truncated:
                 env.reset(seed=0)
-        return total / (steps * per_step), per_step
+        return total / max(ticks, 1), per_step
     finally:
         env.close()
 
@@ -218,7 +250,7 @@ def _single_rate(env: gym.Env, steps: int) -> float:
 
 
 def _vector_rate(vector: gym.vector.VectorEnv, steps: int) -> float:
-    """Env steps per second (both workers counted) of a 2-env vector env."""
+    """Env steps per second (both workers counted) of a 2-env gymnasium vector env."""
     actions = np.zeros(vector.action_space.shape, dtype=np.float32)
     start = time.perf_counter()
     for _ in range(steps):
@@ -226,26 +258,56 @@ def _vector_rate(vector: gym.vector.VectorEnv, steps: int) -> float:
     return 2 * steps / (time.perf_counter() - start)
 
 
-def vector_throughput(env_id: str, steps: int, repeats: int = 3) -> tuple[float, float, float]:
-    """(median steps/s of one env in this process, of a 2-worker AsyncVectorEnv, median of the
-    per-round ratios), over ``repeats`` interleaved rounds (one env, then the vector env)."""
+def _sb3_rate(vector: object, steps: int) -> float:
+    """Env steps per second (all envs counted) of an SB3 ``VecEnv`` (it resets by itself)."""
+    n = vector.num_envs  # type: ignore[attr-defined]
+    actions = np.zeros((n, *vector.action_space.shape), dtype=np.float32)  # type: ignore[attr-defined]
+    start = time.perf_counter()
+    for _ in range(steps):
+        vector.step(actions)  # type: ignore[attr-defined]
+    return n * steps / (time.perf_counter() - start)
+
+
+def vector_throughput(env_id: str, steps: int, repeats: int = 3) -> dict[str, tuple[float, ...]]:
+    """Steps/s of one env and of two workers, and the median of the per-round ratios, over
+    ``repeats`` interleaved rounds, for gymnasium's ``AsyncVectorEnv`` (against one env in
+    this process) and for SB3's ``SubprocVecEnv`` as the training builds it (against its
+    one-env ``DummyVecEnv``): ``{"gymnasium": (one, two, ratio), "sb3": (...)}``."""
+    from ortho_gym.rl.envs import make_training_vec_env
+
     single = gym.make(env_id)
     single.reset(seed=0)
     vector = gym.vector.AsyncVectorEnv(
         [lambda: gym.make(f"ortho_gym:{env_id}")] * 2, context="spawn"
     )
-    ones, twos = [], []
+    sb3_one = make_training_vec_env(env_id, "hybrid", {}, 1, seed=0)
+    sb3_two = make_training_vec_env(env_id, "hybrid", {}, 2, seed=0)
+    rates: dict[str, list[float]] = {k: [] for k in ("one", "two", "sb3_one", "sb3_two")}
     try:
         vector.reset(seed=0)
+        sb3_one.reset()
+        sb3_two.reset()
         _vector_rate(vector, 1)  # workers warm
+        _sb3_rate(sb3_two, 1)
         for _ in range(repeats):
-            ones.append(_single_rate(single, steps))
-            twos.append(_vector_rate(vector, steps))
+            rates["one"].append(_single_rate(single, steps))
+            rates["two"].append(_vector_rate(vector, steps))
+            rates["sb3_one"].append(_sb3_rate(sb3_one, steps))
+            rates["sb3_two"].append(_sb3_rate(sb3_two, steps))
     finally:
         vector.close()
         single.close()
-    ratios = [t / o for o, t in zip(ones, twos, strict=True)]
-    return statistics.median(ones), statistics.median(twos), statistics.median(ratios)
+        sb3_one.close()
+        sb3_two.close()
+
+    def figures(one: list[float], two: list[float]) -> tuple[float, float, float]:
+        ratios = [t / o for o, t in zip(one, two, strict=True)]
+        return statistics.median(one), statistics.median(two), statistics.median(ratios)
+
+    return {
+        "gymnasium": figures(rates["one"], rates["two"]),
+        "sb3": figures(rates["sb3_one"], rates["sb3_two"]),
+    }
 
 
 def report(env_id: str, repeats: int, steps: int, ticks: int, controllers: Sequence[str]) -> None:
@@ -253,10 +315,12 @@ def report(env_id: str, repeats: int, steps: int, ticks: int, controllers: Seque
     envs: dict[str, list[float]] = {c: [] for c in controllers}
     computes: dict[str, list[float]] = {c: [] for c in controllers}
     per_step = 1
+    torques = hybrid_torques(env_id, max(ticks, 20 * steps))
     for _ in range(repeats):
-        floors.append(floor_tick(env_id, ticks))
+        floors.append(floor_tick(env_id, torques[:ticks]))
         for name in controllers:
-            cost, per_step = env_tick(env_id, name, steps)
+            replay = torques if name == "none" else None
+            cost, per_step = env_tick(env_id, name, steps, replay)
             envs[name].append(cost)
             computes[name].append(controller_compute(env_id, name, ticks))
     floor = statistics.median(floors)
@@ -313,11 +377,19 @@ def main(argv: Sequence[str] | None = None) -> None:
     for env_id in env_ids:
         report(env_id, args.repeats, steps, ticks, CONTROLLERS)
     if not args.no_vector:
-        one, two, ratio = vector_throughput(env_ids[0], 4 * steps, args.repeats)
+        load = os.getloadavg()[0]
+        figures = vector_throughput(env_ids[0], 4 * steps, args.repeats)
+        one, two, ratio = figures["gymnasium"]
         print(
-            f"\nvector env on {env_ids[0]} (median of {args.repeats} interleaved rounds): 1 env "
-            f"{one:.0f} steps/s, 2-worker AsyncVectorEnv {two:.0f} steps/s (ratio {ratio:.2f}×); "
-            f"load {os.getloadavg()[0]:.2f}"
+            f"\nvector env on {env_ids[0]} (median of {args.repeats} interleaved rounds; load "
+            f"{load:.2f} before, {os.getloadavg()[0]:.2f} after):\n"
+            f"  gymnasium: 1 env {one:.0f} steps/s, 2-worker AsyncVectorEnv {two:.0f} steps/s "
+            f"(ratio {ratio:.2f}×)"
+        )
+        one, two, ratio = figures["sb3"]
+        print(
+            f"  SB3 (the training's): DummyVecEnv of 1 {one:.0f} steps/s, 2-worker SubprocVecEnv "
+            f"{two:.0f} steps/s (ratio {ratio:.2f}×)"
         )
     print(f"\nlegend: ratios against the floor measured in the same round; {Path(__file__).name}")
 
