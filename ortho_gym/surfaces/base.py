@@ -389,14 +389,13 @@ def grad_hess(surface: Surface, x: Vec3) -> tuple[Vec3, Mat3]:
 def grad_hess_function(surface: Surface) -> Callable[[Vec3], tuple[Vec3, Mat3]]:
     """The function x ↦ :func:`grad_hess` (surface, x), resolved once for a per-tick caller.
 
-    An offset surface's (∇φ, ∇²φ) are its base's, so offset layers are unwrapped; the
-    result is the surface's own bound ``grad_hess`` (or ``grad`` and ``hess`` together), with
-    the dispatch of :func:`grad_hess` done here instead of at every tick.
+    A surface whose (∇φ, ∇²φ) are another's names it as ``grad_hess_base`` (an offset surface:
+    its base's), and such layers are unwrapped; the result is the surface's own bound
+    ``grad_hess`` (or ``grad`` and ``hess`` together), with the dispatch of :func:`grad_hess`
+    done here instead of at every tick.
     """
-    from ortho_gym.surfaces.offset import OffsetSurface  # here: offset.py imports this module
-
-    while type(surface) is OffsetSurface:
-        surface = surface.base
+    while (inner := getattr(surface, "grad_hess_base", None)) is not None:
+        surface = inner
     own = getattr(surface, "grad_hess", None)
     if callable(own):
         return own

@@ -94,6 +94,11 @@ class OffsetSurface:
         """∇²φ_d = ∇²φ (1/m)."""
         return self.base.hess(x)
 
+    @property
+    def grad_hess_base(self) -> Surface:
+        """The surface whose (∇φ, ∇²φ) this one's equal (its base; see ``grad_hess_function``)."""
+        return self.base
+
     def grad_hess(self, x: Vec3) -> tuple[Vec3, Mat3]:
         """(∇φ_d, ∇²φ_d) = the base's, from one conversion when the base has ``grad_hess``."""
         return grad_hess(self.base, x)
