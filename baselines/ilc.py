@@ -117,10 +117,12 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from ortho_gym.constraint import Gains
-from ortho_gym.kernels import oblique_tangent_error
+from ortho_gym.constraint import MIN_NORMAL_NORM, check_normal_norm
 from ortho_gym.reference.task import ReferencePoint
-from ortho_gym.type_aliases import Array, JointMatrix, JointVector
+from ortho_gym.surfaces.base import grad_hess
+from ortho_gym.surfaces.offset import OffsetSurface
+from ortho_gym.surfaces.primitives import _DEGENERATE, Sphere
+from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
 
 from .base import (
     INERTIA_SHAPINGS,
@@ -130,12 +132,12 @@ from .base import (
     home_inertia_shaping,
     trial_ticks,
 )
+from .ilc_kernels import DONE, NEEDS_GRADIENT, ilc_tick, posture_cached
 from .memory_files import (
     MemoryPersistence,
     read_memory_file,
     write_memory_file,
 )
-from .orthogonal import OrthogonalTerms
 
 #: Format number written into saved memories.
 MEMORY_FORMAT = 1
@@ -278,6 +280,23 @@ def _check_int(name: str, value: object, low: int, high: int | None) -> None:
         raise ValueError(f"{name} must be {limits}, got {value!r}")
 
 
+def _sphere_of(surface: object) -> tuple[Array, Vec3] | None:
+    """(R, p) of the sphere whose (offset) surface ``surface`` is, else None.
+
+    ∇φ of an offset surface is its base's; a sphere's is computed in the ILC's kernel by
+    the sphere's own (:func:`ortho_gym.kernels.sphere_grad_hess`), other surfaces are asked.
+    """
+    base = surface
+    while type(base) is OffsetSurface:
+        base = base.base
+    if type(base) is not Sphere:
+        return None
+    return (
+        np.ascontiguousarray(base.pose.rotation, dtype=float),
+        np.ascontiguousarray(base.pose.position, dtype=float),
+    )
+
+
 @dataclass(frozen=True)
 class TrialRecord:
     """Figures of one finished trial, from the controller's own records.
@@ -339,11 +358,18 @@ class LearningController(MemoryPersistence):
         self.velocity_gain: JointMatrix = cfg.velocity_learning * self.damping
         self._inverse_scale: JointMatrix = np.linalg.inv(shaping)
         self._sos = self._design_filter()
-        self._terms = OrthogonalTerms(model, context.tip_surface, self._dt, Gains())
+        self._tip_surface = context.tip_surface
+        self._kinematics = getattr(model, "tip_position_jacobian", None)
+        self._sphere = _sphere_of(self._tip_surface)
+        self._no_sphere = (np.eye(3), np.zeros(3))
+        self._no_gradient = np.zeros(3)
+        self._no_jacobian = np.zeros((3, self._n))
+        self._scratch = np.zeros(2)
         self._desired_postures = np.full((self._n_ticks, self._n), np.nan)
         self._desired_normals = np.zeros((self._n_ticks, self._n))
         self.history: list[TrialRecord] = []
-        self._diagnostics: dict[str, float] = {}
+        #: Row of the records that :meth:`diagnostics` reports (the last tick; None: none).
+        self._last_row: int | None = None
         self.reset_learning()
         if cfg.memory_file is not None and Path(cfg.memory_file).exists():
             self.load(cfg.memory_file)
@@ -370,49 +396,82 @@ class LearningController(MemoryPersistence):
     # ------------------------------------------------------------------ protocol
     def reset(self) -> None:
         """Start of a trial: the memories are kept, the trial's records are cleared."""
-        self._terms.reset()
+        # the impulse integrator of OrthogonalTerms: last tick (none), f_φ there, F_φ
+        self._integrator = np.array([-1.0, 0.0, 0.0])
         self._rec_e = np.zeros((self._n_ticks, self._n))
         self._rec_normal = np.zeros((self._n_ticks, self._n))
         self._rec_f = np.zeros(self._n_ticks)
         self._seen = np.zeros(self._n_ticks, dtype=bool)
-        self._diagnostics = {}
+        self._last_row = None
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
-        """Joint torque v of eq. (49′) (N·m, shape (n,)); records the errors of tick t."""
+        """Joint torque v of eq. (49′) (N·m, shape (n,)); records the errors of tick t.
+
+        One compiled call (:func:`~ortho_gym.baselines.ilc_kernels.ilc_tick`) after the
+        model's x(q), J_x(q) (and J_x(q_d) the first time a tick meets its q_d).
+        """
         cfg = self.config
-        dec, kin = self._terms.tick_kinematics(state, reference)
-        k = min(max(int(state.tick), 0), self._n_ticks - 1)
-        along_measured = cfg.impulse_feedback * dec.delta_impulse
-        if cfg.force_feedforward:
-            along_measured -= reference.joint_force
+        tick = int(state.tick)
+        q_d = reference.q
+        desired_jacobian, fill = self._no_jacobian, False
         if cfg.force_direction == "desired":
-            learned_force = self._desired_normal(k, reference) * self._sigma[k]
+            k = min(max(tick, 0), self._n_ticks - 1)
+            if not posture_cached(self._desired_postures, k, q_d):
+                desired_jacobian, fill = self._model.tip_jacobian(q_d), True
+        if self._kinematics is not None:
+            position, jacobian = self._kinematics(state.q)
         else:
-            learned_force = dec.normal * self._sigma[k]
-        torque = (
-            self._u[k]
-            - self.stiffness @ dec.delta_q
-            - self.damping @ state.dq
-            + learned_force
-            + dec.normal * along_measured
-        )
-        if cfg.tangent_error == "tip":
-            error = oblique_tangent_error(
-                kin.jacobian, np.asarray(reference.normal, dtype=float), dec.normal, dec.delta_q
+            kin = self._model.tip_kinematics(state.q, state.dq)
+            position, jacobian = kin.position, kin.jacobian
+        use_sphere = self._sphere is not None
+        rotation, origin = self._sphere if use_sphere else self._no_sphere
+        gradient = self._no_gradient if use_sphere else self._gradient(position)
+        scratch = self._scratch
+        while True:
+            torque = ilc_tick(
+                state.q,
+                state.dq,
+                q_d,
+                np.asarray(reference.normal, dtype=float),
+                position,
+                jacobian,
+                gradient,
+                rotation,
+                origin,
+                use_sphere,
+                _DEGENERATE,
+                tick,
+                float(state.force),
+                float(reference.joint_impulse),
+                float(reference.joint_force),
+                self._dt,
+                MIN_NORMAL_NORM,
+                self._integrator,
+                self._u,
+                self._sigma,
+                self.stiffness,
+                self.damping,
+                desired_jacobian,
+                fill,
+                self._desired_postures,
+                self._desired_normals,
+                cfg.impulse_feedback,
+                cfg.force_feedforward,
+                cfg.force_direction == "desired",
+                cfg.tangent_error == "tip",
+                self._rec_e,
+                self._rec_normal,
+                self._rec_f,
+                self._seen,
+                scratch,
             )
-        else:
-            error = dec.projector @ dec.delta_q
-        force_signal = dec.delta_force + cfg.impulse_feedback * dec.delta_impulse
-        self._rec_e[k] = error
-        self._rec_normal[k] = dec.normal
-        self._rec_f[k] = force_signal
-        self._seen[k] = True
-        self._diagnostics = {
-            "learned_force_Nm": float(self._sigma[k]),
-            "learned_torque_norm_Nm": float(np.linalg.norm(self._u[k])),
-            "tangent_error_rad": float(np.linalg.norm(error)),
-            "force_learning_signal_Nm": float(force_signal),
-        }
+            if scratch[0] != NEEDS_GRADIENT:
+                break
+            # a sphere's centre or a non-finite x: the surface raises its error, or gives ∇φ
+            gradient, use_sphere = self._gradient(position), False
+        if scratch[0] != DONE:
+            check_normal_norm(float(scratch[1]))  # raises: J_φ undefined
+        self._last_row = min(max(tick, 0), self._n_ticks - 1)
         return torque
 
     def end_episode(self) -> None:
@@ -460,18 +519,20 @@ class LearningController(MemoryPersistence):
 
     def diagnostics(self) -> dict[str, float]:
         """σ_k(t) and ‖u_k(t)‖ (N·m), ‖PΔq‖ (rad) and Δf_φ + γΔF_φ (N·m) at the last tick."""
-        return dict(self._diagnostics)
+        k = self._last_row
+        if k is None:
+            return {}
+        return {
+            "learned_force_Nm": float(self._sigma[k]),
+            "learned_torque_norm_Nm": float(np.linalg.norm(self._u[k])),
+            "tangent_error_rad": float(np.linalg.norm(self._rec_e[k])),
+            "force_learning_signal_Nm": float(self._rec_f[k]),
+        }
 
     # ------------------------------------------------------------------ helpers
-    def _desired_normal(self, k: int, reference: ReferencePoint) -> JointVector:
-        """J_φ(q_d(t_k)) from the reference's q_d and unit normal n_d, cached per tick."""
-        q_d = np.asarray(reference.q, dtype=float)
-        if not np.array_equal(self._desired_postures[k], q_d):
-            jac = self._model.tip_jacobian(q_d)
-            a = jac.T @ np.asarray(reference.normal, dtype=float)
-            self._desired_normals[k] = a / float(np.linalg.norm(a))
-            self._desired_postures[k] = q_d
-        return self._desired_normals[k]
+    def _gradient(self, x: Vec3) -> Vec3:
+        """∇φ(x) of the tip surface, as the decomposition asks it (:func:`grad_hess`)."""
+        return np.asarray(grad_hess(self._tip_surface, x)[0], dtype=float)
 
     def _project_update(self, raw: Array, normals: Array) -> Array:
         """Remove the normal share of the update, row by row (one row per recorded tick).

@@ -347,6 +347,15 @@ class RobotModel:
         m, d = self._model, self._data
         return pin.computeFrameJacobian(m, d, self._vec(q, "q"), self._tip, _LWA)[:3].copy()
 
+    def tip_position_jacobian(self, q: JointVector) -> tuple[Vec3, Array]:
+        """(x(q) (3,), J_x(q) (3, n)): the position and Jacobian of :meth:`tip_kinematics`,
+        bit-identical to them, without J̇_x (one cheaper pass, for a controller that needs no
+        J̇_x). J_x is a view of a fresh (6, n) array."""
+        m, d, tip = self._model, self._data, self._tip
+        pin.computeJointJacobians(m, d, self._vec(q, "q"))
+        position = pin.updateFramePlacement(m, d, tip).translation.copy()
+        return position, pin.getFrameJacobian(m, d, tip, _LWA)[:3]
+
     def tip_kinematics(self, q: JointVector, dq: JointVector) -> TipKinematics:
         """x, ẋ, J_x, J̇_x and J̇_x q̇ from one kinematic pass.
 
