@@ -132,7 +132,17 @@ from .base import (
     home_inertia_shaping,
     trial_ticks,
 )
-from .ilc_kernels import DONE, NEEDS_GRADIENT, ilc_tick, posture_cached
+from .ilc_kernels import (
+    DONE,
+    NEEDS_GRADIENT,
+    NORM,
+    STATUS,
+    ilc_parameters,
+    ilc_state,
+    ilc_tick,
+    lstsq_workspace,
+    posture_cached,
+)
 from .memory_files import (
     MemoryPersistence,
     read_memory_file,
@@ -364,7 +374,17 @@ class LearningController(MemoryPersistence):
         self._no_sphere = (np.eye(3), np.zeros(3))
         self._no_gradient = np.zeros(3)
         self._no_jacobian = np.zeros((3, self._n))
-        self._scratch = np.zeros(2)
+        self._lapack, self._lapack_int = lstsq_workspace(3, self._n)
+        self._desired_direction = cfg.force_direction == "desired"
+        self._parameters = ilc_parameters(
+            self._dt,
+            MIN_NORMAL_NORM,
+            _DEGENERATE,
+            cfg.impulse_feedback,
+            cfg.force_feedforward,
+            self._desired_direction,
+            cfg.tangent_error == "tip",
+        )
         self._desired_postures = np.full((self._n_ticks, self._n), np.nan)
         self._desired_normals = np.zeros((self._n_ticks, self._n))
         self.history: list[TrialRecord] = []
@@ -396,8 +416,8 @@ class LearningController(MemoryPersistence):
     # ------------------------------------------------------------------ protocol
     def reset(self) -> None:
         """Start of a trial: the memories are kept, the trial's records are cleared."""
-        # the impulse integrator of OrthogonalTerms: last tick (none), f_φ there, F_φ
-        self._integrator = np.array([-1.0, 0.0, 0.0])
+        # the impulse integrator of OrthogonalTerms (no tick seen) and the kernel's status
+        self._state = ilc_state()
         self._rec_e = np.zeros((self._n_ticks, self._n))
         self._rec_normal = np.zeros((self._n_ticks, self._n))
         self._rec_f = np.zeros(self._n_ticks)
@@ -410,14 +430,12 @@ class LearningController(MemoryPersistence):
         One compiled call (:func:`~ortho_gym.baselines.ilc_kernels.ilc_tick`) after the
         model's x(q), J_x(q) (and J_x(q_d) the first time a tick meets its q_d).
         """
-        cfg = self.config
         tick = int(state.tick)
+        k = min(max(tick, 0), self._n_ticks - 1)
         q_d = reference.q
         desired_jacobian, fill = self._no_jacobian, False
-        if cfg.force_direction == "desired":
-            k = min(max(tick, 0), self._n_ticks - 1)
-            if not posture_cached(self._desired_postures, k, q_d):
-                desired_jacobian, fill = self._model.tip_jacobian(q_d), True
+        if self._desired_direction and not posture_cached(self._desired_postures, k, q_d):
+            desired_jacobian, fill = self._model.tip_jacobian(q_d), True
         if self._kinematics is not None:
             position, jacobian = self._kinematics(state.q)
         else:
@@ -426,7 +444,7 @@ class LearningController(MemoryPersistence):
         use_sphere = self._sphere is not None
         rotation, origin = self._sphere if use_sphere else self._no_sphere
         gradient = self._no_gradient if use_sphere else self._gradient(position)
-        scratch = self._scratch
+        status = self._state
         while True:
             torque = ilc_tick(
                 state.q,
@@ -439,14 +457,12 @@ class LearningController(MemoryPersistence):
                 rotation,
                 origin,
                 use_sphere,
-                _DEGENERATE,
                 tick,
                 float(state.force),
                 float(reference.joint_impulse),
                 float(reference.joint_force),
-                self._dt,
-                MIN_NORMAL_NORM,
-                self._integrator,
+                self._parameters,
+                status,
                 self._u,
                 self._sigma,
                 self.stiffness,
@@ -455,23 +471,20 @@ class LearningController(MemoryPersistence):
                 fill,
                 self._desired_postures,
                 self._desired_normals,
-                cfg.impulse_feedback,
-                cfg.force_feedforward,
-                cfg.force_direction == "desired",
-                cfg.tangent_error == "tip",
                 self._rec_e,
                 self._rec_normal,
                 self._rec_f,
                 self._seen,
-                scratch,
+                self._lapack,
+                self._lapack_int,
             )
-            if scratch[0] != NEEDS_GRADIENT:
+            if status[STATUS] != NEEDS_GRADIENT:
                 break
             # a sphere's centre or a non-finite x: the surface raises its error, or gives ∇φ
             gradient, use_sphere = self._gradient(position), False
-        if scratch[0] != DONE:
-            check_normal_norm(float(scratch[1]))  # raises: J_φ undefined
-        self._last_row = min(max(tick, 0), self._n_ticks - 1)
+        if status[STATUS] != DONE:
+            check_normal_norm(float(status[NORM]))  # raises: J_φ undefined
+        self._last_row = k
         return torque
 
     def end_episode(self) -> None:

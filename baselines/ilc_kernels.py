@@ -14,8 +14,10 @@ are bit-identical to it (the golden trajectories run two trials of the ILC):
   J_φ, Δq, ΔF_φ and Δf_φ (the rest, J̇_φ, q̇_r, q̈_r, s, needs ∇²φ and J̇_x and is not formed);
 * every matrix product is ``np.dot``, the BLAS call numpy's ``@`` makes; ‖v‖ is
   √(v·v), as ``np.linalg.norm`` computes it; elementwise sums keep numpy's order;
-* the oblique tangent error is :func:`ortho_gym.kernels.oblique_tangent_error` itself and the
-  sphere's ∇φ is :func:`ortho_gym.kernels.sphere_grad_hess` itself.
+* the oblique tangent error is :func:`ortho_gym.kernels.oblique_tangent_error`'s, with its
+  least-squares solve the very LAPACK call numba's ``np.linalg.lstsq`` makes, without the
+  workspace query and the allocations (:func:`tip_tangent_error`); the sphere's ∇φ is
+  :func:`ortho_gym.kernels.sphere_grad_hess`'s (without its ∇²φ).
 
 Compiled once and cached on disk (``cache=True``), as :mod:`ortho_gym.kernels`.
 """
@@ -25,25 +27,142 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import binding
+from numba import njit, types
+from numba.extending import get_cython_function_address
 
-from ortho_gym.kernels import oblique_tangent_error, sphere_grad_hess
 from ortho_gym.type_aliases import Array
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
-#: :func:`ilc_tick`'s status (``scratch[0]``): the torque is valid.
+# LAPACK's dgelsd, the routine numba's np.linalg.lstsq calls (scipy's LAPACK), linked by name
+# so that the cached machine code finds it in every process; called directly, it needs no
+# workspace query and no allocation per tick.
+_DGELSD = "ortho_gym_ilc_dgelsd"
+binding.add_symbol(_DGELSD, get_cython_function_address("scipy.linalg.cython_lapack", "dgelsd"))
+_dgelsd = types.ExternalFunction(_DGELSD, types.void(*([types.voidptr] * 14)))
+
+#: Layout of the int32 LAPACK workspace: m, n, nrhs, lda, ldb, rank, lwork, info, then iwork.
+_M, _N, _NRHS, _LDA, _LDB, _RANK, _LWORK, _INFO, _IWORK = range(9)
+
+#: Layout of :func:`ilc_tick`'s constant parameters (float64; flags are 0 or 1): Δt (s),
+#: the minimum ‖J_xᵀ∇φ‖ (m/rad), the distance from a sphere's centre below which its ∇φ is
+#: left to the surface (m), γ (1/s), and the flags force feedforward, σ along J_φ(q_d),
+#: oblique (tip) tangent error.
+TIME_STEP, MIN_NORM, DEGENERATE, IMPULSE_FEEDBACK, FEEDFORWARD, DESIRED, TIP_ERROR = range(7)
+#: Layout of :func:`ilc_tick`'s state (float64): the last tick seen (−1: none; integers are
+#: exact), f_φ at it (N·m), F_φ (N·m·s) — the impulse integrator of
+#: :class:`~ortho_gym.baselines.orthogonal.OrthogonalTerms` — then the status of the last
+#: call and ‖J_xᵀ∇φ‖ (m/rad) in it.
+LAST_TICK, LAST_FORCE, IMPULSE, STATUS, NORM = range(5)
+
+#: Status: the torque is valid.
 DONE = 0
-#: ∇φ(x) must come from the surface in Python (a sphere's centre or a non-finite point):
+#: ∇φ(x) must come from the surface in Python (a sphere's centre or a non-finite x):
 #: nothing was changed.
 NEEDS_GRADIENT = 1
-#: ‖J_xᵀ∇φ‖ is not above the minimum (``scratch[1]`` holds it): the impulse integrator has
+#: ‖J_xᵀ∇φ‖ is not above the minimum (state[NORM] holds it): the impulse integrator has
 #: advanced, as the decomposition's did before it raised, and nothing was recorded.
 NORMAL_UNDEFINED = 2
 
-#: Layout of the integrator state (float64): the last tick seen (−1: none; integers are
-#: exact), f_φ at it (N·m), F_φ (N·m·s).
-LAST_TICK, LAST_FORCE, IMPULSE = 0, 1, 2
+
+def ilc_parameters(
+    time_step: float,
+    min_norm: float,
+    degenerate: float,
+    impulse_feedback: float,
+    force_feedforward: bool,
+    desired_direction: bool,
+    tip_error: bool,
+) -> Array:
+    """The parameter array of :func:`ilc_tick` (layout :data:`TIME_STEP` …)."""
+    return np.array(
+        [
+            time_step,
+            min_norm,
+            degenerate,
+            impulse_feedback,
+            float(force_feedforward),
+            float(desired_direction),
+            float(tip_error),
+        ]
+    )
+
+
+def ilc_state() -> Array:
+    """The state array of :func:`ilc_tick` at the start of a trial (no tick seen)."""
+    return np.array([-1.0, 0.0, 0.0, DONE, 0.0])
+
+
+@njit(**_JIT)
+def lstsq_workspace(m: int, n: int) -> tuple:
+    """(float64, int32) workspaces of :func:`tip_tangent_error` for a J_x of shape (m, n):
+    the float one holds A (m·n, column-major), B (max(m, n)), the singular values
+    (min(m, n)), rcond = −1 (machine precision, numba's default) and dgelsd's work array;
+    the int one the dimensions and iwork. Sizes from dgelsd's workspace query, as numba's
+    ``np.linalg.lstsq`` asks them."""
+    maxmn = max(m, n)
+    head = m * n + maxmn + min(m, n) + 1
+    ints = np.array([m, n, 1, m, maxmn, 0, -1, 0, 0], dtype=np.int32)
+    query = np.zeros(head + 1)
+    _dgelsd(
+        ints[_M:].ctypes, ints[_N:].ctypes, ints[_NRHS:].ctypes, query.ctypes, ints[_LDA:].ctypes,
+        query.ctypes, ints[_LDB:].ctypes, query.ctypes, query.ctypes, ints[_RANK:].ctypes,
+        query[head:].ctypes, ints[_LWORK:].ctypes, ints[_IWORK:].ctypes, ints[_INFO:].ctypes,
+    )  # fmt: skip
+    if ints[_INFO] != 0:
+        raise ValueError("dgelsd's workspace query failed")
+    lwork = int(query[head])
+    floats = np.zeros(head + lwork)
+    floats[head - 1] = -1.0
+    out = np.zeros(_IWORK + max(int(ints[_IWORK]), 1), dtype=np.int32)
+    out[:_IWORK] = ints[:_IWORK]
+    out[_LWORK] = lwork
+    return floats, out
+
+
+@njit(**_JIT)
+def tip_tangent_error(
+    jacobian: Array, tip_normal: Array, normal: Array, delta: Array, floats: Array, ints: Array
+) -> Array:
+    """P Δq of :func:`ortho_gym.kernels.oblique_tangent_error` (P = I − w J_φ/(J_φ w),
+    w = J_x⁺ n_d), bit-identical to it: w from the same LAPACK dgelsd call as numba's
+    ``np.linalg.lstsq`` (rcond −1, the workspace size of its query), in the workspaces of
+    :func:`lstsq_workspace` instead of fresh ones, with the same errors (``LinAlgError`` on
+    a non-finite input, ``ValueError`` when the SVD does not converge)."""
+    m, n = jacobian.shape
+    for i in range(m):
+        if not np.isfinite(tip_normal[i]):
+            raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+        for j in range(n):
+            if not np.isfinite(jacobian[i, j]):
+                raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+    maxmn = max(m, n)
+    b0 = m * n
+    s0 = b0 + maxmn
+    r0 = s0 + min(m, n)
+    for j in range(n):
+        for i in range(m):
+            floats[j * m + i] = jacobian[i, j]
+    for i in range(maxmn):
+        floats[b0 + i] = tip_normal[i] if i < m else 0.0
+    _dgelsd(
+        ints[_M:].ctypes, ints[_N:].ctypes, ints[_NRHS:].ctypes, floats.ctypes, ints[_LDA:].ctypes,
+        floats[b0:].ctypes, ints[_LDB:].ctypes, floats[s0:].ctypes, floats[r0:].ctypes,
+        ints[_RANK:].ctypes, floats[r0 + 1 :].ctypes, ints[_LWORK:].ctypes, ints[_IWORK:].ctypes,
+        ints[_INFO:].ctypes,
+    )  # fmt: skip
+    if ints[_INFO] > 0:
+        raise ValueError("Internal algorithm failed to converge.")
+    w = np.empty(n)
+    for i in range(n):
+        w[i] = floats[b0 + i]
+    scaled = w / np.dot(normal, w)
+    projector = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            projector[i, j] = (1.0 if i == j else 0.0) - scaled[i] * normal[j]
+    return np.dot(projector, delta)
 
 
 @njit(**_JIT)
@@ -71,14 +190,12 @@ def ilc_tick(
     sphere_rotation: Array,
     sphere_origin: Array,
     use_sphere: bool,
-    degenerate: float,
     tick: int,
     force: float,
     impulse_d: float,
     force_d: float,
-    time_step: float,
-    min_norm: float,
-    integrator: Array,
+    params: Array,
+    state: Array,
     torque_memory: Array,
     force_memory: Array,
     stiffness: Array,
@@ -87,49 +204,50 @@ def ilc_tick(
     fill_desired: bool,
     desired_postures: Array,
     desired_normals: Array,
-    impulse_feedback: float,
-    force_feedforward: bool,
-    desired_direction: bool,
-    tip_error: bool,
     rec_e: Array,
     rec_normal: Array,
     rec_f: Array,
     seen: Array,
-    scratch: Array,
+    lapack: Array,
+    lapack_int: Array,
 ) -> Array:
     """v of eq. (49′) (N·m, (n,)) at tick ``tick``, with the records of the tick written.
 
     With k = clip(tick, 0, n_ticks − 1), a = J_xᵀ∇φ(x), J_φ = a/‖a‖, f_φ = ‖a‖ f,
-    F_φ by the trapezoidal rule over the ticks since ``integrator[LAST_TICK]`` (restarted at
-    0 on tick ≤ 0 or when no tick was seen), ΔF_φ = F_φ − F_φ,d, Δf_φ = f_φ − f_φ,d::
+    F_φ by the trapezoidal rule over the ticks since ``state[LAST_TICK]`` (restarted at 0
+    on tick ≤ 0 or when no tick was seen), ΔF_φ = F_φ − F_φ,d, Δf_φ = f_φ − f_φ,d::
 
         v = u_k − A Δq − B₁ q̇ + J_φᵀ(q_d) σ_k + J_φᵀ (γ ΔF_φ − f_φ,d)
 
-    (σ along J_φ(q) when not ``desired_direction``; −f_φ,d only with ``force_feedforward``).
-    Records at row k: the tangent error (P Δq, oblique, when ``tip_error``, else Q Δq), J_φ,
-    Δf_φ + γ ΔF_φ, and ``seen[k]``.
+    (σ along J_φ(q) without the DESIRED flag; −f_φ,d only with FEEDFORWARD). Records at row
+    k: the tangent error (P Δq, oblique, with TIP_ERROR, else Q Δq), J_φ, Δf_φ + γ ΔF_φ,
+    and ``seen[k]``.
 
-    Inputs: ``jacobian`` J_x (its first three rows are used, any layout), x (m), ∇φ(x) in
-    ``grad`` unless ``use_sphere`` (then ∇φ of the sphere of ``sphere_rotation``,
-    ``sphere_origin`` at x; ``degenerate``: the distance from its centre below which
-    ∇φ is left to the surface), ``force`` f (N), ``impulse_d`` F_φ,d (N·m·s), ``force_d``
-    f_φ,d (N·m). When ``fill_desired``, row k of the desired-normal cache becomes
-    J_xᵀ(q_d) n_d / ‖J_xᵀ(q_d) n_d‖ from ``desired_jacobian`` J_x(q_d) (3, n) and row k of
-    ``desired_postures`` q_d. ``scratch[0]`` receives the status (:data:`DONE`,
-    :data:`NEEDS_GRADIENT`, :data:`NORMAL_UNDEFINED`), ``scratch[1]`` ‖a‖; the torque is
-    valid for :data:`DONE` only.
+    Inputs: q, q̇, q_d (rad, rad/s), n_d (``tip_normal``), x (m), ``jacobian`` J_x (its first
+    three rows are read, any layout), ∇φ(x) in ``grad`` unless ``use_sphere`` (then ∇φ of
+    the sphere of ``sphere_rotation``, ``sphere_origin`` at x, as
+    :func:`ortho_gym.kernels.sphere_grad_hess` computes it), ``force`` f (N), ``impulse_d``
+    F_φ,d (N·m·s), ``force_d`` f_φ,d (N·m), ``params`` (:func:`ilc_parameters`),
+    ``lapack``, ``lapack_int`` (:func:`lstsq_workspace` for J_x). With ``fill_desired``,
+    row k of the desired-normal cache becomes J_xᵀ(q_d) n_d / ‖J_xᵀ(q_d) n_d‖ from
+    ``desired_jacobian`` J_x(q_d) (3, n), and row k of ``desired_postures`` q_d.
+    ``state[STATUS]`` receives :data:`DONE`, :data:`NEEDS_GRADIENT` or
+    :data:`NORMAL_UNDEFINED`; the torque is valid for :data:`DONE` only.
     """
     n = q.shape[0]
     if use_sphere:
         if not (
             math.isfinite(position[0]) and math.isfinite(position[1]) and math.isfinite(position[2])
         ):
-            scratch[0] = NEEDS_GRADIENT
+            state[STATUS] = NEEDS_GRADIENT
             return np.empty(0)
-        grad, _, rho = sphere_grad_hess(sphere_rotation, sphere_origin, position)
-        if rho < degenerate:
-            scratch[0] = NEEDS_GRADIENT
+        # sphere_grad_hess's ∇φ, in its order (its ∇²φ is not needed here)
+        local = np.dot(sphere_rotation.T, position - sphere_origin)
+        rho = math.sqrt(np.dot(local, local))
+        if rho < params[DEGENERATE]:
+            state[STATUS] = NEEDS_GRADIENT
             return np.empty(0)
+        grad = np.dot(sphere_rotation, local / rho)
     jac = np.empty((3, n))
     for i in range(3):
         for j in range(n):
@@ -140,22 +258,22 @@ def ilc_tick(
     normal = a / norm
     joint_force = norm * force
     # steps < 0 restarts F_φ at 0 (first tick), 0 keeps it (the same tick again)
-    last_tick = integrator[LAST_TICK]
+    last_tick = state[LAST_TICK]
     steps = -1 if tick <= 0 or last_tick < 0 else tick - int(last_tick)
     if steps < 0:
         joint_impulse = 0.0
     elif steps == 0:
-        joint_impulse = integrator[IMPULSE]
+        joint_impulse = state[IMPULSE]
     else:
         joint_impulse = (
-            integrator[IMPULSE] + 0.5 * (integrator[LAST_FORCE] + joint_force) * time_step * steps
+            state[IMPULSE] + 0.5 * (state[LAST_FORCE] + joint_force) * params[TIME_STEP] * steps
         )
-    integrator[LAST_TICK] = tick
-    integrator[LAST_FORCE] = joint_force
-    integrator[IMPULSE] = joint_impulse
-    scratch[1] = norm
-    if not norm > min_norm:
-        scratch[0] = NORMAL_UNDEFINED
+    state[LAST_TICK] = tick
+    state[LAST_FORCE] = joint_force
+    state[IMPULSE] = joint_impulse
+    state[NORM] = norm
+    if not norm > params[MIN_NORM]:
+        state[STATUS] = NORMAL_UNDEFINED
         return np.empty(0)
     delta_q = q - q_d
     delta_impulse = joint_impulse - impulse_d
@@ -163,11 +281,12 @@ def ilc_tick(
 
     n_ticks = torque_memory.shape[0]
     k = min(max(tick, 0), n_ticks - 1)
-    along_measured = impulse_feedback * delta_impulse
-    if force_feedforward:
+    gamma = params[IMPULSE_FEEDBACK]
+    along_measured = gamma * delta_impulse
+    if params[FEEDFORWARD] != 0.0:
         along_measured -= force_d
     sigma = force_memory[k]
-    if desired_direction:
+    if params[DESIRED] != 0.0:
         if fill_desired:
             a_d = np.dot(desired_jacobian.T, tip_normal)
             norm_d = math.sqrt(np.dot(a_d, a_d))
@@ -184,8 +303,8 @@ def ilc_tick(
         learned = torque_memory[k, i] - stiff[i] - damp[i] + direction[i] * sigma
         torque[i] = learned + normal[i] * along_measured
 
-    if tip_error:
-        error = oblique_tangent_error(jac, tip_normal, normal, delta_q)
+    if params[TIP_ERROR] != 0.0:
+        error = tip_tangent_error(jac, tip_normal, normal, delta_q, lapack, lapack_int)
     else:
         projector = np.empty((n, n))
         for i in range(n):
@@ -195,7 +314,7 @@ def ilc_tick(
     for i in range(n):
         rec_e[k, i] = error[i]
         rec_normal[k, i] = normal[i]
-    rec_f[k] = delta_force + impulse_feedback * delta_impulse
+    rec_f[k] = delta_force + gamma * delta_impulse
     seen[k] = True
-    scratch[0] = DONE
+    state[STATUS] = DONE
     return torque
