@@ -397,3 +397,19 @@ def test_tick_terms_equal_the_separate_kinematics_and_dynamics_calls(model: Robo
 def test_tick_terms_reject_a_wrong_length(model: RobotModel) -> None:
     with pytest.raises(ValueError, match="dq has shape"):
         model.tick_terms(model.home, np.zeros(model.n + 1))
+
+
+def test_tip_position_jacobian_equals_tip_kinematics_bit_for_bit(model: RobotModel) -> None:
+    """x and J_x without J̇_x (the ILC's per-tick call): exactly tip_kinematics' values."""
+    for q, dq, q_other in _samples(model, seed=12, count=3):
+        kin = model.tip_kinematics(q, dq)
+        position, jacobian = model.tip_position_jacobian(q)
+        assert jacobian.shape == (3, model.n)
+        np.testing.assert_array_equal(position, kin.position)
+        np.testing.assert_array_equal(jacobian, kin.jacobian)
+        # fresh arrays: the next call (same workspace) leaves them unchanged
+        model.tip_position_jacobian(q_other)
+        np.testing.assert_array_equal(position, kin.position)
+        np.testing.assert_array_equal(jacobian, kin.jacobian)
+    with pytest.raises(ValueError, match=rf"needs shape \({model.n},\)"):
+        model.tip_position_jacobian(np.zeros(model.n + 1))
