@@ -133,7 +133,8 @@ from .base import (
     trial_ticks,
 )
 from .ilc_kernels import (
-    DONE,
+    MISSED,
+    NEEDS_DESIRED,
     NEEDS_GRADIENT,
     NORM,
     STATUS,
@@ -141,7 +142,6 @@ from .ilc_kernels import (
     ilc_state,
     ilc_tick,
     lstsq_workspace,
-    posture_cached,
 )
 from .memory_files import (
     MemoryPersistence,
@@ -431,11 +431,11 @@ class LearningController(MemoryPersistence):
         model's x(q), J_x(q) (and J_x(q_d) the first time a tick meets its q_d).
         """
         tick = int(state.tick)
-        k = min(max(tick, 0), self._n_ticks - 1)
         q_d = reference.q
-        desired_jacobian, fill = self._no_jacobian, False
-        if self._desired_direction and not posture_cached(self._desired_postures, k, q_d):
-            desired_jacobian, fill = self._model.tip_jacobian(q_d), True
+        kernel_state = self._state
+        desired_jacobian, have_desired = self._no_jacobian, False
+        if self._desired_direction and kernel_state[MISSED]:  # this tick likely misses too
+            desired_jacobian, have_desired = self._model.tip_jacobian(q_d), True
         if self._kinematics is not None:
             position, jacobian = self._kinematics(state.q)
         else:
@@ -444,7 +444,6 @@ class LearningController(MemoryPersistence):
         use_sphere = self._sphere is not None
         rotation, origin = self._sphere if use_sphere else self._no_sphere
         gradient = self._no_gradient if use_sphere else self._gradient(position)
-        status = self._state
         while True:
             torque = ilc_tick(
                 state.q,
@@ -462,13 +461,13 @@ class LearningController(MemoryPersistence):
                 float(reference.joint_impulse),
                 float(reference.joint_force),
                 self._parameters,
-                status,
+                kernel_state,
                 self._u,
                 self._sigma,
                 self.stiffness,
                 self.damping,
                 desired_jacobian,
-                fill,
+                have_desired,
                 self._desired_postures,
                 self._desired_normals,
                 self._rec_e,
@@ -478,13 +477,17 @@ class LearningController(MemoryPersistence):
                 self._lapack,
                 self._lapack_int,
             )
-            if status[STATUS] != NEEDS_GRADIENT:
+            if torque is not None:
                 break
-            # a sphere's centre or a non-finite x: the surface raises its error, or gives ∇φ
-            gradient, use_sphere = self._gradient(position), False
-        if status[STATUS] != DONE:
-            check_normal_norm(float(status[NORM]))  # raises: J_φ undefined
-        self._last_row = k
+            status = kernel_state[STATUS]
+            if status == NEEDS_DESIRED:  # the first sight of this tick's q_d
+                desired_jacobian, have_desired = self._model.tip_jacobian(q_d), True
+            elif status == NEEDS_GRADIENT:  # a sphere's centre or a non-finite x: the
+                gradient, use_sphere = self._gradient(position), False  # surface's error
+            else:
+                check_normal_norm(float(kernel_state[NORM]))  # raises: J_φ undefined
+                raise AssertionError(f"ilc_tick status {status}")  # pragma: no cover
+        self._last_row = min(max(tick, 0), self._n_ticks - 1)
         return torque
 
     def end_episode(self) -> None:

@@ -53,8 +53,9 @@ TIME_STEP, MIN_NORM, DEGENERATE, IMPULSE_FEEDBACK, FEEDFORWARD, DESIRED, TIP_ERR
 #: Layout of :func:`ilc_tick`'s state (float64): the last tick seen (−1: none; integers are
 #: exact), f_φ at it (N·m), F_φ (N·m·s) — the impulse integrator of
 #: :class:`~ortho_gym.baselines.orthogonal.OrthogonalTerms` — then the status of the last
-#: call and ‖J_xᵀ∇φ‖ (m/rad) in it.
-LAST_TICK, LAST_FORCE, IMPULSE, STATUS, NORM = range(5)
+#: call, ‖J_xᵀ∇φ‖ (m/rad) in it, and 1 when its tick was not in the desired-normal cache
+#: (the caller's guess for the next tick: every tick of a first trial misses, none after).
+LAST_TICK, LAST_FORCE, IMPULSE, STATUS, NORM, MISSED = range(6)
 
 #: Status: the torque is valid.
 DONE = 0
@@ -64,6 +65,9 @@ NEEDS_GRADIENT = 1
 #: ‖J_xᵀ∇φ‖ is not above the minimum (state[NORM] holds it): the impulse integrator has
 #: advanced, as the decomposition's did before it raised, and nothing was recorded.
 NORMAL_UNDEFINED = 2
+#: The tick's q_d is not in the desired-normal cache and J_x(q_d) was not given: nothing
+#: was changed.
+NEEDS_DESIRED = 3
 
 
 def ilc_parameters(
@@ -91,7 +95,7 @@ def ilc_parameters(
 
 def ilc_state() -> Array:
     """The state array of :func:`ilc_tick` at the start of a trial (no tick seen)."""
-    return np.array([-1.0, 0.0, 0.0, DONE, 0.0])
+    return np.array([-1.0, 0.0, 0.0, DONE, 0.0, 0.0])
 
 
 @njit(**_JIT)
@@ -201,7 +205,7 @@ def ilc_tick(
     stiffness: Array,
     damping: Array,
     desired_jacobian: Array,
-    fill_desired: bool,
+    have_desired: bool,
     desired_postures: Array,
     desired_normals: Array,
     rec_e: Array,
@@ -210,7 +214,7 @@ def ilc_tick(
     seen: Array,
     lapack: Array,
     lapack_int: Array,
-) -> Array:
+) -> Array | None:
     """v of eq. (49′) (N·m, (n,)) at tick ``tick``, with the records of the tick written.
 
     With k = clip(tick, 0, n_ticks − 1), a = J_xᵀ∇φ(x), J_φ = a/‖a‖, f_φ = ‖a‖ f,
@@ -228,25 +232,39 @@ def ilc_tick(
     the sphere of ``sphere_rotation``, ``sphere_origin`` at x, as
     :func:`ortho_gym.kernels.sphere_grad_hess` computes it), ``force`` f (N), ``impulse_d``
     F_φ,d (N·m·s), ``force_d`` f_φ,d (N·m), ``params`` (:func:`ilc_parameters`),
-    ``lapack``, ``lapack_int`` (:func:`lstsq_workspace` for J_x). With ``fill_desired``,
-    row k of the desired-normal cache becomes J_xᵀ(q_d) n_d / ‖J_xᵀ(q_d) n_d‖ from
-    ``desired_jacobian`` J_x(q_d) (3, n), and row k of ``desired_postures`` q_d.
-    ``state[STATUS]`` receives :data:`DONE`, :data:`NEEDS_GRADIENT` or
-    :data:`NORMAL_UNDEFINED`; the torque is valid for :data:`DONE` only.
+    ``lapack``, ``lapack_int`` (:func:`lstsq_workspace` for J_x).
+
+    σ's direction J_φ(q_d) is cached per tick: when row k of ``desired_postures`` is not q_d
+    (``np.array_equal``), row k of ``desired_normals`` becomes J_xᵀ(q_d) n_d /
+    ‖J_xᵀ(q_d) n_d‖ from ``desired_jacobian`` J_x(q_d) (3, n), valid when ``have_desired``,
+    and row k of ``desired_postures`` q_d.
+
+    Returns None unless the torque was formed; ``state[STATUS]`` says why
+    (:data:`NEEDS_DESIRED`, :data:`NEEDS_GRADIENT`, :data:`NORMAL_UNDEFINED`; :data:`DONE`
+    with a torque).
     """
     n = q.shape[0]
+    n_ticks = torque_memory.shape[0]
+    k = min(max(tick, 0), n_ticks - 1)
+    fill_desired = False
+    if params[DESIRED] != 0.0:
+        fill_desired = not posture_cached(desired_postures, k, q_d)
+        state[MISSED] = 1.0 if fill_desired else 0.0
+        if fill_desired and not have_desired:
+            state[STATUS] = NEEDS_DESIRED
+            return None
     if use_sphere:
         if not (
             math.isfinite(position[0]) and math.isfinite(position[1]) and math.isfinite(position[2])
         ):
             state[STATUS] = NEEDS_GRADIENT
-            return np.empty(0)
+            return None
         # sphere_grad_hess's ∇φ, in its order (its ∇²φ is not needed here)
         local = np.dot(sphere_rotation.T, position - sphere_origin)
         rho = math.sqrt(np.dot(local, local))
         if rho < params[DEGENERATE]:
             state[STATUS] = NEEDS_GRADIENT
-            return np.empty(0)
+            return None
         grad = np.dot(sphere_rotation, local / rho)
     jac = np.empty((3, n))
     for i in range(3):
@@ -274,13 +292,11 @@ def ilc_tick(
     state[NORM] = norm
     if not norm > params[MIN_NORM]:
         state[STATUS] = NORMAL_UNDEFINED
-        return np.empty(0)
+        return None
     delta_q = q - q_d
     delta_impulse = joint_impulse - impulse_d
     delta_force = joint_force - force_d
 
-    n_ticks = torque_memory.shape[0]
-    k = min(max(tick, 0), n_ticks - 1)
     gamma = params[IMPULSE_FEEDBACK]
     along_measured = gamma * delta_impulse
     if params[FEEDFORWARD] != 0.0:
