@@ -388,8 +388,8 @@ class LearningController(MemoryPersistence):
         self._desired_postures = np.full((self._n_ticks, self._n), np.nan)
         self._desired_normals = np.zeros((self._n_ticks, self._n))
         self.history: list[TrialRecord] = []
-        #: Row of the records that :meth:`diagnostics` reports (the last tick; None: none).
-        self._last_row: int | None = None
+        #: The last tick computed, whose records :meth:`diagnostics` reports (None: none).
+        self._last_tick: int | None = None
         self.reset_learning()
         if cfg.memory_file is not None and Path(cfg.memory_file).exists():
             self.load(cfg.memory_file)
@@ -422,7 +422,7 @@ class LearningController(MemoryPersistence):
         self._rec_normal = np.zeros((self._n_ticks, self._n))
         self._rec_f = np.zeros(self._n_ticks)
         self._seen = np.zeros(self._n_ticks, dtype=bool)
-        self._last_row = None
+        self._last_tick = None
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
         """Joint torque v of eq. (49′) (N·m, shape (n,)); records the errors of tick t.
@@ -487,7 +487,7 @@ class LearningController(MemoryPersistence):
             else:
                 check_normal_norm(float(kernel_state[NORM]))  # raises: J_φ undefined
                 raise AssertionError(f"ilc_tick status {status}")  # pragma: no cover
-        self._last_row = min(max(tick, 0), self._n_ticks - 1)
+        self._last_tick = tick
         return torque
 
     def end_episode(self) -> None:
@@ -535,9 +535,9 @@ class LearningController(MemoryPersistence):
 
     def diagnostics(self) -> dict[str, float]:
         """σ_k(t) and ‖u_k(t)‖ (N·m), ‖PΔq‖ (rad) and Δf_φ + γΔF_φ (N·m) at the last tick."""
-        k = self._last_row
-        if k is None:
+        if self._last_tick is None:
             return {}
+        k = min(max(self._last_tick, 0), self._n_ticks - 1)  # the row compute wrote
         return {
             "learned_force_Nm": float(self._sigma[k]),
             "learned_torque_norm_Nm": float(np.linalg.norm(self._u[k])),
