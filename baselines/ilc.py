@@ -133,11 +133,11 @@ from .base import (
     trial_ticks,
 )
 from .ilc_kernels import (
+    DONE,
     MISSED,
     NEEDS_DESIRED,
     NEEDS_GRADIENT,
     NORM,
-    STATUS,
     ilc_parameters,
     ilc_state,
     ilc_tick,
@@ -444,8 +444,9 @@ class LearningController(MemoryPersistence):
         use_sphere = self._sphere is not None
         rotation, origin = self._sphere if use_sphere else self._no_sphere
         gradient = self._no_gradient if use_sphere else self._gradient(position)
+        torque = np.empty(self._n)
         while True:
-            torque = ilc_tick(
+            status = ilc_tick(
                 state.q,
                 state.dq,
                 q_d,
@@ -476,10 +477,10 @@ class LearningController(MemoryPersistence):
                 self._seen,
                 self._lapack,
                 self._lapack_int,
+                torque,
             )
-            if torque is not None:
+            if status == DONE:
                 break
-            status = kernel_state[STATUS]
             if status == NEEDS_DESIRED:  # the first sight of this tick's q_d
                 desired_jacobian, have_desired = self._model.tip_jacobian(q_d), True
             elif status == NEEDS_GRADIENT:  # a sphere's centre or a non-finite x: the

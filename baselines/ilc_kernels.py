@@ -52,12 +52,12 @@ _M, _N, _NRHS, _LDA, _LDB, _RANK, _LWORK, _INFO, _IWORK = range(9)
 TIME_STEP, MIN_NORM, DEGENERATE, IMPULSE_FEEDBACK, FEEDFORWARD, DESIRED, TIP_ERROR = range(7)
 #: Layout of :func:`ilc_tick`'s state (float64): the last tick seen (−1: none; integers are
 #: exact), f_φ at it (N·m), F_φ (N·m·s) — the impulse integrator of
-#: :class:`~ortho_gym.baselines.orthogonal.OrthogonalTerms` — then the status of the last
-#: call, ‖J_xᵀ∇φ‖ (m/rad) in it, and 1 when its tick was not in the desired-normal cache
-#: (the caller's guess for the next tick: every tick of a first trial misses, none after).
-LAST_TICK, LAST_FORCE, IMPULSE, STATUS, NORM, MISSED = range(6)
+#: :class:`~ortho_gym.baselines.orthogonal.OrthogonalTerms` — then ‖J_xᵀ∇φ‖ (m/rad) of the
+#: last call, and 1 when its tick was not in the desired-normal cache (the caller's guess
+#: for the next tick: every tick of a first trial misses, none after).
+LAST_TICK, LAST_FORCE, IMPULSE, NORM, MISSED = range(5)
 
-#: Status: the torque is valid.
+#: :func:`ilc_tick`'s status: the torque is formed.
 DONE = 0
 #: ∇φ(x) must come from the surface in Python (a sphere's centre or a non-finite x):
 #: nothing was changed.
@@ -95,7 +95,7 @@ def ilc_parameters(
 
 def ilc_state() -> Array:
     """The state array of :func:`ilc_tick` at the start of a trial (no tick seen)."""
-    return np.array([-1.0, 0.0, 0.0, DONE, 0.0, 0.0])
+    return np.array([-1.0, 0.0, 0.0, 0.0, 0.0])
 
 
 @njit(**_JIT)
@@ -214,8 +214,10 @@ def ilc_tick(
     seen: Array,
     lapack: Array,
     lapack_int: Array,
-) -> Array | None:
-    """v of eq. (49′) (N·m, (n,)) at tick ``tick``, with the records of the tick written.
+    torque: Array,
+) -> int:
+    """v of eq. (49′) (N·m, into ``torque`` (n,)) at tick ``tick``, with the records of the
+    tick written; the status (:data:`DONE` when the torque is formed).
 
     With k = clip(tick, 0, n_ticks − 1), a = J_xᵀ∇φ(x), J_φ = a/‖a‖, f_φ = ‖a‖ f,
     F_φ by the trapezoidal rule over the ticks since ``state[LAST_TICK]`` (restarted at 0
@@ -239,9 +241,9 @@ def ilc_tick(
     ‖J_xᵀ(q_d) n_d‖ from ``desired_jacobian`` J_x(q_d) (3, n), valid when ``have_desired``,
     and row k of ``desired_postures`` q_d.
 
-    Returns None unless the torque was formed; ``state[STATUS]`` says why
-    (:data:`NEEDS_DESIRED`, :data:`NEEDS_GRADIENT`, :data:`NORMAL_UNDEFINED`; :data:`DONE`
-    with a torque).
+    The other statuses (:data:`NEEDS_DESIRED`, :data:`NEEDS_GRADIENT`,
+    :data:`NORMAL_UNDEFINED`) say why the torque was not formed. The caller passes a fresh
+    ``torque`` array: returning one from compiled code costs more (boxing).
     """
     n = q.shape[0]
     n_ticks = torque_memory.shape[0]
@@ -251,20 +253,17 @@ def ilc_tick(
         fill_desired = not posture_cached(desired_postures, k, q_d)
         state[MISSED] = 1.0 if fill_desired else 0.0
         if fill_desired and not have_desired:
-            state[STATUS] = NEEDS_DESIRED
-            return None
+            return NEEDS_DESIRED
     if use_sphere:
         if not (
             math.isfinite(position[0]) and math.isfinite(position[1]) and math.isfinite(position[2])
         ):
-            state[STATUS] = NEEDS_GRADIENT
-            return None
+            return NEEDS_GRADIENT
         # sphere_grad_hess's ∇φ, in its order (its ∇²φ is not needed here)
         local = np.dot(sphere_rotation.T, position - sphere_origin)
         rho = math.sqrt(np.dot(local, local))
         if rho < params[DEGENERATE]:
-            state[STATUS] = NEEDS_GRADIENT
-            return None
+            return NEEDS_GRADIENT
         grad = np.dot(sphere_rotation, local / rho)
     jac = np.empty((3, n))
     for i in range(3):
@@ -291,8 +290,7 @@ def ilc_tick(
     state[IMPULSE] = joint_impulse
     state[NORM] = norm
     if not norm > params[MIN_NORM]:
-        state[STATUS] = NORMAL_UNDEFINED
-        return None
+        return NORMAL_UNDEFINED
     delta_q = q - q_d
     delta_impulse = joint_impulse - impulse_d
     delta_force = joint_force - force_d
@@ -314,7 +312,6 @@ def ilc_tick(
         direction = normal
     stiff = np.dot(stiffness, delta_q)
     damp = np.dot(damping, dq)
-    torque = np.empty(n)
     for i in range(n):
         learned = torque_memory[k, i] - stiff[i] - damp[i] + direction[i] * sigma
         torque[i] = learned + normal[i] * along_measured
@@ -332,5 +329,4 @@ def ilc_tick(
         rec_normal[k, i] = normal[i]
     rec_f[k] = delta_force + gamma * delta_impulse
     seen[k] = True
-    state[STATUS] = DONE
-    return torque
+    return DONE

@@ -159,3 +159,17 @@ def test_a_point_the_surface_has_no_normal_at_is_the_surfaces_error() -> None:
             assert not controller._seen.any()
     finally:
         env.close()
+
+
+def test_every_tick_returns_a_fresh_torque() -> None:
+    env, controller, states, points = _episode(5)
+    try:
+        controller.reset()
+        first = controller.compute(states[0], points[0])
+        kept = first.copy()
+        second = controller.compute(states[1], points[1])
+        assert second is not first and not np.shares_memory(first, second)
+        np.testing.assert_array_equal(first, kept)
+        assert first.dtype == np.float64 and first.shape == (controller.torque_memory.shape[1],)
+    finally:
+        env.close()
