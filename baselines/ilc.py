@@ -416,7 +416,8 @@ class LearningController(MemoryPersistence):
     # ------------------------------------------------------------------ protocol
     def reset(self) -> None:
         """Start of a trial: the memories are kept, the trial's records are cleared."""
-        # the impulse integrator of OrthogonalTerms (no tick seen) and the kernel's status
+        # the impulse integrator of OrthogonalTerms (no tick seen), the kernel's last ‖a‖ and
+        # its guess whether the next tick misses the desired-normal cache
         self._state = ilc_state()
         self._rec_e = np.zeros((self._n_ticks, self._n))
         self._rec_normal = np.zeros((self._n_ticks, self._n))

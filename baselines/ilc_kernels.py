@@ -4,7 +4,13 @@
 Python calls per tick (the decomposition's wrappers, the torque of eq. (49′), the tangent
 error, the records, a diagnostics dict), each costing more in its overhead than in its
 arithmetic at n ≤ 7. :func:`ilc_tick` does that work in one call; what stays in Python is the
-model's kinematics (Pinocchio) and, for a surface other than a sphere, ∇φ(x).
+model's kinematics (Pinocchio: x(q), J_x(q), and J_x(q_d) when a tick's q_d is not in the
+desired-normal cache, i.e. in a first trial), ∇φ(x) for a surface other than a sphere, and
+the diagnostics, formed from the records when the env asks for them (once per policy step).
+
+Where the time goes (PolishSphere, iiwa7, ~20 µs per tick on a busy 2-core EPYC): LAPACK's
+dgelsd for w = J_x⁺ n_d about half, numba's argument unboxing (30 arguments) ~2 µs,
+Pinocchio with its Python wrappers ~3 µs, the BLAS calls (6 dgemv, 3 ddot) ~1.5 µs.
 
 The arithmetic is that of the code it replaced, in its order, so the torques and the records
 are bit-identical to it (the golden trajectories run two trials of the ILC):
