@@ -117,10 +117,12 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from ortho_gym.constraint import Gains
-from ortho_gym.kernels import oblique_tangent_error
+from ortho_gym.constraint import MIN_NORMAL_NORM, check_normal_norm
 from ortho_gym.reference.task import ReferencePoint
-from ortho_gym.type_aliases import Array, JointMatrix, JointVector
+from ortho_gym.surfaces.base import grad_hess
+from ortho_gym.surfaces.offset import OffsetSurface
+from ortho_gym.surfaces.primitives import _DEGENERATE, Sphere
+from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
 
 from .base import (
     INERTIA_SHAPINGS,
@@ -130,12 +132,22 @@ from .base import (
     home_inertia_shaping,
     trial_ticks,
 )
+from .ilc_kernels import (
+    DONE,
+    MISSED,
+    NEEDS_DESIRED,
+    NEEDS_GRADIENT,
+    NORM,
+    ilc_parameters,
+    ilc_state,
+    ilc_tick,
+    lstsq_workspace,
+)
 from .memory_files import (
     MemoryPersistence,
     read_memory_file,
     write_memory_file,
 )
-from .orthogonal import OrthogonalTerms
 
 #: Format number written into saved memories.
 MEMORY_FORMAT = 1
@@ -278,6 +290,23 @@ def _check_int(name: str, value: object, low: int, high: int | None) -> None:
         raise ValueError(f"{name} must be {limits}, got {value!r}")
 
 
+def _sphere_of(surface: object) -> tuple[Array, Vec3] | None:
+    """(R, p) of the sphere whose (offset) surface ``surface`` is, else None.
+
+    ∇φ of an offset surface is its base's; a sphere's is computed in the ILC's kernel by
+    the sphere's own (:func:`ortho_gym.kernels.sphere_grad_hess`), other surfaces are asked.
+    """
+    base = surface
+    while type(base) is OffsetSurface:
+        base = base.base
+    if type(base) is not Sphere:
+        return None
+    return (
+        np.ascontiguousarray(base.pose.rotation, dtype=float),
+        np.ascontiguousarray(base.pose.position, dtype=float),
+    )
+
+
 @dataclass(frozen=True)
 class TrialRecord:
     """Figures of one finished trial, from the controller's own records.
@@ -339,11 +368,28 @@ class LearningController(MemoryPersistence):
         self.velocity_gain: JointMatrix = cfg.velocity_learning * self.damping
         self._inverse_scale: JointMatrix = np.linalg.inv(shaping)
         self._sos = self._design_filter()
-        self._terms = OrthogonalTerms(model, context.tip_surface, self._dt, Gains())
+        self._tip_surface = context.tip_surface
+        self._kinematics = getattr(model, "tip_position_jacobian", None)
+        self._sphere = _sphere_of(self._tip_surface)
+        self._no_sphere = (np.eye(3), np.zeros(3))
+        self._no_gradient = np.zeros(3)
+        self._no_jacobian = np.zeros((3, self._n))
+        self._lapack, self._lapack_int = lstsq_workspace(3, self._n)
+        self._desired_direction = cfg.force_direction == "desired"
+        self._parameters = ilc_parameters(
+            self._dt,
+            MIN_NORMAL_NORM,
+            _DEGENERATE,
+            cfg.impulse_feedback,
+            cfg.force_feedforward,
+            self._desired_direction,
+            cfg.tangent_error == "tip",
+        )
         self._desired_postures = np.full((self._n_ticks, self._n), np.nan)
         self._desired_normals = np.zeros((self._n_ticks, self._n))
         self.history: list[TrialRecord] = []
-        self._diagnostics: dict[str, float] = {}
+        #: The last tick computed, whose records :meth:`diagnostics` reports (None: none).
+        self._last_tick: int | None = None
         self.reset_learning()
         if cfg.memory_file is not None and Path(cfg.memory_file).exists():
             self.load(cfg.memory_file)
@@ -370,49 +416,80 @@ class LearningController(MemoryPersistence):
     # ------------------------------------------------------------------ protocol
     def reset(self) -> None:
         """Start of a trial: the memories are kept, the trial's records are cleared."""
-        self._terms.reset()
+        # the impulse integrator of OrthogonalTerms (no tick seen), the kernel's last ‖a‖ and
+        # its guess whether the next tick misses the desired-normal cache
+        self._state = ilc_state()
         self._rec_e = np.zeros((self._n_ticks, self._n))
         self._rec_normal = np.zeros((self._n_ticks, self._n))
         self._rec_f = np.zeros(self._n_ticks)
         self._seen = np.zeros(self._n_ticks, dtype=bool)
-        self._diagnostics = {}
+        self._last_tick = None
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
-        """Joint torque v of eq. (49′) (N·m, shape (n,)); records the errors of tick t."""
-        cfg = self.config
-        dec, kin = self._terms.tick_kinematics(state, reference)
-        k = min(max(int(state.tick), 0), self._n_ticks - 1)
-        along_measured = cfg.impulse_feedback * dec.delta_impulse
-        if cfg.force_feedforward:
-            along_measured -= reference.joint_force
-        if cfg.force_direction == "desired":
-            learned_force = self._desired_normal(k, reference) * self._sigma[k]
+        """Joint torque v of eq. (49′) (N·m, shape (n,)); records the errors of tick t.
+
+        One compiled call (:func:`~ortho_gym.baselines.ilc_kernels.ilc_tick`) after the
+        model's x(q), J_x(q) (and J_x(q_d) the first time a tick meets its q_d).
+        """
+        tick = int(state.tick)
+        q_d = reference.q
+        kernel_state = self._state
+        desired_jacobian, have_desired = self._no_jacobian, False
+        if self._desired_direction and kernel_state[MISSED]:  # this tick likely misses too
+            desired_jacobian, have_desired = self._model.tip_jacobian(q_d), True
+        if self._kinematics is not None:
+            position, jacobian = self._kinematics(state.q)
         else:
-            learned_force = dec.normal * self._sigma[k]
-        torque = (
-            self._u[k]
-            - self.stiffness @ dec.delta_q
-            - self.damping @ state.dq
-            + learned_force
-            + dec.normal * along_measured
-        )
-        if cfg.tangent_error == "tip":
-            error = oblique_tangent_error(
-                kin.jacobian, np.asarray(reference.normal, dtype=float), dec.normal, dec.delta_q
+            kin = self._model.tip_kinematics(state.q, state.dq)
+            position, jacobian = kin.position, kin.jacobian
+        use_sphere = self._sphere is not None
+        rotation, origin = self._sphere if use_sphere else self._no_sphere
+        gradient = self._no_gradient if use_sphere else self._gradient(position)
+        torque = np.empty(self._n)
+        while True:
+            status = ilc_tick(
+                state.q,
+                state.dq,
+                q_d,
+                np.asarray(reference.normal, dtype=float),
+                position,
+                jacobian,
+                gradient,
+                rotation,
+                origin,
+                use_sphere,
+                tick,
+                float(state.force),
+                float(reference.joint_impulse),
+                float(reference.joint_force),
+                self._parameters,
+                kernel_state,
+                self._u,
+                self._sigma,
+                self.stiffness,
+                self.damping,
+                desired_jacobian,
+                have_desired,
+                self._desired_postures,
+                self._desired_normals,
+                self._rec_e,
+                self._rec_normal,
+                self._rec_f,
+                self._seen,
+                self._lapack,
+                self._lapack_int,
+                torque,
             )
-        else:
-            error = dec.projector @ dec.delta_q
-        force_signal = dec.delta_force + cfg.impulse_feedback * dec.delta_impulse
-        self._rec_e[k] = error
-        self._rec_normal[k] = dec.normal
-        self._rec_f[k] = force_signal
-        self._seen[k] = True
-        self._diagnostics = {
-            "learned_force_Nm": float(self._sigma[k]),
-            "learned_torque_norm_Nm": float(np.linalg.norm(self._u[k])),
-            "tangent_error_rad": float(np.linalg.norm(error)),
-            "force_learning_signal_Nm": float(force_signal),
-        }
+            if status == DONE:
+                break
+            if status == NEEDS_DESIRED:  # the first sight of this tick's q_d
+                desired_jacobian, have_desired = self._model.tip_jacobian(q_d), True
+            elif status == NEEDS_GRADIENT:  # a sphere's centre or a non-finite x: the
+                gradient, use_sphere = self._gradient(position), False  # surface's error
+            else:
+                check_normal_norm(float(kernel_state[NORM]))  # raises: J_φ undefined
+                raise AssertionError(f"ilc_tick status {status}")  # pragma: no cover
+        self._last_tick = tick
         return torque
 
     def end_episode(self) -> None:
@@ -460,18 +537,20 @@ class LearningController(MemoryPersistence):
 
     def diagnostics(self) -> dict[str, float]:
         """σ_k(t) and ‖u_k(t)‖ (N·m), ‖PΔq‖ (rad) and Δf_φ + γΔF_φ (N·m) at the last tick."""
-        return dict(self._diagnostics)
+        if self._last_tick is None:
+            return {}
+        k = min(max(self._last_tick, 0), self._n_ticks - 1)  # the row compute wrote
+        return {
+            "learned_force_Nm": float(self._sigma[k]),
+            "learned_torque_norm_Nm": float(np.linalg.norm(self._u[k])),
+            "tangent_error_rad": float(np.linalg.norm(self._rec_e[k])),
+            "force_learning_signal_Nm": float(self._rec_f[k]),
+        }
 
     # ------------------------------------------------------------------ helpers
-    def _desired_normal(self, k: int, reference: ReferencePoint) -> JointVector:
-        """J_φ(q_d(t_k)) from the reference's q_d and unit normal n_d, cached per tick."""
-        q_d = np.asarray(reference.q, dtype=float)
-        if not np.array_equal(self._desired_postures[k], q_d):
-            jac = self._model.tip_jacobian(q_d)
-            a = jac.T @ np.asarray(reference.normal, dtype=float)
-            self._desired_normals[k] = a / float(np.linalg.norm(a))
-            self._desired_postures[k] = q_d
-        return self._desired_normals[k]
+    def _gradient(self, x: Vec3) -> Vec3:
+        """∇φ(x) of the tip surface, as the decomposition asks it (:func:`grad_hess`)."""
+        return np.asarray(grad_hess(self._tip_surface, x)[0], dtype=float)
 
     def _project_update(self, raw: Array, normals: Array) -> Array:
         """Remove the normal share of the update, row by row (one row per recorded tick).
