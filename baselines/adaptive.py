@@ -122,11 +122,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ortho_gym.constraint import Gains, TickDecomposition
+from ortho_gym.constraint import Gains
 from ortho_gym.reference.task import ReferencePoint
-from ortho_gym.robot.model import TickTerms
+from ortho_gym.robot.model import RobotModel
 from ortho_gym.type_aliases import Array, JointVector
 
+from . import adaptive_kernels as kernels
 from .base import ControllerContext, ControlState, check_finite_gain
 from .orthogonal import OrthogonalTerms
 from .protocols import DynamicsModel
@@ -339,13 +340,41 @@ class AdaptiveController:
         self._gain_inv = scaling.gain_inverse(cfg.adaptation_rate)  # Γ⁻¹ at the full rate
         self._warmup = self._warmup_factor(0)
         self._theta_hat = theta0.copy()
+        p = theta0.shape[0]
+        # Θ̂ is never changed in place (a diagnostics record may hold the last tick's): each
+        # update writes the one of these two buffers that is not the current Θ̂
+        self._theta_buffers = (np.empty(p), np.empty(p))
+        self._pending_buffer = np.zeros(p)
         self._pending: Array | None = None  # Γ⁻¹Yᵀs of the last tick, applied at the next
         self._pending_tick = -1
         self._projections = 0
         self._residual = np.zeros(self._n)
-        self._diagnostics: dict[str, float] = {}
-        self._torque_filter = _TorqueFilter(self._theta0.shape[0], self._n)
+        self._diagnostics: dict[str, float] | None = {}  # None: build from _diagnostic_record
+        self._diagnostic_record: tuple | None = None
+        self._torque_on = cfg.torque_adaptation_rate > 0
+        self._torque_filter = _TorqueFilter(p, self._n)
         self._torque_error = 0.0
+        # what the compiled tick reads (baselines/adaptive_kernels.py): Θ₀, θ_c, θ_c², Γ⁻¹ and
+        # the mask as rows of one table, the constant gains as one vector
+        self._parameter_table = np.stack(
+            [theta0, self._scale, self._scale**2, self._gain_inv, scaling.adapted.astype(float)]
+        )
+        self._gain_vector = np.array(
+            [
+                cfg.damping,
+                self._xi,
+                min(1.0, cfg.torque_filter_rate * self._dt),
+                cfg.torque_filter_rate,
+                cfg.torque_adaptation_rate,
+                cfg.torque_regularizer,
+                cfg.max_deviation,
+            ],
+            dtype=np.float64,
+        )
+        # the nominal RobotModel fills Y, Y_p, Y_r into one buffer (its compiled fast path);
+        # any other DynamicsModel through its public regressor methods
+        self._fast_regressors = isinstance(model, RobotModel)
+        self._regressors = np.zeros((3, self._n, p))
 
     # ------------------------------------------------------------------ read-only views
 
@@ -410,10 +439,13 @@ class AdaptiveController:
 
     def deviation(self) -> float:
         """‖Θ̂ − Θ₀‖ in typical magnitudes, √Σ_j((Θ̂_j − Θ₀_j)/θ_c(j))² (dimensionless, ≤ R)."""
+        return self._deviation(self._theta_hat)
+
+    def _deviation(self, theta: Array) -> float:
         if self._all_adapted:
-            d = (self._theta_hat - self._theta0) / self._scale
+            d = (theta - self._theta0) / self._scale
         else:
-            d = (self._theta_hat - self._theta0)[self._adapted] / self._scale[self._adapted]
+            d = (theta - self._theta0)[self._adapted] / self._scale[self._adapted]
         return math.sqrt(float(d @ d))
 
     # ------------------------------------------------------------------ episode protocol
@@ -430,6 +462,7 @@ class AdaptiveController:
         self._terms.reset()
         self._residual = np.zeros(self._n)
         self._diagnostics = {}
+        self._diagnostic_record = None
         self._torque_filter.reset()
 
     def reset_learning(self) -> None:
@@ -451,8 +484,32 @@ class AdaptiveController:
         delta_impulse: ΔF_φ (N·m·s).
         parameter_deviation: :meth:`deviation` (dimensionless).
         projections: number of ticks so far on which the projection was active.
+        torque_prediction_error: ‖e‖ (N·m) of the composite torque term (when it is on).
+
+        Built here from what :meth:`compute` kept (the env asks once per policy step, the
+        controller computes every tick), with the values computing them at the tick gives.
         """
+        if self._diagnostics is None:
+            self._diagnostics = self._build_diagnostics()
         return dict(self._diagnostics)
+
+    def _build_diagnostics(self) -> dict[str, float]:
+        """The diagnostics of the last :meth:`compute` from its record."""
+        assert self._diagnostic_record is not None
+        q, s, s_s, s0_s0, delta_impulse, theta, projections, torque_error = self._diagnostic_record
+        kinetic = self._model.kinetic_energy_regressor(q, s)
+        s_h_s = 2.0 * float(kinetic @ theta[: 10 * self._n])
+        diagnostics = {
+            "lyapunov_s": 0.5 * (s_h_s + self.config.beta * delta_impulse**2),
+            "residual_norm": math.sqrt(s_s),  # = np.linalg.norm(s), bit for bit
+            "tangent_residual_norm": math.sqrt(s0_s0),
+            "delta_impulse": delta_impulse,
+            "parameter_deviation": self._deviation(theta),
+            "projections": float(projections),
+        }
+        if torque_error is not None:
+            diagnostics["torque_prediction_error"] = torque_error
+        return diagnostics
 
     # ------------------------------------------------------------------ control
 
@@ -465,106 +522,122 @@ class AdaptiveController:
         """Θ̂ ← Π(Θ̂ − ticks·Δt·Γ⁻¹Yᵀs), eq. (39) by explicit Euler, then the projection."""
         if self._pending is None or ticks <= 0:
             return
-        theta = self._theta_hat - (ticks * self._dt) * self._pending
-        radius = self.config.max_deviation
-        if math.isfinite(radius):
-            d = theta - self._theta0
-            scaled = (
-                d / self._scale
-                if self._all_adapted
-                else d[self._adapted] / self._scale[self._adapted]
-            )
-            r = math.sqrt(float(np.sum(scaled**2)))
-            if r > radius:
-                theta = self._theta0 + d * (radius / r)
-                self._projections += 1
+        theta = self._next_theta_buffer()
+        table = self._parameter_table
+        projected = kernels.apply_update(
+            self._theta_hat,
+            self._pending,
+            ticks * self._dt,
+            table[kernels.NOMINAL],
+            table[kernels.SCALE],
+            table[kernels.ADAPTED],
+            self._all_adapted,
+            self.config.max_deviation,
+            theta,
+        )
+        if projected:
+            self._projections += 1
         self._theta_hat = theta
         self._pending = None
 
-    def _torque_term(
-        self, state: ControlState, dec: TickDecomposition, terms: TickTerms, u: JointVector
-    ) -> Array:
-        """r_τ θ_c² Wᵀe / (c_τ + ‖W diag(θ_c)‖²_F), e = W Θ̂ − τ_f (units of Θ per s).
-
-        Feeds :class:`_TorqueFilter` with this tick's regressors and the torque u that is
-        commanded now (it acts during the coming tick, whose contact force the next tick's
-        sensor reads), and returns 0 until the filter has seen one full tick.
-        """
-        cfg = self.config
-        flt = self._torque_filter
-        q, dq = state.q, state.dq
-        momentum = self._model.momentum_regressor(q, dq)
-        rate = self._model.momentum_rate_regressor(q, dq)
-        # generalized force of a unit tip force along the normal: J_xᵀ∇φ = ν J_φᵀ (m/rad)
-        contact = dec.normal_norm * dec.normal
-        applied = u
-        if self._xi:
-            jac = terms.jacobian
-            applied = u - self._xi * (jac.T @ (jac @ dq))
-        regressor, torque = flt.tick(
-            cfg.torque_filter_rate * self._dt,
-            cfg.torque_filter_rate,
-            momentum,
-            rate,
-            applied,
-            contact,
-            float(state.force),
-        )
-        if regressor is None:
-            return np.zeros(self._theta0.shape)
-        error = regressor @ self._theta_hat - torque
-        scaled = regressor * self._scale
-        self._torque_error = math.sqrt(float(error @ error))
-        weight = cfg.torque_adaptation_rate / (cfg.torque_regularizer + float(np.sum(scaled**2)))
-        term = weight * self._scale**2 * (regressor.T @ error)
-        return term if self._all_adapted else np.where(self._adapted, term, 0.0)
+    def _next_theta_buffer(self) -> Array:
+        """The buffer the next Θ̂ is written to (never the current Θ̂)."""
+        first, second = self._theta_buffers
+        return second if self._theta_hat is first else first
 
     def compute(self, state: ControlState, reference: ReferencePoint) -> JointVector:
-        """u = YΘ̂ − J_φᵀ(f_φ,d − γΔF_φ) − λH₀s + ξJ_xᵀJ_x q̇_r (N·m), and the update of Θ̂."""
+        """u = YΘ̂ − J_φᵀ(f_φ,d − γΔF_φ) − λH₀s + ξJ_xᵀJ_x q̇_r (N·m), and the update of Θ̂.
+
+        The arithmetic after the decomposition and the regressors is one compiled call
+        (:func:`~ortho_gym.baselines.adaptive_kernels.adaptive_tick`, bit-identical to the
+        numpy it replaces), which also makes the last tick's update of Θ̂ first.
+        """
+        ticks = 0  # ticks of the last tick's update still to apply to Θ̂
         if self._pending is not None:
             if state.tick > self._pending_tick:
-                self._apply_pending(state.tick - self._pending_tick)
+                ticks = state.tick - self._pending_tick
             elif state.tick < self._pending_tick:  # a new episode without reset()
-                self._apply_pending(1)
+                ticks = 1
         cfg = self.config
-        dec, terms = self._terms.tick(state, reference)
-        q, dq = state.q, state.dq
-        dq_r = dec.nominal_velocity
-        s = dec.residual
-        y = self._model.regressor(q, dq, dq_r, dec.nominal_acceleration)
-        h0 = terms.mass_matrix  # the nominal model's H₀(q), from the same pass
-        u = (
-            y @ self._theta_hat
-            - dec.normal * (reference.joint_force - cfg.gamma * dec.delta_impulse)
-            - cfg.damping * (h0 @ s)
-        )
-        if self._xi:
-            jac = terms.jacobian
-            u = u + self._xi * (jac.T @ (jac @ dq_r))
+        torque_on = self._torque_on
+        regressors = self._regressors
+        q = np.asarray(state.q, dtype=np.float64)
+        if not self._fast_regressors:
+            self._apply_pending(ticks)
+            ticks = 0
+        try:
+            dec, terms = self._terms.tick(state, reference)
+            dq = terms.dq
+            dq_r = dec.nominal_velocity
+            if self._fast_regressors:
+                self._model._tick_regressors(
+                    q, dq, dq_r, dec.nominal_acceleration, regressors, torque_on
+                )
+            else:
+                model = self._model
+                regressors[0] = model.regressor(q, dq, dq_r, dec.nominal_acceleration)
+                if torque_on:
+                    regressors[1] = model.momentum_regressor(q, dq)
+                    regressors[2] = model.momentum_rate_regressor(q, dq)
+        except BaseException:
+            self._apply_pending(ticks)  # the last tick's update is made whatever happens
+            raise
         self._warmup = self._warmup_factor(state.tick)
-        pending = (self._warmup * self._gain_inv) * (y.T @ s)
-        if cfg.torque_adaptation_rate > 0:
-            # the filters run from the first tick; the term acts from t = T_w
-            term = self._torque_term(state, dec, terms, u)
-            if (state.tick + 1) * self._dt >= cfg.warmup_time:
-                pending = pending + term
+        # the filters run from the first tick; the term acts from t = T_w
+        active = torque_on and (state.tick + 1) * self._dt >= cfg.warmup_time
+        flt = self._torque_filter
+        started = flt.started
+        theta = self._next_theta_buffer() if ticks > 0 else self._theta_hat
+        s = dec.residual
+        u, projected, finite, error_norm, s_s, s0_s0 = kernels.adaptive_tick(
+            regressors,
+            self._theta_hat,
+            theta,
+            ticks * self._dt,
+            self._pending_buffer,
+            self._parameter_table,
+            self._all_adapted,
+            self._gain_vector,
+            terms.mass_matrix,  # the nominal model's H₀(q), from the same pass
+            terms.jacobian,
+            dq,
+            dec.normal,
+            dq_r,
+            s,
+            dec.residual_tangent,
+            float(reference.joint_force) - cfg.gamma * dec.delta_impulse,
+            dec.normal_norm,
+            float(state.force),
+            self._warmup,
+            torque_on,
+            active,
+            started,
+            flt.matrices,
+            flt.vectors,
+        )
+        if ticks > 0:
+            self._theta_hat = theta
+            if projected:
+                self._projections += 1
+        if torque_on:
+            flt.started = True
+            if started:
+                self._torque_error = error_norm
         # a non-finite state must not poison an estimate that outlives the episode
-        self._pending = pending if np.all(np.isfinite(pending)) else None
+        self._pending = self._pending_buffer if finite else None
         self._pending_tick = state.tick
         self._residual = s.copy()
-        s0 = dec.residual_tangent
-        kinetic = self._model.kinetic_energy_regressor(q, s)
-        s_h_s = 2.0 * float(kinetic @ self._theta_hat[: 10 * self._n])
-        self._diagnostics = {
-            "lyapunov_s": 0.5 * (s_h_s + cfg.beta * dec.delta_impulse**2),
-            "residual_norm": math.sqrt(float(s @ s)),  # = np.linalg.norm(s), bit for bit
-            "tangent_residual_norm": math.sqrt(float(s0 @ s0)),
-            "delta_impulse": dec.delta_impulse,
-            "parameter_deviation": self.deviation(),
-            "projections": float(self._projections),
-        }
-        if cfg.torque_adaptation_rate > 0:
-            self._diagnostics["torque_prediction_error"] = self._torque_error
+        self._diagnostics = None
+        self._diagnostic_record = (
+            q.copy(),
+            self._residual,
+            s_s,
+            s0_s0,
+            dec.delta_impulse,
+            self._theta_hat,
+            self._projections,
+            self._torque_error if torque_on else None,
+        )
         return u
 
 
@@ -583,37 +656,14 @@ class _TorqueFilter:
     """
 
     def __init__(self, p: int, n: int) -> None:
-        self._p = p
-        self._n = n
-        self.reset()
+        #: P, R, the last tick's Y_p and Y_r, W (rows of adaptive_kernels' filter matrices)
+        self.matrices = np.zeros((5, n, p))
+        #: τ_f, the last tick's applied torque and contact row
+        self.vectors = np.zeros((3, n))
+        self.started = False
 
     def reset(self) -> None:
-        self._started = False
-        self._momentum = np.zeros((self._n, self._p))  # P
-        self._rate = np.zeros((self._n, self._p))  # R
-        self._torque = np.zeros(self._n)  # τ_f
-        self._last: tuple[Array, Array, Array, Array] | None = None
-
-    def tick(
-        self,
-        a: float,
-        rate_constant: float,
-        momentum: Array,
-        rate: Array,
-        applied: JointVector,
-        contact: JointVector,
-        force: float,
-    ) -> tuple[Array | None, Array]:
-        """Advance with this tick's Y_p, Y_r, commanded torque and contact row; (W, τ_f)."""
-        a = min(1.0, a)
-        last = self._last
-        self._last = (momentum, rate, applied, contact)
-        if last is None:
-            self._momentum = momentum.copy()
-            return None, self._torque
-        last_momentum, last_rate, last_applied, last_contact = last
-        self._momentum += a * (last_momentum - self._momentum)
-        self._rate += a * (last_rate - self._rate)
-        self._torque += a * (last_applied + force * last_contact - self._torque)
-        regressor = rate_constant * (momentum - self._momentum) + self._rate
-        return regressor, self._torque
+        """A new episode: the filters start again at the next tick (P = Y_p, R = 0, τ_f = 0)."""
+        self.started = False
+        self.matrices[kernels.RATE_FILTER] = 0.0
+        self.vectors[kernels.TORQUE_FILTER] = 0.0

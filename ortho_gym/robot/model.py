@@ -45,6 +45,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from ortho_gym.robot.regressor_kernels import assemble_regressors, regressor_inputs
 from ortho_gym.robot.spec import TOOL_LINK, RobotSpec
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
 
@@ -222,6 +223,7 @@ class RobotModel:
         self._zeros = _frozen(np.zeros(self._n))
         #: flat indices of the damping block's diagonal in an (n, 11 n) regressor
         self._damping_diagonal = np.arange(self._n) * (11 * self._n + 1) + 10 * self._n
+        self._regressor_rows = np.empty((4, self._n))  # inputs of _tick_regressors
 
     def _set_model(self, model: pin.Model) -> None:
         self._model = model
@@ -488,6 +490,49 @@ class RobotModel:
         out.flat[self._damping_diagonal] = dq
         return out
 
+    def _tick_regressors(
+        self,
+        q: JointVector,
+        dq: JointVector,
+        dq_r: JointVector,
+        ddq_r: JointVector,
+        out: Array,
+        with_momentum: bool,
+    ) -> None:
+        """Y, Y_p and Y_r at one state into ``out`` (3, n, 11 n), the adaptive controller's
+        per-tick call (internal: the inputs are not checked).
+
+        out[0] = :meth:`regressor` (q, q̇, q̇_r, q̈_r), out[1] = :meth:`momentum_regressor`
+        (q, q̇), out[2] = :meth:`momentum_rate_regressor` (q, q̇), bit for bit: the same
+        Pinocchio calls on the same inputs, the rest in two compiled calls
+        (:mod:`ortho_gym.robot.regressor_kernels`) instead of ~25 µs of numpy. With
+        ``with_momentum`` False only out[0] is computed. q, q̇, q̇_r, q̈_r must be float64
+        arrays of shape (n,), ``out`` a C-contiguous float64 (3, n, 11 n) array.
+        """
+        m, d, zeros = self._model, self._data, self._zeros
+        fm, fd = self._free_model, self._free_data
+        rows = self._regressor_rows
+        eps = regressor_inputs(q, dq, dq_r, 1e-6, rows)  # the default step of the rate regressor
+        regress = pin.computeJointTorqueRegressor
+        gravity_part = regress(m, d, q, rows[0], ddq_r)
+        free_part = regress(fm, fd, q, rows[1], zeros)
+        if not with_momentum:
+            unused = free_part  # the momentum blocks are not read
+            assemble_regressors(
+                out, gravity_part, free_part, unused, unused, unused, unused, dq, dq_r, eps, False
+            )
+            return
+        momentum = regress(fm, fd, q, zeros, dq)
+        rate = regress(m, d, q, dq, zeros)
+        if eps > 0.0:
+            plus = regress(fm, fd, rows[2], zeros, dq)
+            minus = regress(fm, fd, rows[3], zeros, dq)
+        else:
+            plus = minus = rate
+        assemble_regressors(
+            out, gravity_part, free_part, momentum, rate, plus, minus, dq, dq_r, eps, True
+        )
+
     def kinetic_energy_regressor(self, q: JointVector, v: JointVector) -> Array:
         """Y_T(q, v) (10 n,): the kinetic energy ½ vᵀH(q)v = Y_T · Θ[:10 n] (J).
 
@@ -560,6 +605,7 @@ class RobotModel:
             model.inertias[k] = inertia
         new._set_model(model)
         new._free_data = self._free_model.createData()
+        new._regressor_rows = np.empty((4, self._n))
         new._damping = _frozen(damping)
         return new
 

@@ -7,6 +7,7 @@ prints the figures quoted in ``docs/adaptive.md``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -22,6 +23,7 @@ from ortho_gym.baselines.adaptive import (
     default_typical_magnitudes,
     parameter_classes,
 )
+from ortho_gym.baselines.adaptive_kernels import pairwise_sum
 from ortho_gym.baselines.hybrid import HybridController
 from ortho_gym.reference.paths import PolylinePath
 
@@ -324,6 +326,49 @@ def test_frozen_damping_is_not_adapted(planar_context) -> None:
     np.testing.assert_array_equal(ctrl.parameter_estimate()[10 * n :], ctx.model.damping)
     assert np.all(np.isinf(ctrl.adaptation_gain[10 * n :]))
     assert math.isfinite(ctrl.parameter_lyapunov(ctx.model.parameters()))
+
+
+def test_pairwise_sum_is_numpys_sum() -> None:
+    """The compiled kernels' Σ is np.sum's pairwise summation, bit for bit (1-d and (n, p))."""
+    rng = np.random.default_rng(3)
+    for count in [*range(300), 539, 1000, 4099]:
+        values = rng.normal(size=count) * 10.0 ** rng.uniform(-6, 6, count)
+        assert pairwise_sum(values, 0, count) == np.sum(values)
+    matrix = rng.normal(size=(7, 77)) * 10.0 ** rng.uniform(-6, 6, (7, 77))
+    assert pairwise_sum(matrix.ravel(), 0, matrix.size) == np.sum(matrix)
+
+
+class _PublicModel:
+    """A DynamicsModel that is not a RobotModel: only its public methods are seen."""
+
+    def __init__(self, model: object) -> None:
+        self._inner = model
+
+    def __getattr__(self, name: str) -> object:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._inner, name)
+
+
+@pytest.mark.parametrize(
+    "params", [{}, {"adapt_damping": False, "max_deviation": 1e-4}, {"torque_adaptation_rate": 0}]
+)
+def test_any_dynamics_model_gives_the_same_values(planar_context, params) -> None:
+    """Through the public regressor methods of another DynamicsModel the controller computes
+    what the RobotModel fast path computes, bit for bit (torque, Θ̂ and diagnostics)."""
+    ctx, reference = planar_context
+    config = AdaptiveConfig(warmup_time=0.02, **params)
+    fast = AdaptiveController(ctx, config)
+    public = AdaptiveController(dataclasses.replace(ctx, model=_PublicModel(ctx.model)), config)
+    assert fast._fast_regressors and not public._fast_regressors
+    rng = np.random.default_rng(4)
+    for k in [*range(60), 30, *range(31, 40)]:  # 30: a new episode without reset()
+        ref = reference.point(k)
+        state = _state(k, ref.q + rng.normal(0, 1e-2, 2), ref.dq + rng.normal(0, 0.1, 2))
+        np.testing.assert_array_equal(fast.compute(state, ref), public.compute(state, ref))
+        np.testing.assert_array_equal(fast.parameter_estimate(), public.parameter_estimate())
+        assert fast.diagnostics() == public.diagnostics()
+    assert (fast.diagnostics()["projections"] > 0) == ("max_deviation" in params)
 
 
 # ---------------------------------------------------------------------------- closed loop

@@ -218,6 +218,24 @@ def test_momentum_regressors(model: RobotModel) -> None:
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-8 * np.abs(expected).max())
 
 
+def test_tick_regressors_are_the_public_ones_bit_for_bit(model: RobotModel) -> None:
+    """The adaptive controller's fast path fills Y, Y_p, Y_r exactly as regressor(),
+    momentum_regressor() and momentum_rate_regressor() return them (also at q̇ = 0, where
+    the rate regressor has no central difference)."""
+    n = model.n
+    for q, dq, dq_r, ddq_r in _samples(model, 11):
+        for v in (dq, np.zeros(n)):
+            out = np.full((3, n, 11 * n), np.nan)
+            model._tick_regressors(q, v, dq_r, ddq_r, out, True)
+            np.testing.assert_array_equal(out[0], model.regressor(q, v, dq_r, ddq_r))
+            np.testing.assert_array_equal(out[1], model.momentum_regressor(q, v))
+            np.testing.assert_array_equal(out[2], model.momentum_rate_regressor(q, v))
+            only = np.full((3, n, 11 * n), np.nan)
+            model._tick_regressors(q, v, dq_r, ddq_r, only, False)
+            np.testing.assert_array_equal(only[0], out[0])
+            assert np.isnan(only[1:]).all()  # not computed
+
+
 def test_tip_kinematics(model: RobotModel) -> None:
     eps = 1e-6
     data = pin.Data(model.pinocchio_model)

@@ -1,0 +1,301 @@
+"""Compiled per-tick arithmetic (numba) of the adaptive controller (:mod:`.adaptive`).
+
+With Θ of 11 n = 77 entries on the iiwa, one tick of the controller made some sixty numpy
+calls on (7, 77) matrices and 77-vectors, each costing more in Python overhead than in
+arithmetic (~150 µs a tick against ~40 µs for the hybrid controller's whole tick). The
+kernels here do the same arithmetic in plain loops: the torque u, the update Γ⁻¹Yᵀs, the
+filters of the composite torque term and its normalised update, the explicit Euler step of
+Θ̂ with its projection. They follow :mod:`ortho_gym.kernels`' conventions: every product is
+``np.dot`` (the BLAS call numpy's ``@`` makes: bit-identical), every elementwise expression
+keeps the numpy code's order, and ``np.sum`` of an array is numpy's pairwise summation
+(:func:`pairwise_sum`), so the results are bit-identical to the numpy code they replace.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ortho_gym.type_aliases import Array
+
+_JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+
+#: Rows of the (5, p) parameter-vector table of :func:`adaptive_tick`.
+NOMINAL, SCALE, SCALE_SQUARED, GAIN_INVERSE, ADAPTED = range(5)
+#: Entries of the constant gains vector of :func:`adaptive_tick`.
+DAMPING, FRICTION, FILTER_STEP, FILTER_RATE, TORQUE_RATE, TORQUE_REGULARIZER, RADIUS = range(7)
+#: Matrices (n, p) of the torque filter's state, :func:`adaptive_tick`'s ``filter_matrices``.
+MOMENTUM_FILTER, RATE_FILTER, LAST_MOMENTUM, LAST_RATE, FILTERED_REGRESSOR = range(5)
+#: Vectors (n,) of the torque filter's state, :func:`adaptive_tick`'s ``filter_vectors``.
+TORQUE_FILTER, LAST_APPLIED, LAST_CONTACT = range(3)
+
+
+@njit(**_JIT)
+def _block_sum(values: Array, start: int, count: int) -> float:
+    """Σ values[start : start + count], count ≤ 128, in the order of numpy's pairwise sum:
+    under 8 values in order, else eight interleaved partial sums combined as
+    ((r₀+r₁)+(r₂+r₃))+((r₄+r₅)+(r₆+r₇)), then the remainder in order."""
+    if count < 8:
+        total = 0.0
+        for i in range(count):
+            total += values[start + i]
+        return total
+    r0 = values[start]
+    r1 = values[start + 1]
+    r2 = values[start + 2]
+    r3 = values[start + 3]
+    r4 = values[start + 4]
+    r5 = values[start + 5]
+    r6 = values[start + 6]
+    r7 = values[start + 7]
+    i = 8
+    blocks = count - count % 8
+    while i < blocks:
+        k = start + i
+        r0 += values[k]
+        r1 += values[k + 1]
+        r2 += values[k + 2]
+        r3 += values[k + 3]
+        r4 += values[k + 4]
+        r5 += values[k + 5]
+        r6 += values[k + 6]
+        r7 += values[k + 7]
+        i += 8
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < count:
+        total += values[start + i]
+        i += 1
+    return total
+
+
+@njit(**_JIT)
+def pairwise_sum(values: Array, start: int, count: int) -> float:
+    """Σ values[start : start + count] in the order of numpy's pairwise summation.
+
+    ``np.sum`` of a contiguous float64 array (also of an (m, k) one, which numpy reduces as
+    one run of m·k values): runs up to 128 values as :func:`_block_sum`, longer runs split
+    in two halves (the first a multiple of 8) whose sums are added. Bit-identical to numpy's
+    ``pairwise_sum`` (its reduction starts from 0.0, which adds nothing). numpy's recursion
+    is walked with an explicit stack here: numba's on-disk cache does not relocate a
+    recursive call (a cached recursive kernel crashed when loaded, measured).
+    """
+    if count <= 128:
+        return _block_sum(values, start, count)
+    depth = 64  # a run of 2⁶⁴ values is far beyond any regressor
+    starts = np.empty(depth, np.int64)
+    counts = np.empty(depth, np.int64)
+    phases = np.empty(depth, np.int64)  # 0: left half next, 1: right half next, 2: add
+    sums = np.empty(depth)
+    top = 0
+    starts[0] = start
+    counts[0] = count
+    phases[0] = 0
+    done = 0  # sums on the value stack
+    while top >= 0:
+        first = starts[top]
+        size = counts[top]
+        if size <= 128:
+            sums[done] = _block_sum(values, first, size)
+            done += 1
+            top -= 1
+            continue
+        half = size // 2
+        half -= half % 8
+        phase = phases[top]
+        phases[top] = phase + 1
+        if phase == 2:
+            sums[done - 2] = sums[done - 2] + sums[done - 1]
+            done -= 1
+            top -= 1
+            continue
+        top += 1
+        starts[top] = first if phase == 0 else first + half
+        counts[top] = half if phase == 0 else size - half
+        phases[top] = 0
+    return sums[0]
+
+
+@njit(**_JIT)
+def apply_update(
+    theta: Array,
+    pending: Array,
+    step: float,
+    nominal: Array,
+    scale: Array,
+    adapted: Array,
+    all_adapted: bool,
+    radius: float,
+    out: Array,
+) -> bool:
+    """``out`` = Π(Θ̂ − ``step``·``pending``), the explicit Euler step of the update law with
+    ``step`` = kΔt (s) and its projection; whether the projection was active.
+
+    Π: with d = Θ − Θ₀ and r = √Σ_j (d_j/θ_c(j))² over the adapted entries (dimensionless),
+    Θ₀ + d·R/r when r > R = ``radius`` (none when R is not finite). ``adapted`` holds 1.0
+    for the adapted entries, 0.0 for the others (``all_adapted``: every entry is).
+    """
+    p = theta.shape[0]
+    for j in range(p):
+        out[j] = theta[j] - step * pending[j]
+    if not math.isfinite(radius):
+        return False
+    delta = np.empty(p)
+    squares = np.empty(p)
+    count = 0
+    for j in range(p):
+        delta[j] = out[j] - nominal[j]
+        if all_adapted or adapted[j] != 0.0:
+            scaled = delta[j] / scale[j]
+            squares[count] = scaled * scaled  # numpy's x**2 of an array is x·x
+            count += 1
+    distance = math.sqrt(pairwise_sum(squares, 0, count))
+    if distance > radius:
+        factor = radius / distance
+        for j in range(p):
+            out[j] = nominal[j] + delta[j] * factor
+        return True
+    return False
+
+
+@njit(**_JIT)
+def adaptive_tick(
+    regressors: Array,
+    theta: Array,
+    theta_next: Array,
+    update_step: float,
+    pending: Array,
+    parameters: Array,
+    all_adapted: bool,
+    gains: Array,
+    mass: Array,
+    jacobian: Array,
+    dq: Array,
+    normal: Array,
+    dq_r: Array,
+    residual: Array,
+    residual_tangent: Array,
+    force_term: float,
+    normal_norm: float,
+    force: float,
+    warmup: float,
+    torque_on: bool,
+    torque_active: bool,
+    filter_started: bool,
+    filter_matrices: Array,
+    filter_vectors: Array,
+) -> tuple:
+    """One tick of :class:`~ortho_gym.baselines.adaptive.AdaptiveController` after the
+    decomposition and the regressors (see its module docstring for the equations).
+
+    1. When ``update_step`` kΔt > 0: Θ̂ ← :func:`apply_update` of the ``pending`` update
+       (parameter units per s) of the last tick, into ``theta_next``; otherwise Θ̂ =
+       ``theta``.
+    2. u = YΘ̂ − J_φ ``force_term`` − λH₀s (+ ξJ_xᵀ(J_x q̇_r) when ξ ≠ 0) (N·m), Y =
+       ``regressors[0]``, ``force_term`` = f_φ,d − γΔF_φ (N·m), H₀ = ``mass``.
+    3. ``pending`` ← w Γ⁻¹ ⊙ Yᵀs (w = ``warmup``), plus, with ``torque_on``, the composite
+       term r_τθ_c²Wᵀe/(c_τ + ‖W diag θ_c‖²_F) when ``torque_active`` (from t = T_w).
+       The torque filters (``filter_matrices`` P, R, the last Y_p = ``regressors[1]`` and
+       Y_r = ``regressors[2]``, W; ``filter_vectors`` τ_f, the last applied torque
+       u − ξJ_xᵀJ_x q̇ and contact row ‖a‖J_φ) advance with a = ``gains[FILTER_STEP]`` as
+       :class:`~ortho_gym.baselines.adaptive._TorqueFilter` states; on the first tick
+       (``filter_started`` False) they only start (P = Y_p) and the term is 0.
+
+    ``parameters`` (5, p): Θ₀, θ_c, θ_c², Γ⁻¹ at the full rate, the adapted mask (1.0/0.0).
+    ``gains``: λ, ξ, a = min(1, λ_fΔt), λ_f, r_τ, c_τ, R. Returns (u, projected, finite,
+    ‖e‖ (NaN when not computed), s·s, s₀·s₀): ``projected`` whether the step's projection
+    was active, ``finite`` whether every entry of the new ``pending`` is finite.
+    """
+    n = dq.shape[0]
+    p = theta.shape[0]
+    nominal = parameters[NOMINAL]
+    scale = parameters[SCALE]
+    adapted = parameters[ADAPTED]
+    projected = False
+    updated = theta
+    if update_step > 0.0:
+        radius = gains[RADIUS]
+        projected = apply_update(
+            theta, pending, update_step, nominal, scale, adapted, all_adapted, radius, theta_next
+        )
+        updated = theta_next
+    y = regressors[0]
+    friction = gains[FRICTION]
+    u = np.dot(y, updated) - normal * force_term - gains[DAMPING] * np.dot(mass, residual)
+    if friction != 0.0:
+        u = u + friction * np.dot(jacobian.T, np.dot(jacobian, dq_r))
+    gradient = np.dot(y.T, residual)
+    gain_inverse = parameters[GAIN_INVERSE]
+    for j in range(p):
+        pending[j] = (warmup * gain_inverse[j]) * gradient[j]
+    error_norm = math.nan
+    if torque_on:
+        momentum = regressors[1]
+        rate = regressors[2]
+        flt = filter_matrices[MOMENTUM_FILTER]
+        rate_flt = filter_matrices[RATE_FILTER]
+        last_momentum = filter_matrices[LAST_MOMENTUM]
+        last_rate = filter_matrices[LAST_RATE]
+        w = filter_matrices[FILTERED_REGRESSOR]
+        torque_flt = filter_vectors[TORQUE_FILTER]
+        last_applied = filter_vectors[LAST_APPLIED]
+        last_contact = filter_vectors[LAST_CONTACT]
+        if filter_started:
+            a = gains[FILTER_STEP]
+            rate_constant = gains[FILTER_RATE]
+            for i in range(n):
+                for j in range(p):
+                    flt[i, j] += a * (last_momentum[i, j] - flt[i, j])
+                    rate_flt[i, j] += a * (last_rate[i, j] - rate_flt[i, j])
+            for i in range(n):
+                torque_flt[i] += a * (last_applied[i] + force * last_contact[i] - torque_flt[i])
+            for i in range(n):
+                for j in range(p):
+                    w[i, j] = rate_constant * (momentum[i, j] - flt[i, j]) + rate_flt[i, j]
+            error = np.dot(w, updated) - torque_flt
+            error_norm = math.sqrt(np.dot(error, error))
+            if torque_active:
+                squares = np.empty(n * p)
+                for i in range(n):
+                    for j in range(p):
+                        scaled = w[i, j] * scale[j]
+                        squares[i * p + j] = scaled * scaled  # numpy's x**2 of an array
+                total = pairwise_sum(squares, 0, n * p)  # np.sum of the (n, p) squares
+                weight = gains[TORQUE_RATE] / (gains[TORQUE_REGULARIZER] + total)
+                scale_squared = parameters[SCALE_SQUARED]
+                direction = np.dot(w.T, error)
+                for j in range(p):
+                    term = weight * scale_squared[j] * direction[j]
+                    if not (all_adapted or adapted[j] != 0.0):
+                        term = 0.0
+                    pending[j] = pending[j] + term
+        else:
+            for i in range(n):
+                for j in range(p):
+                    flt[i, j] = momentum[i, j]
+        if torque_active and not filter_started:
+            for j in range(p):
+                pending[j] = pending[j] + 0.0  # the term is 0 until the filter has started
+        for i in range(n):
+            for j in range(p):
+                last_momentum[i, j] = momentum[i, j]
+                last_rate[i, j] = rate[i, j]
+        applied = u
+        if friction != 0.0:
+            applied = u - friction * np.dot(jacobian.T, np.dot(jacobian, dq))
+        for i in range(n):
+            last_applied[i] = applied[i]
+            last_contact[i] = normal_norm * normal[i]
+    finite = True
+    for j in range(p):
+        if not math.isfinite(pending[j]):
+            finite = False
+    return (
+        u,
+        projected,
+        finite,
+        error_norm,
+        np.dot(residual, residual),
+        np.dot(residual_tangent, residual_tangent),
+    )
