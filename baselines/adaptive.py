@@ -352,7 +352,9 @@ class AdaptiveController:
         self._diagnostics: dict[str, float] | None = {}  # None: build from _diagnostic_record
         self._diagnostic_record: tuple | None = None
         self._torque_on = cfg.torque_adaptation_rate > 0
-        self._torque_filter = _TorqueFilter(p, self._n)
+        # the compiled tick's matrices (n, p): Y, two slots of Y_p and Y_r, P, R, W
+        self._work = np.zeros((kernels.WORKSPACE_MATRICES, self._n, p))
+        self._torque_filter = _TorqueFilter(self._work, self._n)
         self._torque_error = 0.0
         # what the compiled tick reads (baselines/adaptive_kernels.py): Θ₀, θ_c, θ_c², Γ⁻¹ and
         # the mask as rows of one table, the constant gains as one vector
@@ -371,10 +373,12 @@ class AdaptiveController:
             ],
             dtype=np.float64,
         )
-        # the nominal RobotModel fills Y, Y_p, Y_r into one buffer (its compiled fast path);
-        # any other DynamicsModel through its public regressor methods
+        # the nominal RobotModel gives Pinocchio's blocks of Y, Y_p, Y_r, which the compiled
+        # tick assembles; any other DynamicsModel gives them through its public methods
         self._fast_regressors = isinstance(model, RobotModel)
-        self._regressors = np.zeros((3, self._n, p))
+        self._flags = (kernels.ALL_ADAPTED if self._all_adapted else 0) | (
+            kernels.TORQUE_ON if self._torque_on else 0
+        )
 
     # ------------------------------------------------------------------ read-only views
 
@@ -559,47 +563,57 @@ class AdaptiveController:
             elif state.tick < self._pending_tick:  # a new episode without reset()
                 ticks = 1
         cfg = self.config
-        torque_on = self._torque_on
-        regressors = self._regressors
-        q = np.asarray(state.q, dtype=np.float64)
+        flt = self._torque_filter
+        flags = self._flags | (kernels.SLOT if flt.slot else 0)
         if not self._fast_regressors:
             self._apply_pending(ticks)
             ticks = 0
         try:
-            dec, terms = self._terms.tick(state, reference)
-            dq = terms.dq
-            dq_r = dec.nominal_velocity
             if self._fast_regressors:
-                self._model._tick_regressors(
-                    q, dq, dq_r, dec.nominal_acceleration, regressors, torque_on
+                # x, J_x, J̇_x and H₀ without the C and g that tick_terms adds (not needed)
+                q, dq, x, jac, jac_dot, mass = self._model._tick_inertia_terms(state.q, state.dq)
+                dec = self._terms.decompose(state, reference, x, jac, jac_dot)
+                dq_r = dec.nominal_velocity
+                eps, *blocks = self._model._tick_regressor_blocks(
+                    q, dq, dq_r, dec.nominal_acceleration, self._torque_on
                 )
+                flags |= kernels.ASSEMBLE
             else:
-                model = self._model
-                regressors[0] = model.regressor(q, dq, dq_r, dec.nominal_acceleration)
-                if torque_on:
-                    regressors[1] = model.momentum_regressor(q, dq)
-                    regressors[2] = model.momentum_rate_regressor(q, dq)
+                dec, terms = self._terms.tick(state, reference)
+                q, dq, jac, mass = (
+                    np.asarray(state.q, float),
+                    terms.dq,
+                    terms.jacobian,
+                    terms.mass_matrix,
+                )
+                dq_r = dec.nominal_velocity
+                eps, blocks = 0.0, [dq_r.reshape(1, -1)] * 6  # blocks not read
+                self._public_regressors(q, dq, dq_r, dec.nominal_acceleration, flt.slot)
         except BaseException:
             self._apply_pending(ticks)  # the last tick's update is made whatever happens
             raise
         self._warmup = self._warmup_factor(state.tick)
         # the filters run from the first tick; the term acts from t = T_w
-        active = torque_on and (state.tick + 1) * self._dt >= cfg.warmup_time
-        flt = self._torque_filter
+        if self._torque_on and (state.tick + 1) * self._dt >= cfg.warmup_time:
+            flags |= kernels.TORQUE_ACTIVE
         started = flt.started
+        if started:
+            flags |= kernels.FILTER_STARTED
         theta = self._next_theta_buffer() if ticks > 0 else self._theta_hat
         s = dec.residual
         u, projected, finite, error_norm, s_s, s0_s0 = kernels.adaptive_tick(
-            regressors,
+            self._work,
+            flags,
+            *blocks,
+            eps,
             self._theta_hat,
             theta,
             ticks * self._dt,
             self._pending_buffer,
             self._parameter_table,
-            self._all_adapted,
             self._gain_vector,
-            terms.mass_matrix,  # the nominal model's H₀(q), from the same pass
-            terms.jacobian,
+            mass,  # the nominal model's H₀(q)
+            jac,
             dq,
             dec.normal,
             dq_r,
@@ -609,18 +623,15 @@ class AdaptiveController:
             dec.normal_norm,
             float(state.force),
             self._warmup,
-            torque_on,
-            active,
-            started,
-            flt.matrices,
             flt.vectors,
         )
         if ticks > 0:
             self._theta_hat = theta
             if projected:
                 self._projections += 1
-        if torque_on:
+        if self._torque_on:
             flt.started = True
+            flt.slot = not flt.slot
             if started:
                 self._torque_error = error_norm
         # a non-finite state must not poison an estimate that outlives the episode
@@ -636,9 +647,20 @@ class AdaptiveController:
             dec.delta_impulse,
             self._theta_hat,
             self._projections,
-            self._torque_error if torque_on else None,
+            self._torque_error if self._torque_on else None,
         )
         return u
+
+    def _public_regressors(
+        self, q: JointVector, dq: JointVector, dq_r: JointVector, ddq_r: JointVector, slot: bool
+    ) -> None:
+        """Y, and Y_p, Y_r into their slot, from a DynamicsModel's public methods."""
+        model, work = self._model, self._work
+        work[kernels.REGRESSOR] = model.regressor(q, dq, dq_r, ddq_r)
+        if self._torque_on:
+            k = 2 if slot else 0
+            work[kernels.SLOT_MOMENTUM + k] = model.momentum_regressor(q, dq)
+            work[kernels.SLOT_RATE + k] = model.momentum_rate_regressor(q, dq)
 
 
 class _TorqueFilter:
@@ -655,15 +677,17 @@ class _TorqueFilter:
     tick of an episode): no acceleration is needed.
     """
 
-    def __init__(self, p: int, n: int) -> None:
-        #: P, R, the last tick's Y_p and Y_r, W (rows of adaptive_kernels' filter matrices)
-        self.matrices = np.zeros((5, n, p))
+    def __init__(self, work: Array, n: int) -> None:
+        #: the controller's workspace, whose P and R rows this filter owns
+        self.work = work
         #: τ_f, the last tick's applied torque and contact row
         self.vectors = np.zeros((3, n))
         self.started = False
+        #: which slot of the workspace this tick's Y_p, Y_r go to (the other holds the last)
+        self.slot = False
 
     def reset(self) -> None:
         """A new episode: the filters start again at the next tick (P = Y_p, R = 0, τ_f = 0)."""
         self.started = False
-        self.matrices[kernels.RATE_FILTER] = 0.0
+        self.work[kernels.RATE_FILTER] = 0.0
         self.vectors[kernels.TORQUE_FILTER] = 0.0

@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ortho_gym.robot.regressor_kernels import assemble_regressors
 from ortho_gym.type_aliases import Array
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -26,10 +27,20 @@ _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 NOMINAL, SCALE, SCALE_SQUARED, GAIN_INVERSE, ADAPTED = range(5)
 #: Entries of the constant gains vector of :func:`adaptive_tick`.
 DAMPING, FRICTION, FILTER_STEP, FILTER_RATE, TORQUE_RATE, TORQUE_REGULARIZER, RADIUS = range(7)
-#: Matrices (n, p) of the torque filter's state, :func:`adaptive_tick`'s ``filter_matrices``.
-MOMENTUM_FILTER, RATE_FILTER, LAST_MOMENTUM, LAST_RATE, FILTERED_REGRESSOR = range(5)
+#: Matrices (n, p) of :func:`adaptive_tick`'s workspace: Y; Y_p and Y_r of two ticks (slot
+#: k at 1 + 2k and 2 + 2k: this tick's and the last tick's, alternating); the torque
+#: filter's P and R; the filtered regressor W.
+REGRESSOR = 0
+SLOT_MOMENTUM = 1
+SLOT_RATE = 2
+MOMENTUM_FILTER = 5
+RATE_FILTER = 6
+FILTERED_REGRESSOR = 7
+WORKSPACE_MATRICES = 8
 #: Vectors (n,) of the torque filter's state, :func:`adaptive_tick`'s ``filter_vectors``.
 TORQUE_FILTER, LAST_APPLIED, LAST_CONTACT = range(3)
+#: Bits of :func:`adaptive_tick`'s ``flags``.
+ALL_ADAPTED, TORQUE_ON, TORQUE_ACTIVE, FILTER_STARTED, ASSEMBLE, SLOT = (1, 2, 4, 8, 16, 32)
 
 
 @njit(**_JIT)
@@ -161,13 +172,20 @@ def apply_update(
 
 @njit(**_JIT)
 def adaptive_tick(
-    regressors: Array,
+    work: Array,
+    flags: int,
+    gravity_part: Array,
+    free_part: Array,
+    momentum_part: Array,
+    rate_part: Array,
+    rate_plus: Array,
+    rate_minus: Array,
+    eps: float,
     theta: Array,
     theta_next: Array,
     update_step: float,
     pending: Array,
     parameters: Array,
-    all_adapted: bool,
     gains: Array,
     mass: Array,
     jacobian: Array,
@@ -180,35 +198,61 @@ def adaptive_tick(
     normal_norm: float,
     force: float,
     warmup: float,
-    torque_on: bool,
-    torque_active: bool,
-    filter_started: bool,
-    filter_matrices: Array,
     filter_vectors: Array,
 ) -> tuple:
     """One tick of :class:`~ortho_gym.baselines.adaptive.AdaptiveController` after the
-    decomposition and the regressors (see its module docstring for the equations).
+    decomposition and Pinocchio's regressor calls (see its module docstring for the math).
 
+    0. With ``flags`` & ASSEMBLE: Y, and with TORQUE_ON this tick's Y_p, Y_r (into slot
+       ``flags`` & SLOT of ``work``), are assembled from Pinocchio's blocks by
+       :func:`~ortho_gym.robot.regressor_kernels.assemble_regressors` (``eps`` ε and the six
+       blocks of ``RobotModel._tick_regressor_blocks``); otherwise ``work`` holds them
+       already and the blocks are not read.
     1. When ``update_step`` kΔt > 0: Θ̂ ← :func:`apply_update` of the ``pending`` update
        (parameter units per s) of the last tick, into ``theta_next``; otherwise Θ̂ =
        ``theta``.
-    2. u = YΘ̂ − J_φ ``force_term`` − λH₀s (+ ξJ_xᵀ(J_x q̇_r) when ξ ≠ 0) (N·m), Y =
-       ``regressors[0]``, ``force_term`` = f_φ,d − γΔF_φ (N·m), H₀ = ``mass``.
-    3. ``pending`` ← w Γ⁻¹ ⊙ Yᵀs (w = ``warmup``), plus, with ``torque_on``, the composite
-       term r_τθ_c²Wᵀe/(c_τ + ‖W diag θ_c‖²_F) when ``torque_active`` (from t = T_w).
-       The torque filters (``filter_matrices`` P, R, the last Y_p = ``regressors[1]`` and
-       Y_r = ``regressors[2]``, W; ``filter_vectors`` τ_f, the last applied torque
-       u − ξJ_xᵀJ_x q̇ and contact row ‖a‖J_φ) advance with a = ``gains[FILTER_STEP]`` as
-       :class:`~ortho_gym.baselines.adaptive._TorqueFilter` states; on the first tick
-       (``filter_started`` False) they only start (P = Y_p) and the term is 0.
+    2. u = YΘ̂ − J_φ ``force_term`` − λH₀s (+ ξJ_xᵀ(J_x q̇_r) when ξ ≠ 0) (N·m), with
+       ``force_term`` = f_φ,d − γΔF_φ (N·m) and H₀ = ``mass``.
+    3. ``pending`` ← w Γ⁻¹ ⊙ Yᵀs (w = ``warmup``), plus, with TORQUE_ACTIVE (from
+       t = T_w), the composite term r_τθ_c²Wᵀe/(c_τ + ‖W diag θ_c‖²_F), e = WΘ̂ − τ_f.
+       With TORQUE_ON the filters of :class:`~ortho_gym.baselines.adaptive._TorqueFilter`
+       advance (a = ``gains[FILTER_STEP]``) from the last tick's Y_p, Y_r (the other slot)
+       and ``filter_vectors`` (τ_f, the last applied torque u − ξJ_xᵀJ_x q̇, the last contact
+       row ‖a‖J_φ), which are then set to this tick's; on the first tick (no
+       FILTER_STARTED) they only start (P = Y_p) and the term is 0.
 
-    ``parameters`` (5, p): Θ₀, θ_c, θ_c², Γ⁻¹ at the full rate, the adapted mask (1.0/0.0).
-    ``gains``: λ, ξ, a = min(1, λ_fΔt), λ_f, r_τ, c_τ, R. Returns (u, projected, finite,
-    ‖e‖ (NaN when not computed), s·s, s₀·s₀): ``projected`` whether the step's projection
-    was active, ``finite`` whether every entry of the new ``pending`` is finite.
+    ``parameters`` (5, p): Θ₀, θ_c, θ_c², Γ⁻¹ at the full rate, the adapted mask (1.0/0.0;
+    ALL_ADAPTED: every entry is). ``gains``: λ, ξ, a = min(1, λ_fΔt), λ_f, r_τ, c_τ, R.
+    Returns (u, projected, finite, ‖e‖ (NaN when not computed), s·s, s₀·s₀): ``projected``
+    whether the step's projection was active, ``finite`` whether every entry of the new
+    ``pending`` is finite.
     """
     n = dq.shape[0]
     p = theta.shape[0]
+    all_adapted = (flags & ALL_ADAPTED) != 0
+    torque_on = (flags & TORQUE_ON) != 0
+    torque_active = (flags & TORQUE_ACTIVE) != 0
+    filter_started = (flags & FILTER_STARTED) != 0
+    slot = 1 if (flags & SLOT) != 0 else 0
+    y = work[REGRESSOR]
+    momentum = work[SLOT_MOMENTUM + 2 * slot]
+    rate = work[SLOT_RATE + 2 * slot]
+    if (flags & ASSEMBLE) != 0:
+        assemble_regressors(
+            y,
+            momentum,
+            rate,
+            gravity_part,
+            free_part,
+            momentum_part,
+            rate_part,
+            rate_plus,
+            rate_minus,
+            dq,
+            dq_r,
+            eps,
+            torque_on,
+        )
     nominal = parameters[NOMINAL]
     scale = parameters[SCALE]
     adapted = parameters[ADAPTED]
@@ -220,7 +264,6 @@ def adaptive_tick(
             theta, pending, update_step, nominal, scale, adapted, all_adapted, radius, theta_next
         )
         updated = theta_next
-    y = regressors[0]
     friction = gains[FRICTION]
     u = np.dot(y, updated) - normal * force_term - gains[DAMPING] * np.dot(mass, residual)
     if friction != 0.0:
@@ -231,28 +274,24 @@ def adaptive_tick(
         pending[j] = (warmup * gain_inverse[j]) * gradient[j]
     error_norm = math.nan
     if torque_on:
-        momentum = regressors[1]
-        rate = regressors[2]
-        flt = filter_matrices[MOMENTUM_FILTER]
-        rate_flt = filter_matrices[RATE_FILTER]
-        last_momentum = filter_matrices[LAST_MOMENTUM]
-        last_rate = filter_matrices[LAST_RATE]
-        w = filter_matrices[FILTERED_REGRESSOR]
+        flt = work[MOMENTUM_FILTER]
+        rate_flt = work[RATE_FILTER]
         torque_flt = filter_vectors[TORQUE_FILTER]
         last_applied = filter_vectors[LAST_APPLIED]
         last_contact = filter_vectors[LAST_CONTACT]
         if filter_started:
+            last_momentum = work[SLOT_MOMENTUM + 2 * (1 - slot)]
+            last_rate = work[SLOT_RATE + 2 * (1 - slot)]
+            w = work[FILTERED_REGRESSOR]
             a = gains[FILTER_STEP]
             rate_constant = gains[FILTER_RATE]
             for i in range(n):
                 for j in range(p):
                     flt[i, j] += a * (last_momentum[i, j] - flt[i, j])
                     rate_flt[i, j] += a * (last_rate[i, j] - rate_flt[i, j])
+                    w[i, j] = rate_constant * (momentum[i, j] - flt[i, j]) + rate_flt[i, j]
             for i in range(n):
                 torque_flt[i] += a * (last_applied[i] + force * last_contact[i] - torque_flt[i])
-            for i in range(n):
-                for j in range(p):
-                    w[i, j] = rate_constant * (momentum[i, j] - flt[i, j]) + rate_flt[i, j]
             error = np.dot(w, updated) - torque_flt
             error_norm = math.sqrt(np.dot(error, error))
             if torque_active:
@@ -274,13 +313,9 @@ def adaptive_tick(
             for i in range(n):
                 for j in range(p):
                     flt[i, j] = momentum[i, j]
-        if torque_active and not filter_started:
-            for j in range(p):
-                pending[j] = pending[j] + 0.0  # the term is 0 until the filter has started
-        for i in range(n):
-            for j in range(p):
-                last_momentum[i, j] = momentum[i, j]
-                last_rate[i, j] = rate[i, j]
+            if torque_active:
+                for j in range(p):
+                    pending[j] = pending[j] + 0.0  # the term is 0 until the filter has started
         applied = u
         if friction != 0.0:
             applied = u - friction * np.dot(jacobian.T, np.dot(jacobian, dq))

@@ -68,6 +68,18 @@ class OrthogonalTerms:
         kin = self.model.tip_kinematics(state.q, state.dq)
         return self._decompose(state, reference, kin.position, kin.jacobian, kin.jacobian_dot), kin
 
+    def decompose(
+        self,
+        state: ControlState,
+        reference: ReferencePoint,
+        x: Vec3,
+        jacobian: Array,
+        jacobian_dot: Array,
+    ) -> TickDecomposition:
+        """As :meth:`tick` with the tip terms x, J_x, J̇_x at ``state`` given by the caller
+        (a controller that takes them from another model call, e.g. the adaptive one)."""
+        return self._decompose(state, reference, x, jacobian, jacobian_dot)
+
     def _decompose(
         self,
         state: ControlState,

@@ -394,6 +394,27 @@ class RobotModel:
         gravity = pin.computeGeneralizedGravity(m, d, q).copy()
         return TickTerms(position, jac, jac_dot, mass, coriolis, gravity, dq.copy())
 
+    def _tick_inertia_terms(
+        self, q: JointVector, dq: JointVector
+    ) -> tuple[JointVector, JointVector, Vec3, Array, Array, JointMatrix]:
+        """(q, q̇, x, J_x, J̇_x, H) at (q, q̇): what the adaptive controller takes of
+        :meth:`tick_terms` each tick (it needs no C and g), bit for bit, at a lower cost.
+
+        ``computeJointJacobiansTimeVariation`` (the pass of :meth:`tip_kinematics`) instead
+        of ``computeCoriolisMatrix`` leaves the same placements, Jacobians and their time
+        variation in the workspace for the frame getters (checked equal in tests), and no
+        gravity pass is made. q and q̇ are checked as every method checks them and returned
+        as float64 arrays (q̇ a copy); every array is fresh (Pinocchio returns copies).
+        """
+        m, d, tip = self._model, self._data, self._tip
+        q = self._vec(q, "q")
+        dq = self._vec(dq, "dq")
+        pin.computeJointJacobiansTimeVariation(m, d, q, dq)
+        position = pin.updateFramePlacement(m, d, tip).translation.copy()
+        jac = pin.getFrameJacobian(m, d, tip, _LWA)[:3]
+        jac_dot = pin.getFrameJacobianTimeVariation(m, d, tip, _LWA)[:3]
+        return q, dq.copy(), position, jac, jac_dot, pin.crba(m, d, q)
+
     # ------------------------------------------------------------------ parameters
 
     @property
@@ -490,24 +511,19 @@ class RobotModel:
         out.flat[self._damping_diagonal] = dq
         return out
 
-    def _tick_regressors(
-        self,
-        q: JointVector,
-        dq: JointVector,
-        dq_r: JointVector,
-        ddq_r: JointVector,
-        out: Array,
-        with_momentum: bool,
-    ) -> None:
-        """Y, Y_p and Y_r at one state into ``out`` (3, n, 11 n), the adaptive controller's
-        per-tick call (internal: the inputs are not checked).
+    def _tick_regressor_blocks(
+        self, q: JointVector, dq: JointVector, dq_r: JointVector, ddq_r: JointVector, momentum: bool
+    ) -> tuple[float, Array, Array, Array, Array, Array, Array]:
+        """Pinocchio's blocks of Y, Y_p and Y_r at one state, for
+        :func:`~ortho_gym.robot.regressor_kernels.assemble_regressors` (the adaptive
+        controller's per-tick call; internal: the inputs are not checked).
 
-        out[0] = :meth:`regressor` (q, q̇, q̇_r, q̈_r), out[1] = :meth:`momentum_regressor`
-        (q, q̇), out[2] = :meth:`momentum_rate_regressor` (q, q̇), bit for bit: the same
-        Pinocchio calls on the same inputs, the rest in two compiled calls
-        (:mod:`ortho_gym.robot.regressor_kernels`) instead of ~25 µs of numpy. With
-        ``with_momentum`` False only out[0] is computed. q, q̇, q̇_r, q̈_r must be float64
-        arrays of shape (n,), ``out`` a C-contiguous float64 (3, n, 11 n) array.
+        (ε, Y_g, Y_0, Y_p block, R, R₊, R₋) as ``assemble_regressors`` takes them: the same
+        Pinocchio calls on the same inputs as :meth:`regressor`, :meth:`momentum_regressor`
+        and :meth:`momentum_rate_regressor`, whose values the assembly gives bit for bit; the
+        inputs' arithmetic is one compiled call. With ``momentum`` False only Y's two blocks
+        are computed (the others are Y_0 again, not to be read); R± are R when ε = 0. q, q̇,
+        q̇_r, q̈_r must be float64 arrays of shape (n,).
         """
         m, d, zeros = self._model, self._data, self._zeros
         fm, fd = self._free_model, self._free_data
@@ -516,22 +532,32 @@ class RobotModel:
         regress = pin.computeJointTorqueRegressor
         gravity_part = regress(m, d, q, rows[0], ddq_r)
         free_part = regress(fm, fd, q, rows[1], zeros)
-        if not with_momentum:
-            unused = free_part  # the momentum blocks are not read
-            assemble_regressors(
-                out, gravity_part, free_part, unused, unused, unused, unused, dq, dq_r, eps, False
-            )
-            return
-        momentum = regress(fm, fd, q, zeros, dq)
+        if not momentum:
+            return eps, gravity_part, free_part, free_part, free_part, free_part, free_part
+        momentum_part = regress(fm, fd, q, zeros, dq)
         rate = regress(m, d, q, dq, zeros)
         if eps > 0.0:
             plus = regress(fm, fd, rows[2], zeros, dq)
             minus = regress(fm, fd, rows[3], zeros, dq)
         else:
             plus = minus = rate
-        assemble_regressors(
-            out, gravity_part, free_part, momentum, rate, plus, minus, dq, dq_r, eps, True
-        )
+        return eps, gravity_part, free_part, momentum_part, rate, plus, minus
+
+    def _tick_regressors(
+        self,
+        q: JointVector,
+        dq: JointVector,
+        dq_r: JointVector,
+        ddq_r: JointVector,
+        out: Array,
+        momentum: bool,
+    ) -> None:
+        """Y, Y_p and Y_r at one state into ``out`` (3, n, 11 n): :meth:`_tick_regressor_blocks`
+        assembled (out[0] = :meth:`regressor`, out[1] = :meth:`momentum_regressor`, out[2] =
+        :meth:`momentum_rate_regressor` bit for bit; only out[0] when ``momentum`` is False).
+        """
+        blocks = self._tick_regressor_blocks(q, dq, dq_r, ddq_r, momentum)
+        assemble_regressors(out[0], out[1], out[2], *blocks[1:], dq, dq_r, blocks[0], momentum)
 
     def kinetic_energy_regressor(self, q: JointVector, v: JointVector) -> Array:
         """Y_T(q, v) (10 n,): the kinetic energy ½ vᵀH(q)v = Y_T · Θ[:10 n] (J).

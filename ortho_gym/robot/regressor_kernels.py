@@ -47,7 +47,9 @@ def regressor_inputs(q: Array, dq: Array, dq_r: Array, step: float, out: Array) 
 
 @njit(**_JIT)
 def assemble_regressors(
-    out: Array,
+    y: Array,
+    y_momentum: Array,
+    y_rate: Array,
     gravity_part: Array,
     free_part: Array,
     momentum: Array,
@@ -59,7 +61,8 @@ def assemble_regressors(
     eps: float,
     with_momentum: bool,
 ) -> None:
-    """Fill ``out`` (3, n, 11 n) with Y, Y_p and Y_r from Pinocchio's (n, 10 n) blocks.
+    """Fill ``y``, ``y_momentum``, ``y_rate`` (n, 11 n each) with Y, Y_p and Y_r from
+    Pinocchio's (n, 10 n) blocks.
 
     Y = [Y_g − Y_0 | diag(q̇_r)] (N·m per parameter unit), with Y_g = ``gravity_part`` the
     RNEA regressor at (q, (q̇ + q̇_r)/2, q̈_r) and Y_0 = ``free_part`` the one without gravity
@@ -67,27 +70,27 @@ def assemble_regressors(
     gravity at (q, 0, q̇). Y_r = [R − R₊/(2ε) + R₋/(2ε) | diag(q̇)] (N·m per unit), R =
     ``rate`` at (q, q̇, 0) and R± = ``rate_plus``/``rate_minus`` without gravity at
     (q ± εq̇, 0, q̇); [R | diag(q̇)] when ε = 0 (R± are then not read). With
-    ``with_momentum`` False only out[0] is written (the other blocks are not read).
+    ``with_momentum`` False only ``y`` is written (the other blocks are not read).
     """
-    n = out.shape[1]
+    n = y.shape[0]
     inertial = 10 * n
-    width = out.shape[2]
+    width = y.shape[1]
     moving = eps > 0.0
     twice = 2.0 * eps
     for i in range(n):
         for j in range(inertial):
-            out[0, i, j] = gravity_part[i, j] - free_part[i, j]
+            y[i, j] = gravity_part[i, j] - free_part[i, j]
         for j in range(inertial, width):
-            out[0, i, j] = dq_r[i] if j - inertial == i else 0.0
+            y[i, j] = dq_r[i] if j - inertial == i else 0.0
     if not with_momentum:
         return
     for i in range(n):
         for j in range(inertial):
-            out[1, i, j] = momentum[i, j]
+            y_momentum[i, j] = momentum[i, j]
             if moving:
-                out[2, i, j] = (rate[i, j] - rate_plus[i, j] / twice) + rate_minus[i, j] / twice
+                y_rate[i, j] = (rate[i, j] - rate_plus[i, j] / twice) + rate_minus[i, j] / twice
             else:
-                out[2, i, j] = rate[i, j]
+                y_rate[i, j] = rate[i, j]
         for j in range(inertial, width):
-            out[1, i, j] = 0.0
-            out[2, i, j] = dq[i] if j - inertial == i else 0.0
+            y_momentum[i, j] = 0.0
+            y_rate[i, j] = dq[i] if j - inertial == i else 0.0

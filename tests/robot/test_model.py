@@ -412,6 +412,26 @@ def test_tick_terms_equal_the_separate_kinematics_and_dynamics_calls(model: Robo
             np.testing.assert_array_equal(getattr(terms, field), value, err_msg=field)
 
 
+def test_tick_inertia_terms_are_the_tick_terms_bit_for_bit(model: RobotModel) -> None:
+    """The adaptive controller's lighter pass gives x, J_x, J̇_x and H exactly as
+    tick_terms does, in fresh arrays (also after a pass at another state)."""
+    other = RobotModel(model.spec)
+    for q, dq, q_other, dq_other in _samples(model, seed=12):
+        other.tick_terms(q_other, dq_other)
+        q_out, dq_out, x, jac, jac_dot, mass = other._tick_inertia_terms(q, dq)
+        terms = model.tick_terms(q, dq)
+        np.testing.assert_array_equal(q_out, q)
+        np.testing.assert_array_equal(dq_out, dq)
+        assert not np.shares_memory(dq_out, dq)
+        for got, field in ((x, "position"), (jac, "jacobian"), (jac_dot, "jacobian_dot")):
+            np.testing.assert_array_equal(got, getattr(terms, field), err_msg=field)
+        np.testing.assert_array_equal(mass, terms.mass_matrix)
+        kept = [np.array(a) for a in (x, jac, jac_dot, mass)]
+        other._tick_inertia_terms(q_other, dq_other)
+        for value, array in zip(kept, (x, jac, jac_dot, mass), strict=True):
+            np.testing.assert_array_equal(array, value)
+
+
 def test_tick_terms_reject_a_wrong_length(model: RobotModel) -> None:
     with pytest.raises(ValueError, match="dq has shape"):
         model.tick_terms(model.home, np.zeros(model.n + 1))
