@@ -556,11 +556,12 @@ class AdaptiveController:
         (:func:`~ortho_gym.baselines.adaptive_kernels.adaptive_tick`, bit-identical to the
         numpy it replaces), which also makes the last tick's update of Θ̂ first.
         """
+        tick = state.tick
         ticks = 0  # ticks of the last tick's update still to apply to Θ̂
         if self._pending is not None:
-            if state.tick > self._pending_tick:
-                ticks = state.tick - self._pending_tick
-            elif state.tick < self._pending_tick:  # a new episode without reset()
+            if tick > self._pending_tick:
+                ticks = tick - self._pending_tick
+            elif tick < self._pending_tick:  # a new episode without reset()
                 ticks = 1
         cfg = self.config
         flt = self._torque_filter
@@ -592,9 +593,10 @@ class AdaptiveController:
         except BaseException:
             self._apply_pending(ticks)  # the last tick's update is made whatever happens
             raise
-        self._warmup = self._warmup_factor(state.tick)
+        warmup_time = cfg.warmup_time  # _warmup_factor(tick), inline
+        self._warmup = 1.0 if warmup_time <= 0 else min(1.0, (tick + 1) * self._dt / warmup_time)
         # the filters run from the first tick; the term acts from t = T_w
-        if self._torque_on and (state.tick + 1) * self._dt >= cfg.warmup_time:
+        if self._torque_on and (tick + 1) * self._dt >= warmup_time:
             flags |= kernels.TORQUE_ACTIVE
         started = flt.started
         if started:
@@ -636,7 +638,7 @@ class AdaptiveController:
                 self._torque_error = error_norm
         # a non-finite state must not poison an estimate that outlives the episode
         self._pending = self._pending_buffer if finite else None
-        self._pending_tick = state.tick
+        self._pending_tick = tick
         self._residual = s.copy()
         self._diagnostics = None
         self._diagnostic_record = (

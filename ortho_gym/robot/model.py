@@ -404,7 +404,8 @@ class RobotModel:
         of ``computeCoriolisMatrix`` leaves the same placements, Jacobians and their time
         variation in the workspace for the frame getters (checked equal in tests), and no
         gravity pass is made. q and q̇ are checked as every method checks them and returned
-        as float64 arrays (q̇ a copy); every array is fresh (Pinocchio returns copies).
+        as float64 arrays (the inputs themselves when they are); x, J_x, J̇_x and H are fresh
+        arrays (Pinocchio returns copies).
         """
         m, d, tip = self._model, self._data, self._tip
         q = self._vec(q, "q")
@@ -413,7 +414,7 @@ class RobotModel:
         position = pin.updateFramePlacement(m, d, tip).translation.copy()
         jac = pin.getFrameJacobian(m, d, tip, _LWA)[:3]
         jac_dot = pin.getFrameJacobianTimeVariation(m, d, tip, _LWA)[:3]
-        return q, dq.copy(), position, jac, jac_dot, pin.crba(m, d, q)
+        return q, dq, position, jac, jac_dot, pin.crba(m, d, q)
 
     # ------------------------------------------------------------------ parameters
 

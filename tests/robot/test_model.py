@@ -422,7 +422,6 @@ def test_tick_inertia_terms_are_the_tick_terms_bit_for_bit(model: RobotModel) ->
         terms = model.tick_terms(q, dq)
         np.testing.assert_array_equal(q_out, q)
         np.testing.assert_array_equal(dq_out, dq)
-        assert not np.shares_memory(dq_out, dq)
         for got, field in ((x, "position"), (jac, "jacobian"), (jac_dot, "jacobian_dot")):
             np.testing.assert_array_equal(got, getattr(terms, field), err_msg=field)
         np.testing.assert_array_equal(mass, terms.mass_matrix)
