@@ -9,6 +9,10 @@ filters of the composite torque term and its normalised update, the explicit Eul
 ``np.dot`` (the BLAS call numpy's ``@`` makes: bit-identical), every elementwise expression
 keeps the numpy code's order, and ``np.sum`` of an array is numpy's pairwise summation
 (:func:`pairwise_sum`), so the results are bit-identical to the numpy code they replace.
+
+:func:`adaptive_tick` compiles :func:`~ortho_gym.robot.regressor_kernels.assemble_regressors`
+into itself, and numba's on-disk cache checks only this file's time stamp: after editing that
+kernel, touch this file (or clear ``__pycache__``) or the cached tick keeps the old code.
 """
 
 from __future__ import annotations

@@ -10,7 +10,9 @@ methods', in their order (each element the same IEEE operations), so the values 
 bit-identical to :meth:`~ortho_gym.robot.model.RobotModel.regressor`,
 :meth:`~ortho_gym.robot.model.RobotModel.momentum_regressor` and
 :meth:`~ortho_gym.robot.model.RobotModel.momentum_rate_regressor`. Conventions as in
-:mod:`ortho_gym.kernels` (cached, ``error_model="numpy"``).
+:mod:`ortho_gym.kernels` (cached, ``error_model="numpy"``). :func:`assemble_regressors` is
+also compiled into :func:`ortho_gym.baselines.adaptive_kernels.adaptive_tick`, whose cache
+does not see a change here: touch that file too when editing it.
 """
 
 from __future__ import annotations
