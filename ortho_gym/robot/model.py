@@ -45,6 +45,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from ortho_gym.robot.regressor_kernels import assemble_regressors, regressor_inputs
 from ortho_gym.robot.spec import TOOL_LINK, RobotSpec
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
 
@@ -222,6 +223,7 @@ class RobotModel:
         self._zeros = _frozen(np.zeros(self._n))
         #: flat indices of the damping block's diagonal in an (n, 11 n) regressor
         self._damping_diagonal = np.arange(self._n) * (11 * self._n + 1) + 10 * self._n
+        self._regressor_rows = np.empty((4, self._n))  # inputs of _tick_regressors
 
     def _set_model(self, model: pin.Model) -> None:
         self._model = model
@@ -401,6 +403,28 @@ class RobotModel:
         gravity = pin.computeGeneralizedGravity(m, d, q).copy()
         return TickTerms(position, jac, jac_dot, mass, coriolis, gravity, dq.copy())
 
+    def _tick_inertia_terms(
+        self, q: JointVector, dq: JointVector
+    ) -> tuple[JointVector, JointVector, Vec3, Array, Array, JointMatrix]:
+        """(q, q̇, x, J_x, J̇_x, H) at (q, q̇): what the adaptive controller takes of
+        :meth:`tick_terms` each tick (it needs no C and g), bit for bit, at a lower cost.
+
+        ``computeJointJacobiansTimeVariation`` (the pass of :meth:`tip_kinematics`) instead
+        of ``computeCoriolisMatrix`` leaves the same placements, Jacobians and their time
+        variation in the workspace for the frame getters (checked equal in tests), and no
+        gravity pass is made. q and q̇ are checked as every method checks them and returned
+        as float64 arrays (the inputs themselves when they are); x, J_x, J̇_x and H are fresh
+        arrays (Pinocchio returns copies).
+        """
+        m, d, tip = self._model, self._data, self._tip
+        q = self._vec(q, "q")
+        dq = self._vec(dq, "dq")
+        pin.computeJointJacobiansTimeVariation(m, d, q, dq)
+        position = pin.updateFramePlacement(m, d, tip).translation.copy()
+        jac = pin.getFrameJacobian(m, d, tip, _LWA)[:3]
+        jac_dot = pin.getFrameJacobianTimeVariation(m, d, tip, _LWA)[:3]
+        return q, dq, position, jac, jac_dot, pin.crba(m, d, q)
+
     # ------------------------------------------------------------------ parameters
 
     @property
@@ -497,6 +521,54 @@ class RobotModel:
         out.flat[self._damping_diagonal] = dq
         return out
 
+    def _tick_regressor_blocks(
+        self, q: JointVector, dq: JointVector, dq_r: JointVector, ddq_r: JointVector, momentum: bool
+    ) -> tuple[float, Array, Array, Array, Array, Array, Array]:
+        """Pinocchio's blocks of Y, Y_p and Y_r at one state, for
+        :func:`~ortho_gym.robot.regressor_kernels.assemble_regressors` (the adaptive
+        controller's per-tick call; internal: the inputs are not checked).
+
+        (ε, Y_g, Y_0, Y_p block, R, R₊, R₋) as ``assemble_regressors`` takes them: the same
+        Pinocchio calls on the same inputs as :meth:`regressor`, :meth:`momentum_regressor`
+        and :meth:`momentum_rate_regressor`, whose values the assembly gives bit for bit; the
+        inputs' arithmetic is one compiled call. With ``momentum`` False only Y's two blocks
+        are computed (the others are Y_0 again, not to be read); R± are R when ε = 0. q, q̇,
+        q̇_r, q̈_r must be float64 arrays of shape (n,).
+        """
+        m, d, zeros = self._model, self._data, self._zeros
+        fm, fd = self._free_model, self._free_data
+        rows = self._regressor_rows
+        eps = regressor_inputs(q, dq, dq_r, 1e-6, rows)  # the default step of the rate regressor
+        regress = pin.computeJointTorqueRegressor
+        gravity_part = regress(m, d, q, rows[0], ddq_r)
+        free_part = regress(fm, fd, q, rows[1], zeros)
+        if not momentum:
+            return eps, gravity_part, free_part, free_part, free_part, free_part, free_part
+        momentum_part = regress(fm, fd, q, zeros, dq)
+        rate = regress(m, d, q, dq, zeros)
+        if eps > 0.0:
+            plus = regress(fm, fd, rows[2], zeros, dq)
+            minus = regress(fm, fd, rows[3], zeros, dq)
+        else:
+            plus = minus = rate
+        return eps, gravity_part, free_part, momentum_part, rate, plus, minus
+
+    def _tick_regressors(
+        self,
+        q: JointVector,
+        dq: JointVector,
+        dq_r: JointVector,
+        ddq_r: JointVector,
+        out: Array,
+        momentum: bool,
+    ) -> None:
+        """Y, Y_p and Y_r at one state into ``out`` (3, n, 11 n): :meth:`_tick_regressor_blocks`
+        assembled (out[0] = :meth:`regressor`, out[1] = :meth:`momentum_regressor`, out[2] =
+        :meth:`momentum_rate_regressor` bit for bit; only out[0] when ``momentum`` is False).
+        """
+        blocks = self._tick_regressor_blocks(q, dq, dq_r, ddq_r, momentum)
+        assemble_regressors(out[0], out[1], out[2], *blocks[1:], dq, dq_r, blocks[0], momentum)
+
     def kinetic_energy_regressor(self, q: JointVector, v: JointVector) -> Array:
         """Y_T(q, v) (10 n,): the kinetic energy ½ vᵀH(q)v = Y_T · Θ[:10 n] (J).
 
@@ -569,6 +641,7 @@ class RobotModel:
             model.inertias[k] = inertia
         new._set_model(model)
         new._free_data = self._free_model.createData()
+        new._regressor_rows = np.empty((4, self._n))
         new._damping = _frozen(damping)
         return new
 

@@ -218,6 +218,24 @@ def test_momentum_regressors(model: RobotModel) -> None:
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-8 * np.abs(expected).max())
 
 
+def test_tick_regressors_are_the_public_ones_bit_for_bit(model: RobotModel) -> None:
+    """The adaptive controller's fast path fills Y, Y_p, Y_r exactly as regressor(),
+    momentum_regressor() and momentum_rate_regressor() return them (also at q̇ = 0, where
+    the rate regressor has no central difference)."""
+    n = model.n
+    for q, dq, dq_r, ddq_r in _samples(model, 11):
+        for v in (dq, np.zeros(n)):
+            out = np.full((3, n, 11 * n), np.nan)
+            model._tick_regressors(q, v, dq_r, ddq_r, out, True)
+            np.testing.assert_array_equal(out[0], model.regressor(q, v, dq_r, ddq_r))
+            np.testing.assert_array_equal(out[1], model.momentum_regressor(q, v))
+            np.testing.assert_array_equal(out[2], model.momentum_rate_regressor(q, v))
+            only = np.full((3, n, 11 * n), np.nan)
+            model._tick_regressors(q, v, dq_r, ddq_r, only, False)
+            np.testing.assert_array_equal(only[0], out[0])
+            assert np.isnan(only[1:]).all()  # not computed
+
+
 def test_tip_kinematics(model: RobotModel) -> None:
     eps = 1e-6
     data = pin.Data(model.pinocchio_model)
@@ -392,6 +410,25 @@ def test_tick_terms_equal_the_separate_kinematics_and_dynamics_calls(model: Robo
         other.tick_terms(q_other, dq_other)
         for field, value in kept.items():
             np.testing.assert_array_equal(getattr(terms, field), value, err_msg=field)
+
+
+def test_tick_inertia_terms_are_the_tick_terms_bit_for_bit(model: RobotModel) -> None:
+    """The adaptive controller's lighter pass gives x, J_x, J̇_x and H exactly as
+    tick_terms does, in fresh arrays (also after a pass at another state)."""
+    other = RobotModel(model.spec)
+    for q, dq, q_other, dq_other in _samples(model, seed=12):
+        other.tick_terms(q_other, dq_other)
+        q_out, dq_out, x, jac, jac_dot, mass = other._tick_inertia_terms(q, dq)
+        terms = model.tick_terms(q, dq)
+        np.testing.assert_array_equal(q_out, q)
+        np.testing.assert_array_equal(dq_out, dq)
+        for got, field in ((x, "position"), (jac, "jacobian"), (jac_dot, "jacobian_dot")):
+            np.testing.assert_array_equal(got, getattr(terms, field), err_msg=field)
+        np.testing.assert_array_equal(mass, terms.mass_matrix)
+        kept = [np.array(a) for a in (x, jac, jac_dot, mass)]
+        other._tick_inertia_terms(q_other, dq_other)
+        for value, array in zip(kept, (x, jac, jac_dot, mass), strict=True):
+            np.testing.assert_array_equal(array, value)
 
 
 def test_tick_terms_reject_a_wrong_length(model: RobotModel) -> None:
