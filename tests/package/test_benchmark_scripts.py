@@ -1,0 +1,34 @@
+"""The tick-cost benchmark runs and prints its rows (figures are never asserted)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_step_cost_prints_every_row_and_the_ratios() -> None:
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "step_cost.py"), "--quick", "--repeats", "1",
+         "--no-vector", "--env", "OrthoGym/PlanarCircle-v1"],
+        capture_output=True, text=True, check=True, timeout=600,
+    )  # fmt: skip
+    out = done.stdout
+    assert re.search(r"floor \(raw PyBullet calls of one tick\):\s+[\d.]+ µs", out)
+    for row in ("none", "hybrid", "adaptive", "ilc"):
+        assert re.search(rf"^\s+{row}\s+[\d.]+\s+[\d.]+\s+\d+$", out, re.MULTILINE), row
+        assert re.search(rf"^\s+{row}\s+[\d.]+×$", out, re.MULTILINE), row
+    assert "reset():" in out
+
+
+def test_step_cost_compute_only_runs() -> None:
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "step_cost.py"), "--quick", "--repeats", "1",
+         "--compute-only", "hybrid", "ilc", "--env", "OrthoGym/PlanarCircle-v1"],
+        capture_output=True, text=True, check=True, timeout=600,
+    )  # fmt: skip
+    assert re.search(r"^\s+hybrid\s+[\d.]+\s+[\d.]+$", done.stdout, re.MULTILINE)
+    assert re.search(r"^\s+ilc\s+[\d.]+\s+[\d.]+$", done.stdout, re.MULTILINE)
