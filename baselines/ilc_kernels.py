@@ -37,6 +37,7 @@ from llvmlite import binding
 from numba import njit, types
 from numba.extending import get_cython_function_address
 
+from ortho_gym.kernels import oblique_projection
 from ortho_gym.type_aliases import Array
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -167,12 +168,7 @@ def tip_tangent_error(
     w = np.empty(n)
     for i in range(n):
         w[i] = floats[b0 + i]
-    scaled = w / np.dot(normal, w)
-    projector = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            projector[i, j] = (1.0 if i == j else 0.0) - scaled[i] * normal[j]
-    return np.dot(projector, delta)
+    return oblique_projection(w, normal, delta)
 
 
 @njit(**_JIT)

@@ -59,7 +59,7 @@ class OrthogonalTerms:
         decomposition is one compiled kernel (:func:`ortho_gym.kernels.orthogonal_tick`).
         """
         terms = self.model.tick_terms(state.q, state.dq)
-        dec = self._decompose(state, reference, terms.position, terms.jacobian, terms.jacobian_dot)
+        dec = self.decompose(state, reference, terms.position, terms.jacobian, terms.jacobian_dot)
         return dec, terms
 
     def tick_kinematics(
@@ -67,7 +67,7 @@ class OrthogonalTerms:
     ) -> tuple[TickDecomposition, TipKinematics]:
         """As :meth:`tick` for a controller that needs no dynamics (no H, C, g computed)."""
         kin = self.model.tip_kinematics(state.q, state.dq)
-        return self._decompose(state, reference, kin.position, kin.jacobian, kin.jacobian_dot), kin
+        return self.decompose(state, reference, kin.position, kin.jacobian, kin.jacobian_dot), kin
 
     def decompose(
         self,
@@ -77,19 +77,10 @@ class OrthogonalTerms:
         jacobian: Array,
         jacobian_dot: Array,
     ) -> TickDecomposition:
-        """As :meth:`tick` with the tip terms x, J_x, J̇_x at ``state`` given by the caller
-        (a controller that takes them from another model call, e.g. the adaptive one)."""
-        return self._decompose(state, reference, x, jacobian, jacobian_dot)
-
-    def _decompose(
-        self,
-        state: ControlState,
-        reference: ReferencePoint,
-        x: Vec3,
-        jacobian: Array,
-        jacobian_dot: Array,
-    ) -> TickDecomposition:
-        """f_φ = ν f, F_φ by the trapezoidal rule on the tick grid, and the decomposition."""
+        """f_φ = ν f, F_φ by the trapezoidal rule on the tick grid, and the decomposition, with
+        the tip terms x, J_x, J̇_x at ``state`` given by the caller (:meth:`tick` and
+        :meth:`tick_kinematics` take them from the model; the adaptive controller from its own
+        model call)."""
         grad, hess = self._grad_hess(x)
         tick = state.tick
         # steps < 0 restarts F_φ at 0 (first tick), 0 keeps it (the same tick again)

@@ -158,8 +158,15 @@ def oblique_tangent_error(jacobian: Array, tip_normal: Array, normal: Array, del
     to first order, the tangential part of the tip error J_xΔq (the ILC's tangent error).
     P is formed and applied as the ILC formed it (bit-identical).
     """
-    n = normal.shape[0]
     w = np.linalg.lstsq(np.ascontiguousarray(jacobian), np.ascontiguousarray(tip_normal))[0]
+    return oblique_projection(w, normal, delta)
+
+
+@njit(**_JIT)
+def oblique_projection(w: Array, normal: Array, delta: Array) -> Array:
+    """P Δq with P = I − w J_φ/(J_φ w), formed and applied as the ILC formed it (the shared
+    last step of :func:`oblique_tangent_error` and of the ILC's compiled tick)."""
+    n = normal.shape[0]
     scaled = w / np.dot(normal, w)
     projector = np.empty((n, n))
     for i in range(n):
