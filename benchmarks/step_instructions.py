@@ -118,7 +118,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         torque_file = str(Path(tmp) / "torques.npy")
         np.save(torque_file, np.array(step_cost.hybrid_torques(args.env, 40 * args.steps + 200)))
-        print(f"{args.env}: instructions per physics tick (callgrind; short run {args.steps} steps)")
+        print(f"{args.env}: instructions per tick (callgrind; short run {args.steps} steps)")
         print(f"  {'row':10s} {'instructions':>13s} {'× floor':>8s}", flush=True)
         with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
             futures = {r: pool.submit(per_tick, args.env, r, args.steps, torque_file) for r in rows}
