@@ -88,7 +88,15 @@ def counted(env_id: str, row: str, steps: int, torque_file: str) -> tuple[int, i
 
 
 def per_tick(env_id: str, row: str, steps: int, torque_file: str) -> float:
-    """Instructions per tick of ``row``: the difference of a run of ``steps`` and ``2 steps``."""
+    """Instructions per tick of ``row``: the difference of a run of ``steps`` and ``2 steps``.
+
+    A first run without callgrind fills numba's disk cache and the reference cache, so that
+    both counted runs load them (a run that compiles executes billions of instructions more:
+    without it the differences came out negative).
+    """
+    warm = [sys.executable, __file__, "--child", row, "--env", env_id, "--steps", "1",
+            "--torques", torque_file]  # fmt: skip
+    subprocess.run(warm, capture_output=True, check=True)
     (short, short_ticks), (long, long_ticks) = (
         counted(env_id, row, steps, torque_file),
         counted(env_id, row, 2 * steps, torque_file),
