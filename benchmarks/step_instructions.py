@@ -8,14 +8,17 @@ counts them with callgrind (``valgrind --tool=callgrind``) for the same rows as
 ``none`` row replaying them through the env, and each controller's env tick), and prints each
 as a ratio of the floor.
 
-Each row runs twice in a child process under callgrind, for ``--steps`` and twice as many env
-steps (the floor: as many ticks); the difference of the two totals divided by the difference
-of the ticks is the per-tick count, so the start-up (imports, ``gym.make``, compiling) cancels.
+Each row runs in a child process under callgrind with instrumentation off; the child switches
+it on (callgrind's client requests, from a three-line C helper compiled with the system's C
+compiler and ``valgrind/callgrind.h``) for exactly the measured ticks, after ``gym.make``, the
+reset and a warm-up, so imports and compiling are not counted. (A first version took the
+difference of a short and a long run instead: start-up varies by more than 50 M instructions
+from run to run, which swamped a few hundred ticks.)
 Instructions are not time: Python code runs at a lower rate of instructions per cycle than
 PyBullet's solver and evicts its caches (measured: the same PyBullet calls take about 1.8× as
 long inside the env's tick as in the floor's loop), so the time ratios of ``step_cost.py``
 are larger than these. Run: ``.venv/bin/python benchmarks/step_instructions.py [--env ID]``
-(needs ``valgrind`` on the PATH; about 30 s per child on this machine).
+(needs ``valgrind`` with its headers and a C compiler; about a minute per row here).
 """
 
 from __future__ import annotations
@@ -35,11 +38,36 @@ ROWS: tuple[str, ...] = ("floor", "none", "hybrid", "adaptive", "ilc")
 _COLLECTED = re.compile(r"Collected\s*:\s*(\d+)")
 
 
-def child(env_id: str, row: str, steps: int, torque_file: str) -> None:
-    """Run ``steps`` env steps of ``row`` (the floor: ``20 * steps`` raw ticks), print ticks.
+_HELPER = """
+#include <valgrind/callgrind.h>
+void measure_start(void) {
+  CALLGRIND_ZERO_STATS; CALLGRIND_START_INSTRUMENTATION; CALLGRIND_TOGGLE_COLLECT;
+}
+void measure_stop(void) {
+  CALLGRIND_TOGGLE_COLLECT; CALLGRIND_STOP_INSTRUMENTATION; CALLGRIND_DUMP_STATS;
+}
+"""
 
-    ``torque_file``: the ``.npy`` of the recorded ``hybrid`` torques (recorded once, in the
-    parent, so that recording them is not counted)."""
+
+def build_helper(folder: Path) -> Path:
+    """The shared library whose two functions switch callgrind's counting on and off."""
+    source, library = folder / "measure.c", folder / "libmeasure.so"
+    source.write_text(_HELPER)
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        raise SystemExit("needs a C compiler (cc) and valgrind's headers (valgrind/callgrind.h)")
+    subprocess.run([compiler, "-O2", "-shared", "-fPIC", "-o", str(library), str(source)],
+                   check=True)  # fmt: skip
+    return library
+
+
+def child(env_id: str, row: str, steps: int, torque_file: str, helper: str) -> None:
+    """Count ``steps`` env steps of ``row`` (the floor: ``20 * steps`` raw ticks); print ticks.
+
+    ``torque_file``: the ``.npy`` of the recorded ``hybrid`` torques (recorded in the parent).
+    """
+    import ctypes
+
     import gymnasium as gym
     import numpy as np
 
@@ -48,72 +76,66 @@ def child(env_id: str, row: str, steps: int, torque_file: str) -> None:
 
     from ortho_gym.evaluation import contact_env
 
+    measure = ctypes.CDLL(helper)
     torques = list(np.load(torque_file))
     if row == "floor":
+        step_cost.floor_tick(env_id, torques[:50])  # warm
+        original = step_cost.CLOCK[0]
+        calls = iter((measure.measure_start, measure.measure_stop))
+
+        def clock() -> float:  # the floor loop reads the clock right before and after
+            next(calls)()
+            return original()
+
+        step_cost.CLOCK[0] = clock
         step_cost.floor_tick(env_id, torques[: 20 * steps])
         print(f"ticks {20 * steps}")
         return
-    controller = "none" if row == "none" else row
-    env = gym.make(env_id, controller=controller)
+    env = gym.make(env_id, controller="none" if row == "none" else row)
     inner = contact_env(env)
     if row == "none":
         inner.controller.compute = lambda state, reference: torques[state.tick % len(torques)]
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
-    ticks = 0
+    for _ in range(5):
+        env.step(zero)
+    start = inner._tick
+    measure.measure_start()
     for _ in range(steps):
-        before = inner._tick
         *_, terminated, truncated, _ = env.step(zero)
-        ticks += inner._tick - before
         if terminated or truncated:
-            env.reset(seed=0)
+            break
+    measure.measure_stop()
+    print(f"ticks {inner._tick - start}")
     env.close()
-    print(f"ticks {ticks}")
 
 
-def counted(env_id: str, row: str, steps: int, torque_file: str) -> tuple[int, int]:
-    """(instructions, ticks) of one child run under callgrind."""
+def per_tick(env_id: str, row: str, steps: int, torque_file: str, helper: str) -> float:
+    """Instructions per tick of ``row``, counted by callgrind in a child process."""
     command = [
-        "valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null",
-        sys.executable, __file__, "--child", row, "--env", env_id, "--steps", str(steps),
-        "--torques", torque_file,
+        "valgrind", "--tool=callgrind", "--instr-atstart=no", "--collect-atstart=no",
+        "--callgrind-out-file=/dev/null", sys.executable, __file__, "--child", row,
+        "--env", env_id, "--steps", str(steps), "--torques", torque_file, "--helper", helper,
     ]  # fmt: skip
-    environment = {**os.environ, "PYTHONHASHSEED": "0"}
-    done = subprocess.run(command, capture_output=True, text=True, env=environment, check=False)
-    found = _COLLECTED.search(done.stderr)
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    counts = [int(c) for c in _COLLECTED.findall(done.stderr)]
     ticks = re.search(r"^ticks (\d+)", done.stdout, re.MULTILINE)
-    if done.returncode != 0 or found is None or ticks is None:
+    if done.returncode != 0 or not counts or ticks is None:
         raise RuntimeError(f"callgrind run of {row} failed:\n{done.stderr[-2000:]}")
-    return int(found.group(1)), int(ticks.group(1))
-
-
-def per_tick(env_id: str, row: str, steps: int, torque_file: str) -> float:
-    """Instructions per tick of ``row``: the difference of a run of ``steps`` and ``2 steps``.
-
-    A first run without callgrind fills numba's disk cache and the reference cache, so that
-    both counted runs load them (a run that compiles executes billions of instructions more:
-    without it the differences came out negative).
-    """
-    warm = [sys.executable, __file__, "--child", row, "--env", env_id, "--steps", "1",
-            "--torques", torque_file]  # fmt: skip
-    subprocess.run(warm, capture_output=True, check=True)
-    (short, short_ticks), (long, long_ticks) = (
-        counted(env_id, row, steps, torque_file),
-        counted(env_id, row, 2 * steps, torque_file),
-    )
-    return (long - short) / max(long_ticks - short_ticks, 1)
+    return max(counts) / max(int(ticks.group(1)), 1)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="OrthoGym/PolishSphere-v1", metavar="ID")
-    parser.add_argument("--steps", type=int, default=25, help="env steps of the short run")
+    parser.add_argument("--steps", type=int, default=50, help="env steps counted per row")
     parser.add_argument("--rows", nargs="+", default=list(ROWS), choices=ROWS)
     parser.add_argument("--child", choices=ROWS, help=argparse.SUPPRESS)
     parser.add_argument("--torques", help=argparse.SUPPRESS)
+    parser.add_argument("--helper", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
-        child(args.env, args.child, args.steps, args.torques)
+        child(args.env, args.child, args.steps, args.torques, args.helper)
         return
     if shutil.which("valgrind") is None:
         raise SystemExit("needs valgrind on the PATH (e.g. apt install valgrind)")
@@ -125,11 +147,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     rows = ["floor", *[r for r in args.rows if r != "floor"]]
     with tempfile.TemporaryDirectory() as tmp:
         torque_file = str(Path(tmp) / "torques.npy")
-        np.save(torque_file, np.array(step_cost.hybrid_torques(args.env, 40 * args.steps + 200)))
-        print(f"{args.env}: instructions per tick (callgrind; short run {args.steps} steps)")
+        np.save(torque_file, np.array(step_cost.hybrid_torques(args.env, 20 * args.steps + 200)))
+        helper = str(build_helper(Path(tmp)))
+        print(f"{args.env}: instructions per tick (callgrind, {args.steps} env steps)")
         print(f"  {'row':10s} {'instructions':>13s} {'× floor':>8s}", flush=True)
         with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-            futures = {r: pool.submit(per_tick, args.env, r, args.steps, torque_file) for r in rows}
+            futures = {
+                r: pool.submit(per_tick, args.env, r, args.steps, torque_file, helper) for r in rows
+            }
             floor = futures["floor"].result()
             for row in rows:  # each row as soon as it is counted (a long run keeps what it has)
                 count = futures[row].result()
