@@ -561,16 +561,14 @@ class ContactEnv(gym.Env):
         a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != (self.n_joints,):
             raise ValueError(f"action must have shape ({self.n_joints},), got {a.shape}")
-        if math.isnan(float(a.sum())):  # one call for the common case: no NaN, no ±∞ mix
+        if math.isnan(float(a.sum())):  # a NaN, or +∞ and −∞ together: look closer
             nan = np.flatnonzero(np.isnan(a))
-        else:
-            nan = np.zeros(0, dtype=int)
-        if nan.size:
-            raise ValueError(
-                f"action has NaN at index {', '.join(str(i) for i in nan)} (action = "
-                f"{a.tolist()}); every entry must be a number (entries beyond ±1, infinities "
-                "included, are clipped)"
-            )
+            if nan.size:
+                raise ValueError(
+                    f"action has NaN at index {', '.join(str(i) for i in nan)} (action = "
+                    f"{a.tolist()}); every entry must be a number (entries beyond ±1, "
+                    "infinities included, are clipped)"
+                )
         # np.minimum/np.maximum: the values of np.clip, without its Python-level dispatch
         return np.minimum(np.maximum(a, -1.0), 1.0)
 

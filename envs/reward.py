@@ -71,14 +71,6 @@ class StepCost:
         """Start a new policy step (zero sums)."""
         self.sums[:] = 0.0
 
-    @property
-    def _tangential(self) -> float:
-        return float(self.sums[0])
-
-    @property
-    def _force(self) -> float:
-        return float(self.sums[1])
-
     def add_tick(self, tangential: float, force_error: float) -> None:
         """Add one tick's capped (c_t, c_f) for errors e_t (m) and Δf (N)."""
         w = self.kernel_weights
@@ -87,4 +79,4 @@ class StepCost:
     def terms(self, ticks: int, action_cost: float) -> tuple[float, float, float]:
         """(cost_tangential, cost_force, cost_action) of the step: tick means, action cost."""
         ticks = max(ticks, 1)
-        return (self._tangential / ticks, self._force / ticks, action_cost)
+        return (float(self.sums[0]) / ticks, float(self.sums[1]) / ticks, action_cost)

@@ -96,10 +96,6 @@ class FailureCheck:
         self.lower = np.ascontiguousarray(limits.lower, dtype=np.float64)
         self.upper = np.ascontiguousarray(limits.upper, dtype=np.float64)
 
-    @property
-    def _no_contact_ticks(self) -> int:
-        return int(self.state[0])
-
     def reset(self) -> None:
         """Start of an episode."""
         self.state[0] = 0.0

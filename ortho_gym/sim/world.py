@@ -633,7 +633,9 @@ class World:
     def contact(self) -> ContactReading:
         """The tip–surface contact resulting from the last tick (see :class:`ContactReading`)."""
         if self._contact is None:
-            self._contact = _read_contact(self._contact_points())
+            points = self._contact_points()  # with several points it builds the reading
+            if self._contact is None:
+                self._contact = _read_contact(points)
         return self._contact
 
     def _contact_points(self) -> tuple:
@@ -647,8 +649,9 @@ class World:
                 self._force = 0.0
             elif len(points) == 1:
                 self._force = float(points[0][9])
-            else:
-                self._force = _read_contact(points).force
+            else:  # several points: the full reading (kept for contact())
+                self._contact = _read_contact(points)
+                self._force = self._contact.force
         return self._points
 
     def contact_force(self) -> float:
