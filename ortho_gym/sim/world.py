@@ -57,6 +57,7 @@ from numpy.typing import NDArray
 from pybullet_utils.bullet_client import BulletClient
 
 from ortho_gym.robot.spec import TOOL_LINK, RobotSpec, urdf_load_error
+from ortho_gym.sim import bullet_capi
 from ortho_gym.sim.collision import create_body
 from ortho_gym.sim.config import RENDER_MODES, Perturbations, WorldConfig
 from ortho_gym.sim.display import require_display
@@ -72,6 +73,11 @@ _NO_PERTURBATIONS = Perturbations()
 _FAR_AWAY = 1.0e3
 #: Body kinds whose PyBullet contact is exact; others use the tangent-plane proxy on "auto".
 _EXACT_KINDS = ("box", "sphere")
+#: Set to ``0`` to make every world use the ``pybullet`` calls instead of the C API kernels
+#: of :mod:`.bullet_capi` (for comparison; the results are the same bit for bit).
+CAPI_VARIABLE = "ORTHO_GYM_BULLET_CAPI"
+#: Rows of the contact-point buffer of a world (grown when a tick reports more points).
+_CONTACT_ROWS = 8
 
 
 def _tangent_quaternion(n: Vec3) -> list[float]:
@@ -422,6 +428,9 @@ class World:
         self._p_place = c.resetBasePositionAndOrientation
         self._project = self._true_surface.project
         self._grad = self._true_surface.grad
+        self._attach_capi(
+            [int(c.getJointInfo(self._robot, j)[4]) for j in joints], int(c.getNumBodies())
+        )
 
         self._xi = pert.viscous_tip_friction
         self._delay = pert.actuation_delay
@@ -430,6 +439,21 @@ class World:
         self._tick = 0
         self._clear_cache()
         self.reset(np.array(self._robot_spec.home_vector(), dtype=float))
+
+    def _attach_capi(self, dofs: list[int], num_bodies: int) -> None:
+        """Find this client's C API handle for the tick's kernels (:mod:`.bullet_capi`);
+        without one (or with ``ORTHO_GYM_BULLET_CAPI=0``) the world uses ``pybullet``."""
+        self._handle: int | None = None
+        if os.environ.get(CAPI_VARIABLE, "1") == "0":
+            self._capi_reason = f"{CAPI_VARIABLE}=0"
+        else:
+            self._handle, self._capi_reason = bullet_capi.client_handle(self._cid, num_bodies)
+        self._dofs = np.array(dofs, dtype=np.int32)  # PyBullet's u-index of each joint
+        self._joint_array = np.array(self._joints, dtype=np.int32)
+        self._state_scratch = np.zeros(bullet_capi.JOINT_STATE_DOUBLES)
+        self._contact_info = np.zeros(2, dtype=np.int64)
+        self._contact_rows = np.zeros((_CONTACT_ROWS, bullet_capi.CONTACT_COLUMNS))
+        self._n_points = 0
 
     def _clear_cache(self) -> None:
         self._js: tuple[JointVector, JointVector] | None = None
@@ -579,12 +603,25 @@ class World:
             self._queue.append(tau)
             tau = self._queue.popleft()
         self._applied = tau
-        self._p_motor(self._robot, self._joints, pybullet.TORQUE_CONTROL, forces=tau.tolist())
-        if self._xi > 0.0 and self.contact().in_contact:
-            self._apply_tip_force(-self._xi * self.tip_velocity())
-        if self._proxy:
-            self._place_proxy()
-        self._p_step()
+        handle = self._handle
+        if handle is not None and not self._proxy and self._xi == 0.0:
+            if not bullet_capi.send_torques_and_step(handle, self._robot, self._dofs, tau):
+                raise pybullet.error("the physics server did not complete the tick")
+        else:
+            if handle is None:
+                self._p_motor(
+                    self._robot, self._joints, pybullet.TORQUE_CONTROL, forces=tau.tolist()
+                )
+            elif not bullet_capi.send_torques(handle, self._robot, self._dofs, tau):
+                raise pybullet.error("the physics server did not take the torques")
+            if self._xi > 0.0 and self.contact().in_contact:
+                self._apply_tip_force(-self._xi * self.tip_velocity())
+            if self._proxy:
+                self._place_proxy()
+            if handle is None:
+                self._p_step()
+            elif not bullet_capi.step_simulation(handle):
+                raise pybullet.error("the physics server did not complete the tick")
         self._tick += 1
         self._js = None
         self._contact = None
@@ -618,6 +655,18 @@ class World:
 
     def _read_joint_state(self) -> None:
         self._require_open()
+        if self._handle is not None:
+            q, dq = np.empty(self._n), np.empty(self._n)
+            finite = bullet_capi.read_joint_states(
+                self._handle, self._robot, self._joint_array, self._state_scratch, q, dq
+            )
+            if finite < 0:
+                raise pybullet.error("getJointStates failed")
+            self._js_finite = finite == 1
+            q.setflags(write=False)
+            dq.setflags(write=False)
+            self._js = (q, dq)
+            return
         states = self._p_joint_states(self._robot, self._joints)
         positions = [s[0] for s in states]
         velocities = [s[1] for s in states]
@@ -639,20 +688,64 @@ class World:
         return self._contact
 
     def _contact_points(self) -> tuple:
-        """PyBullet's tip–surface contact points of the last tick (read once per tick)."""
+        """PyBullet's tip–surface contact points of the last tick (read once per tick), as
+        ``getContactPoints`` gives them."""
         if self._force is None:
             self._require_open()
-            points = self._p_contacts(self._robot, self._contact_body, self._tool, -1)
-            self._points = points
-            # the force of :class:`ContactReading`, without its arrays for the common cases
-            if not points:
-                self._force = 0.0
-            elif len(points) == 1:
-                self._force = float(points[0][9])
-            else:  # several points: the full reading (kept for contact())
-                self._contact = _read_contact(points)
-                self._force = self._contact.force
+            if self._handle is not None:
+                self._read_contact_rows()
+            else:
+                self._read_contact_tuples()
+        if self._points is None:  # C API path: the tuples when first asked for
+            self._points = self._point_tuples()
         return self._points
+
+    def _read_contact_tuples(self) -> None:
+        """The ``pybullet`` path of :meth:`_contact_points`."""
+        points = self._p_contacts(self._robot, self._contact_body, self._tool, -1)
+        self._points = points
+        # the force of :class:`ContactReading`, without its arrays for the common cases
+        if not points:
+            self._force = 0.0
+        elif len(points) == 1:
+            self._force = float(points[0][9])
+        else:  # several points: the full reading (kept for contact())
+            self._contact = _read_contact(points)
+            self._force = self._contact.force
+
+    def _read_contact_rows(self) -> None:
+        """The C API path of :meth:`_contact_points`: the points into the row buffer, their
+        tuples (``getContactPoints``'s) built only when there are several or when asked."""
+        rows = self._contact_rows
+        args = (self._handle, self._robot, self._contact_body, self._tool, -1, self._contact_info)
+        count = bullet_capi.read_contact_points(*args, rows)
+        if count > rows.shape[0]:  # more points than rows: a bigger buffer, read again
+            self._contact_rows = rows = np.zeros((2 * count, rows.shape[1]))
+            count = bullet_capi.read_contact_points(*args, rows)
+        if count < 0:
+            raise pybullet.error("getContactPoints failed")
+        self._n_points = count
+        self._points = None  # built by _point_tuples when asked for
+        if count == 0:
+            self._points = ()
+            self._force = 0.0
+        elif count == 1:
+            self._force = float(rows[0, 13])
+        else:  # several points: the full reading (kept for contact())
+            self._points = self._point_tuples()
+            self._contact = _read_contact(self._points)
+            self._force = self._contact.force
+
+    def _point_tuples(self) -> tuple:
+        """The rows of the contact buffer as ``getContactPoints``'s tuples."""
+        rows = self._contact_rows[: self._n_points]
+        ints = rows[:, :3].copy().view(np.int32)[:, : bullet_capi.CONTACT_INT_FIELDS].tolist()
+        points = []
+        for i, r in zip(ints, rows.tolist(), strict=True):
+            on_a, on_b, normal = tuple(r[3:6]), tuple(r[6:9]), tuple(r[9:12])
+            first, second = tuple(r[16:19]), tuple(r[19:22])  # the friction directions
+            points.append((*i, on_a, on_b, normal, r[12], r[13], r[14], first, r[15], second))
+        return tuple(points)
 
     def contact_force(self) -> float:
         """``contact().force`` (N) without building the reading: the env's per-tick call."""
@@ -849,6 +942,11 @@ class World:
     def client(self) -> BulletClient:
         """The PyBullet client (for inspection; do not change the scene through it)."""
         return self._client
+
+    @property
+    def capi(self) -> tuple[bool, str]:
+        """(whether the ticks go through the C API kernels of :mod:`.bullet_capi`, why not)."""
+        return self._handle is not None, self._capi_reason
 
     @property
     def client_id(self) -> int:
