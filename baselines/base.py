@@ -82,7 +82,12 @@ class ControllerContext:
 
 @runtime_checkable
 class Controller(Protocol):
-    """A torque controller run at every physics tick."""
+    """A torque controller run at every physics tick.
+
+    A controller may also set a class attribute ``zero_torque = True`` (see
+    :attr:`ControllerBase.zero_torque`) to tell the env that :meth:`compute` always returns
+    zeros; the env then runs a policy step's ticks in one compiled call.
+    """
 
     name: str
 
@@ -111,6 +116,9 @@ class ControllerBase:
     """
 
     name: str = ""
+    #: Whether :meth:`compute` returns zeros whatever the state and the reference (the env
+    #: then knows a policy step's torques in advance and runs its ticks in compiled code).
+    zero_torque: bool = False
 
     def __init__(self) -> None:
         self._diagnostics: dict[str, float] = {}

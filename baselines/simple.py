@@ -34,6 +34,7 @@ class ZeroController(ControllerBase):
     """u = 0 (raw torque control through the residual action)."""
 
     name = "none"
+    zero_torque = True
 
     def __init__(self, context: ControllerContext, config: NoConfig | None = None) -> None:
         super().__init__()

@@ -128,6 +128,11 @@ def env_tick(
         if replay is not None:
             held = list(replay)
             inner.controller.compute = lambda state, reference: held[state.tick % len(held)]
+            # the compiled tick loop of a zero base torque takes the step's torques at once
+            rows = np.array(held)
+            inner._step_torques = lambda residual, count: (
+                rows[np.arange(inner._tick, inner._tick + count) % len(rows)] + residual
+            )
         env.reset(seed=0)
         per_step = inner._ticks_per_step
         zero = np.zeros(env.action_space.shape, dtype=np.float32)

@@ -110,11 +110,15 @@ def child(env_id: str, row: str, steps: int, torque_file: str, helper: str) -> N
     env.close()
 
 
-def per_tick(env_id: str, row: str, steps: int, torque_file: str, helper: str) -> float:
-    """Instructions per tick of ``row``, counted by callgrind in a child process."""
+def per_tick(
+    env_id: str, row: str, steps: int, torque_file: str, helper: str, keep: str | None = None
+) -> float:
+    """Instructions per tick of ``row``, counted by callgrind in a child process (its profile
+    written to ``keep``/callgrind.<row>.out for ``callgrind_annotate`` when given)."""
+    out = "/dev/null" if keep is None else str(Path(keep) / f"callgrind.{row}.out")
     command = [
         "valgrind", "--tool=callgrind", "--instr-atstart=no", "--collect-atstart=no",
-        "--callgrind-out-file=/dev/null", sys.executable, __file__, "--child", row,
+        f"--callgrind-out-file={out}", sys.executable, __file__, "--child", row,
         "--env", env_id, "--steps", str(steps), "--torques", torque_file, "--helper", helper,
     ]  # fmt: skip
     done = subprocess.run(command, capture_output=True, text=True, check=False)
@@ -130,6 +134,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--env", default="OrthoGym/PolishSphere-v1", metavar="ID")
     parser.add_argument("--steps", type=int, default=50, help="env steps counted per row")
     parser.add_argument("--rows", nargs="+", default=list(ROWS), choices=ROWS)
+    parser.add_argument(
+        "--keep", metavar="DIR", help="keep each row's callgrind profile in DIR (for "
+        "callgrind_annotate --inclusive=yes DIR/callgrind.<row>.out)",
+    )  # fmt: skip
     parser.add_argument("--child", choices=ROWS, help=argparse.SUPPRESS)
     parser.add_argument("--torques", help=argparse.SUPPRESS)
     parser.add_argument("--helper", help=argparse.SUPPRESS)
@@ -153,7 +161,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         print(f"  {'row':10s} {'instructions':>13s} {'× floor':>8s}", flush=True)
         with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
             futures = {
-                r: pool.submit(per_tick, args.env, r, args.steps, torque_file, helper) for r in rows
+                r: pool.submit(per_tick, args.env, r, args.steps, torque_file, helper, args.keep)
+                for r in rows
             }
             floor = futures["floor"].result()
             for row in rows:  # each row as soon as it is counted (a long run keeps what it has)

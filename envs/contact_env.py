@@ -29,6 +29,18 @@ from .setup import RENDER_MODES, plant_description, resolve_setup
 from .tasks import Placement, TaskChoice
 from .termination import FailureCheck
 from .tick_account import FAILURES, account_tick
+from .tick_loop import (
+    CONTACT,
+    IMPULSE,
+    IN_CONTACT,
+    MEASURED,
+    OFFSET,
+    SERVER_ERROR,
+    TANGENTIAL,
+    TRUE_FORCE,
+    UNSTABLE,
+    planned_ticks,
+)
 from .variation import task_variant
 
 #: Force below which the tip counts as out of contact (N).
@@ -393,6 +405,8 @@ class ContactEnv(gym.Env):
         self._last_torque = np.zeros(n)
         self._last_residual = np.zeros(n)
         self._tick_log: list[tuple] | None = None
+        self._chain = model.kinematic_chain()  # for the compiled tick loop's estimate of x(q)
+        self._planned: tuple | None = None  # what the compiled tick loop needs (_plan_ticks)
         self._point = self.reference.point(0)  # the reference at the current tick
         self._acc = EpisodeAccumulator(setup.settle_ticks, self._dt)
         self._done = False
@@ -446,6 +460,7 @@ class ContactEnv(gym.Env):
         self._done = False
         self._last_torque = np.zeros(self.n_joints)
         self._last_residual = np.zeros(self.n_joints)
+        self._plan_ticks()
         return self._observation(), self._step_info(0.0, 0.0, (0.0, 0.0, 0.0))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -473,7 +488,10 @@ class ContactEnv(gym.Env):
         check_state, limits, lower, upper = (
             checks.state, checks.kernel_limits, checks.lower, checks.upper
         )
-        while ticks < self._ticks_per_step and self._tick < self._last_tick:
+        if self._planned is not None and self._tick_log is None:
+            # the base torque is zero: the step's torques are known, its ticks run compiled
+            failure, ticks, tangential, normal_offset = self._planned_ticks(residual)
+        while failure is None and ticks < self._ticks_per_step and self._tick < self._last_tick:
             torque = self._base_torque() + residual
             torque_sq = float(torque @ torque)
             if not math.isfinite(torque_sq):  # NaN or ±inf in any entry
@@ -636,6 +654,92 @@ class ContactEnv(gym.Env):
             setup.perturbations,
             render_mode=self.render_mode,
         )
+
+    def _plan_ticks(self) -> None:
+        """At a reset: whether this episode's steps can run their ticks in compiled code
+        (:mod:`.tick_loop`): a controller whose torque is zero, a world whose ticks a kernel
+        can drive (:meth:`World.tick_driver`), a force sensor that only adds its bias, the
+        wrench observed without a sensor chain, and a serial chain for the estimate of x(q).
+        """
+        self._planned = None
+        sensor = self.world.perturbations.sensor()
+        if not (
+            getattr(self.controller, "zero_torque", False)  # ControllerBase.zero_torque
+            and self._chain is not None
+            and self._wrench_chain is None
+            and sensor.noise_std == 0.0
+            and not sensor.shapes_signal
+        ):
+            return
+        driver = self.world.tick_driver()
+        if driver is not None:
+            self._planned = (driver, sensor.bias)
+
+    def _step_torques(self, residual: np.ndarray, count: int) -> np.ndarray:
+        """The torques (count, n) of the next ``count`` ticks when the base torque is zero:
+        ``0 + residual`` (the sum the Python loop makes, signed zeros included)."""
+        torque = np.zeros(self.n_joints) + residual
+        return np.broadcast_to(torque, (count, self.n_joints))
+
+    def _planned_ticks(self, residual: np.ndarray) -> tuple[str | None, int, float, float]:
+        """The tick loop of :meth:`step` in one compiled call (:func:`.tick_loop.planned_ticks`):
+        (failure, ticks run, ‖e_t‖ m and e·n m of the last tick accounted).
+
+        A tick the kernel leaves to Python (several contact points) is finished here as the
+        Python loop does; the loop of :meth:`step` then runs the step's remaining ticks.
+        """
+        driver, bias = self._planned
+        count = min(self._ticks_per_step, self._last_tick - self._tick)
+        torques = np.ascontiguousarray(self._step_torques(residual, count))
+        if count <= 0 or not np.isfinite(torques).all():
+            return None, 0, 0.0, 0.0  # the Python loop reports it
+        n = self.n_joints
+        q_log, dq_log, applied = np.empty((count, n)), np.empty((count, n)), np.empty(n)
+        sense = np.array([self._impulse, self._force, self._true_force, self._in_contact, 0, 0])
+        reference, checks, acc, cost = self.reference, self._failures, self._acc, self._step_cost
+        ran, status, code = planned_ticks(
+            *driver, torques, self._tick, reference.n_ticks - 1,
+            reference.position, reference.normal, reference.force,
+            sense, bias, self._dt, CONTACT_THRESHOLD, *self._chain,
+            acc.sums, acc.settle_ticks, cost.sums, cost.kernel_weights,
+            checks.state, checks.kernel_limits, checks.lower, checks.upper,
+            q_log, dq_log, applied,
+        )  # fmt: skip
+        if status == SERVER_ERROR:
+            raise RuntimeError("the physics server did not answer a command of the tick loop")
+        self._tick += ran
+        self._last_torque = torques[ran - 1].copy()
+        unstable = status == UNSTABLE
+        # the last tick's contact points are in the driver's rows unless the kernel stopped
+        # before reading them (unstable) or left them to Python (several points)
+        points = -1 if status in (UNSTABLE, CONTACT) else int(driver.contact_info[0] & 0xFFFFFFFF)
+        q, dq = q_log[ran - 1].copy(), dq_log[ran - 1].copy()
+        self.world.ticks_driven(ran, applied, q, dq, not unstable, points)
+        # the sensing state of the last tick sensed (the one before an unstable tick)
+        self._impulse, self._force = float(sense[IMPULSE]), float(sense[MEASURED])
+        self._true_force, self._in_contact = float(sense[TRUE_FORCE]), bool(sense[IN_CONTACT])
+        tangential, offset = float(sense[TANGENTIAL]), float(sense[OFFSET])
+        sensed = ran - 1 if status in (UNSTABLE, CONTACT) else ran
+        if sensed > 0:  # q, q̇ and the reference of the last tick sensed (as _sense sets them)
+            q, dq = q_log[sensed - 1].copy(), dq_log[sensed - 1].copy()
+            q.setflags(write=False)
+            dq.setflags(write=False)
+            self._q, self._dq = q, dq
+            self._point = reference.point(self._tick - ran + sensed)
+        if unstable:
+            return "unstable", ran, tangential, offset
+        if status == CONTACT:  # the Python loop's sensing and bookkeeping of the last tick
+            self._sense()
+            k = min(self._tick, reference.n_ticks - 1)
+            torque = self._last_torque
+            code, tangential, offset = account_tick(
+                self.model.tip_position(self._q), reference.position[k], reference.normal[k],
+                float(reference.force[k]), self._true_force, self._in_contact,
+                float(torque @ torque), self._q, self._dq, acc.sums, acc.settle_ticks,
+                cost.sums, cost.kernel_weights, checks.state, checks.kernel_limits,
+                checks.lower, checks.upper,
+            )  # fmt: skip
+        return (FAILURES[code] if code else None), ran, tangential, offset
 
     def _base_torque(self) -> np.ndarray:
         """The base controller's torque at the current tick (NaN when it cannot compute)."""

@@ -194,3 +194,4 @@ def account_tick(
         force_desired,
     )  # fmt: skip
     return code, tangential, offset
+

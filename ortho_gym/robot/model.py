@@ -67,6 +67,21 @@ INERTIAL_PARAMETER_NAMES: tuple[str, ...] = (
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
+#: Pinocchio's revolute joints about a frame axis, and that axis (x, y, z).
+_AXIS_OF_JOINT = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+
+
+class KinematicChain(NamedTuple):
+    """A serial chain of revolute joints for :func:`~.chain_kernels.chain_tip_position`:
+    placements (n, 3, 3) and (n, 3) m, axes (n,) 0/1/2, the tip centre (3,) m in the last
+    joint's frame."""
+
+    rotations: Array
+    translations: Array
+    axes: Array
+    tip: Array
+
+
 @dataclass(frozen=True)
 class TipKinematics:
     """Tool-tip kinematics at (q, q̇), world frame.
@@ -337,6 +352,28 @@ class RobotModel:
         return pin.aba(self._model, self._data, self._vec(q, "q"), dq, effective).copy()
 
     # ------------------------------------------------------------------ tool tip
+
+    def kinematic_chain(self) -> KinematicChain | None:
+        """The joint placements and axes of :func:`~.chain_kernels.chain_tip_position`, or
+        None when a joint is not a revolute joint about a frame axis (RX, RY, RZ) or the tip
+        is not a frame of the last joint."""
+        m = self._model
+        axes = []
+        for i in range(1, m.njoints):
+            kind = m.joints[i].shortname()
+            if kind not in _AXIS_OF_JOINT or m.parents[i] != i - 1:
+                return None
+            axes.append(_AXIS_OF_JOINT[kind])
+        frame = m.frames[self._tip]
+        if frame.parentJoint != m.njoints - 1:
+            return None
+        placements = [m.jointPlacements[i] for i in range(1, m.njoints)]
+        return KinematicChain(
+            rotations=np.array([p.rotation for p in placements]),
+            translations=np.array([p.translation for p in placements]),
+            axes=np.array(axes, dtype=np.int64),
+            tip=np.array(frame.placement.translation),  # the frame's rotation plays no part
+        )
 
     def tip_position(self, q: JointVector) -> Vec3:
         """x(q) (3,), m: the tool-tip centre in the world frame."""

@@ -50,6 +50,7 @@ import sys
 from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pybullet
@@ -107,6 +108,24 @@ def _quiet_stdout() -> Iterator[None]:
     finally:
         os.dup2(saved, fd)
         os.close(saved)
+
+
+class TickDriver(NamedTuple):
+    """A world's ids and buffers for a compiled tick loop (:meth:`World.tick_driver`):
+    the C API handle, the robot, its joints' u-indices and indices (int32), the joint-state
+    scratch, the contact body and the tool link, the contact-information and contact-row
+    buffers, and the torque limits (N·m; empty: none)."""
+
+    handle: int
+    robot: int
+    dofs: NDArray[np.int32]
+    joints: NDArray[np.int32]
+    scratch: NDArray[np.float64]
+    contact_body: int
+    tool: int
+    contact_info: NDArray[np.int64]
+    contact_rows: NDArray[np.float64]
+    limit: NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -627,6 +646,46 @@ class World:
         self._contact = None
         self._force = None
         self._link = None
+
+    def tick_driver(self) -> TickDriver | None:
+        """What a compiled loop needs to run this world's ticks itself (with the kernels of
+        :mod:`.bullet_capi`), or None when its ticks must go through :meth:`step_owned`:
+        no C API handle, a tangent-plane proxy (placed in Python every tick), viscous tip
+        friction or an actuation delay. After such a loop, call :meth:`ticks_driven`."""
+        if self._handle is None or self._proxy or self._xi > 0.0 or self._delay:
+            return None
+        limit = np.empty(0) if self._limit is None else self._limit
+        return TickDriver(
+            self._handle, self._robot, self._dofs, self._joint_array, self._state_scratch,
+            self._contact_body, self._tool, self._contact_info, self._contact_rows, limit,
+        )  # fmt: skip
+
+    def ticks_driven(
+        self, count: int, applied: JointVector, q: JointVector, dq: JointVector,
+        finite: bool, points: int,
+    ) -> None:  # fmt: skip
+        """Take over the state after a compiled loop ran ``count`` ticks through
+        :meth:`tick_driver`: the torque ``applied`` at the last one (clipped), the joint state
+        read after it (finite or not) and its number of contact points, whose rows are in the
+        driver's buffer (−1: not read, or more than the buffer holds)."""
+        self._tick += count
+        self._applied = applied
+        self._clear_cache()
+        q.setflags(write=False)
+        dq.setflags(write=False)
+        self._js = (q, dq)
+        self._js_finite = finite
+        if 0 <= points <= self._contact_rows.shape[0]:
+            self._n_points = points
+            self._points = () if points == 0 else None
+            if points == 0:
+                self._force = 0.0
+            elif points == 1:
+                self._force = float(self._contact_rows[0, 13])
+            else:
+                self._points = self._point_tuples()
+                self._contact = _read_contact(self._points)
+                self._force = self._contact.force
 
     def _apply_tip_force(self, force: Vec3) -> None:
         """Apply a world-frame force (N) at the tip centre for the coming tick.

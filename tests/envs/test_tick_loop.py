@@ -1,0 +1,177 @@
+"""The compiled tick loop of a zero base torque (envs/tick_loop.py): the same episodes, bit
+for bit, as the env's Python tick loop, whatever ends them; and the Python loop wherever
+the kernel cannot follow."""
+
+from __future__ import annotations
+
+import functools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ortho_gym  # noqa: F401  (registers the ids)
+from ortho_gym.sim import bullet_capi
+
+
+@functools.cache
+def _hybrid_torques(env_id: str, kwargs: tuple, steps: int) -> np.ndarray:
+    """The torques of every tick of a zero-action ``hybrid`` episode (the arm presses and
+    follows the path): a replay keeps a ``none`` episode of the same task in contact."""
+    env = gym.make(env_id, controller="hybrid", **dict(kwargs))
+    inner = env.unwrapped
+    inner.record_ticks(True)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    for _ in range(steps):
+        *_, terminated, truncated, _ = env.step(zero)
+        if terminated or truncated:
+            break
+    torques = inner.take_tick_log()["torque"]
+    env.close()
+    return torques
+
+
+def _episodes(
+    env_id: str, kwargs: dict, compiled: bool, steps: int, scale: float, replay: bool,
+    shrink_contact_rows: bool = False,
+) -> tuple[list[tuple], bool]:  # fmt: skip
+    """Every step's (observation bytes, reward, terminated, truncated, info) and whether the
+    compiled loop ran. Replayed torques (``replay``) are added to the residual per tick."""
+    env = gym.make(env_id, controller="none", **kwargs)
+    inner = env.unwrapped
+    if replay:
+        rows = _hybrid_torques(env_id, tuple(sorted(kwargs.items())), 400)
+        # the Python loop's base torque, and the compiled loop's (the Python loop finishes
+        # what the kernel leaves)
+        inner.controller.compute = lambda state, reference: rows[state.tick % len(rows)]
+        inner._step_torques = lambda residual, count: (
+            rows[np.arange(inner._tick, inner._tick + count) % len(rows)] + residual
+        )
+    rng = np.random.default_rng(7)
+    out, used = [], False
+
+    def started() -> None:
+        nonlocal used
+        if not compiled:
+            inner._planned = None
+        elif shrink_contact_rows:
+            driver, bias = inner._planned
+            small = np.zeros((0, bullet_capi.CONTACT_COLUMNS))
+            inner._planned = (driver._replace(contact_rows=small), bias)
+        used = used or inner._planned is not None
+
+    env.reset(seed=0 if replay else 3)  # the replayed episode's start
+    started()
+    for _ in range(steps):
+        action = rng.uniform(-scale, scale, env.action_space.shape).astype(np.float32)
+        obs, reward, terminated, truncated, info = env.step(action)
+        failure = info["metrics"]["failure"] if "metrics" in info else None
+        out.append((obs.tobytes(), reward, terminated, truncated, failure,
+                    repr(sorted(info.items()))))  # fmt: skip
+        if terminated or truncated:
+            env.reset()
+            started()
+    env.close()
+    return out, used
+
+
+def _endings(steps: list[tuple]) -> set[str]:
+    """The failures (or "truncated") that ended the episodes of ``steps``."""
+    ends = set()
+    for _, _, terminated, truncated, failure, _ in steps:
+        if truncated:
+            ends.add("truncated")
+        elif terminated:
+            ends.add(failure)
+    return ends
+
+
+# (id, env kwargs, steps, action scale, replay, an ending that must occur)
+_CASES = {
+    "force_limit": ("OrthoGym/PolishSphere-v1", {}, 60, 1.0, False, "force_limit"),
+    "truncated": ("OrthoGym/PolishSphere-v1", {"duration": 1.0}, 60, 0.0, True, "truncated"),
+    "tracking_lost": (
+        "OrthoGym/PolishPlane-v1",
+        {"max_tracking_error": 0.004},
+        80,
+        0.2,
+        True,
+        "tracking_lost",
+    ),
+    "contact_lost": (
+        "OrthoGym/WriteBoard-v1",
+        {"contact_loss_time": 0.01},
+        60,
+        0.3,
+        True,
+        "contact_lost",
+    ),
+    "bias_payload": (
+        "OrthoGym/PolishSphere-v1",
+        {"force_bias": 0.1, "payload_mass": 0.3, "torque_limit": 60.0, "duration": 0.6},
+        60,
+        0.0,
+        True,
+        "truncated",
+    ),
+    # the residual alone passes ±20 N·m: the limits clip it
+    "torques_clipped": ("OrthoGym/Contact-v1", {"torque_limit": 20.0}, 40, 1.0, False, None),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_CASES))
+def test_the_compiled_tick_loop_gives_the_python_loops_episodes(case: str) -> None:
+    env_id, kwargs, steps, scale, replay, ending = _CASES[case]
+    compiled, used = _episodes(env_id, kwargs, True, steps, scale, replay)
+    python, _ = _episodes(env_id, kwargs, False, steps, scale, replay)
+    assert used, "the compiled loop did not run"
+    assert ending is None or ending in _endings(python), _endings(python)
+    for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
+        assert fast == slow, f"step {i} differs"  # observation, reward, flags, info, metrics
+
+
+def test_a_tick_with_more_contact_points_than_rows_is_finished_in_python() -> None:
+    env_id, kwargs = "OrthoGym/PolishSphere-v1", {"duration": 0.5}
+    compiled, used = _episodes(env_id, kwargs, True, 30, 0.0, True, shrink_contact_rows=True)
+    python, _ = _episodes(env_id, kwargs, False, 30, 0.0, True)
+    assert used
+    assert compiled == python
+
+
+@pytest.mark.parametrize(
+    ("env_id", "controller", "kwargs"),
+    [
+        ("OrthoGym/PolishPanel-v1", "none", {}),  # the tangent-plane proxy is placed in Python
+        ("OrthoGym/PolishSphere-v1", "none", {"force_noise_std": 0.1}),  # draws from the rng
+        ("OrthoGym/PolishSphere-v1", "none", {"sensor_cutoff": 50.0}),  # the sensor's filter
+        ("OrthoGym/PolishSphere-v1", "none", {"tip_friction": 0.5}),  # applied in Python
+        ("OrthoGym/PolishSphere-v1", "none", {"actuation_delay": 2}),
+        ("OrthoGym/PolishSphere-v1", "hybrid", {}),  # a torque that depends on the state
+    ],
+)
+def test_what_the_kernel_cannot_follow_runs_the_python_loop(
+    env_id: str, controller: str, kwargs: dict
+) -> None:
+    env = gym.make(env_id, controller=controller, **kwargs)
+    env.reset(seed=0)
+    assert env.unwrapped._planned is None
+    env.close()
+
+
+def test_recording_the_ticks_runs_the_python_loop_and_records_every_tick() -> None:
+    env = gym.make("OrthoGym/PolishSphere-v1", controller="none", duration=0.3)
+    inner = env.unwrapped
+    env.reset(seed=0)
+    assert inner._planned is not None
+    inner.record_ticks(True)
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    ticks = 0
+    for _ in range(3):
+        before = inner._tick
+        *_, terminated, truncated, _ = env.step(zero)
+        ticks += inner._tick - before
+        if terminated or truncated:
+            break
+    assert len(inner.take_tick_log()["time"]) == ticks > 0
+    env.close()
