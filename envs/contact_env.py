@@ -31,17 +31,26 @@ from .termination import FailureCheck
 from .tick_account import FAILURES, account_tick
 from .tick_loop import (
     CONTACT,
-    IMPULSE,
-    IN_CONTACT,
-    MEASURED,
-    OFFSET,
+    FAILED,
+    RAN,
     SERVER_ERROR,
-    TANGENTIAL,
-    TRUE_FORCE,
+    TORQUE_NOT_FINITE,
     UNSTABLE,
+    driven_tick,
     planned_ticks,
 )
 from .variation import task_variant
+
+#: Where _driven_ticks' argument list of the tick kernels holds the torque(s), the tick and
+#: the q and q̇ outputs (after the 10 fields of TickDriver).
+_TORQUE, _TICK, _Q, _DQ = 10, 11, -3, -2
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    """``array``, made read-only (q and q̇ handed to the controller)."""
+    array.setflags(write=False)
+    return array
+
 
 #: Force below which the tip counts as out of contact (N).
 CONTACT_THRESHOLD = 1e-3
@@ -406,7 +415,7 @@ class ContactEnv(gym.Env):
         self._last_residual = np.zeros(n)
         self._tick_log: list[tuple] | None = None
         self._chain = model.kinematic_chain()  # for the compiled tick loop's estimate of x(q)
-        self._planned: tuple | None = None  # what the compiled tick loop needs (_plan_ticks)
+        self._driven: tuple | None = None  # what the compiled tick loop needs (_plan_ticks)
         self._point = self.reference.point(0)  # the reference at the current tick
         self._acc = EpisodeAccumulator(setup.settle_ticks, self._dt)
         self._done = False
@@ -488,9 +497,9 @@ class ContactEnv(gym.Env):
         check_state, limits, lower, upper = (
             checks.state, checks.kernel_limits, checks.lower, checks.upper
         )
-        if self._planned is not None and self._tick_log is None:
-            # the base torque is zero: the step's torques are known, its ticks run compiled
-            failure, ticks, tangential, normal_offset = self._planned_ticks(residual)
+        driven = self._driven if self._tick_log is None else None
+        if driven is not None:
+            failure, ticks, tangential, normal_offset = self._driven_ticks(driven, residual)
         while failure is None and ticks < self._ticks_per_step and self._tick < self._last_tick:
             torque = self._base_torque() + residual
             torque_sq = float(torque @ torque)
@@ -656,16 +665,17 @@ class ContactEnv(gym.Env):
         )
 
     def _plan_ticks(self) -> None:
-        """At a reset: whether this episode's steps can run their ticks in compiled code
-        (:mod:`.tick_loop`): a controller whose torque is zero, a world whose ticks a kernel
-        can drive (:meth:`World.tick_driver`), a force sensor that only adds its bias, the
-        wrench observed without a sensor chain, and a serial chain for the estimate of x(q).
+        """At a reset: whether this episode's ticks can run in compiled code
+        (:mod:`.tick_loop`): a world whose ticks a kernel can drive
+        (:meth:`World.tick_driver`), a force sensor that only adds its bias, the wrench
+        observed without a sensor chain, and a serial chain for x(q). With a controller whose
+        torque is zero, a whole policy step is one call; otherwise one call per tick follows
+        the controller's (Python) ``compute``.
         """
-        self._planned = None
+        self._driven: tuple | None = None
         sensor = self.world.perturbations.sensor()
         if not (
-            getattr(self.controller, "zero_torque", False)  # ControllerBase.zero_torque
-            and self._chain is not None
+            self._chain is not None
             and self._wrench_chain is None
             and sensor.noise_std == 0.0
             and not sensor.shapes_signal
@@ -673,7 +683,8 @@ class ContactEnv(gym.Env):
             return
         driver = self.world.tick_driver()
         if driver is not None:
-            self._planned = (driver, sensor.bias)
+            zero = bool(getattr(self.controller, "zero_torque", False))  # ControllerBase's
+            self._driven = (driver, sensor.bias, zero)
 
     def _step_torques(self, residual: np.ndarray, count: int) -> np.ndarray:
         """The torques (count, n) of the next ``count`` ticks when the base torque is zero:
@@ -681,53 +692,48 @@ class ContactEnv(gym.Env):
         torque = np.zeros(self.n_joints) + residual
         return np.broadcast_to(torque, (count, self.n_joints))
 
-    def _planned_ticks(self, residual: np.ndarray) -> tuple[str | None, int, float, float]:
-        """The tick loop of :meth:`step` in one compiled call (:func:`.tick_loop.planned_ticks`):
-        (failure, ticks run, ‖e_t‖ m and e·n m of the last tick accounted).
+    def _driven_ticks(
+        self, driven: tuple, residual: np.ndarray
+    ) -> tuple[str | None, int, float, float]:
+        """The tick loop of :meth:`step` through the kernels of :mod:`.tick_loop`: (failure,
+        ticks run, ‖e_t‖ m and e·n m of the last tick accounted).
 
-        A tick the kernel leaves to Python (several contact points) is finished here as the
-        Python loop does; the loop of :meth:`step` then runs the step's remaining ticks.
+        With a zero base torque the step's ticks are one call (:func:`.tick_loop.planned_ticks`);
+        otherwise each tick is the controller's ``compute`` then one call
+        (:func:`.tick_loop.driven_tick`). Every tick does what the Python loop does, in its
+        order (tested bit for bit). A tick the kernel leaves to Python (several contact points)
+        is finished here as the Python loop does; the loop of :meth:`step` then runs the
+        remaining ticks.
         """
-        driver, bias = self._planned
-        count = min(self._ticks_per_step, self._last_tick - self._tick)
-        torques = np.ascontiguousarray(self._step_torques(residual, count))
-        if count <= 0 or not np.isfinite(torques).all():
-            return None, 0, 0.0, 0.0  # the Python loop reports it
-        n = self.n_joints
-        q_log, dq_log, applied = np.empty((count, n)), np.empty((count, n)), np.empty(n)
-        sense = np.array([self._impulse, self._force, self._true_force, self._in_contact, 0, 0])
+        driver, bias, zero = driven
         reference, checks, acc, cost = self.reference, self._failures, self._acc, self._step_cost
-        ran, status, code = planned_ticks(
-            *driver, torques, self._tick, reference.n_ticks - 1,
-            reference.position, reference.normal, reference.force,
-            sense, bias, self._dt, CONTACT_THRESHOLD, *self._chain,
-            acc.sums, acc.settle_ticks, cost.sums, cost.kernel_weights,
-            checks.state, checks.kernel_limits, checks.lower, checks.upper,
-            q_log, dq_log, applied,
-        )  # fmt: skip
+        sense = np.array([self._impulse, self._force, self._true_force, self._in_contact, 0, 0])
+        applied = np.empty(self.n_joints)
+        args = [
+            *driver, None, 0, reference.n_ticks - 1, reference.position, reference.normal,
+            reference.force, sense, bias, self._dt, CONTACT_THRESHOLD, *self._chain, acc.sums,
+            acc.settle_ticks, cost.sums, cost.kernel_weights, checks.state, checks.kernel_limits,
+            checks.lower, checks.upper, None, None, applied,
+        ]  # fmt: skip
+        count = min(self._ticks_per_step, self._last_tick - self._tick)
+        if zero:
+            ticks, status, code, q, dq = self._planned_step(args, residual, count)
+        else:
+            ticks, status, code, q, dq = self._controlled_ticks(args, residual, count)
         if status == SERVER_ERROR:
             raise RuntimeError("the physics server did not answer a command of the tick loop")
-        self._tick += ran
-        self._last_torque = torques[ran - 1].copy()
-        unstable = status == UNSTABLE
-        # the last tick's contact points are in the driver's rows unless the kernel stopped
-        # before reading them (unstable) or left them to Python (several points)
-        points = -1 if status in (UNSTABLE, CONTACT) else int(driver.contact_info[0] & 0xFFFFFFFF)
-        q, dq = q_log[ran - 1].copy(), dq_log[ran - 1].copy()
-        self.world.ticks_driven(ran, applied, q, dq, not unstable, points)
+        impulse, force, true_force, in_contact, tangential, offset = sense.tolist()
         # the sensing state of the last tick sensed (the one before an unstable tick)
-        self._impulse, self._force = float(sense[IMPULSE]), float(sense[MEASURED])
-        self._true_force, self._in_contact = float(sense[TRUE_FORCE]), bool(sense[IN_CONTACT])
-        tangential, offset = float(sense[TANGENTIAL]), float(sense[OFFSET])
-        sensed = ran - 1 if status in (UNSTABLE, CONTACT) else ran
-        if sensed > 0:  # q, q̇ and the reference of the last tick sensed (as _sense sets them)
-            q, dq = q_log[sensed - 1].copy(), dq_log[sensed - 1].copy()
-            q.setflags(write=False)
-            dq.setflags(write=False)
-            self._q, self._dq = q, dq
-            self._point = reference.point(self._tick - ran + sensed)
-        if unstable:
-            return "unstable", ran, tangential, offset
+        self._impulse, self._force, self._true_force = impulse, force, true_force
+        self._in_contact = in_contact > 0.0
+        if ticks:
+            # the world's view of the ticks run: the contact points of the last tick are in
+            # the driver's rows unless the kernel stopped before them or left them to Python
+            left = status in (UNSTABLE, CONTACT)
+            points = -1 if left else int(driver.contact_info[0] & 0xFFFFFFFF)
+            self.world.ticks_driven(ticks, applied.copy(), q, dq, status != UNSTABLE, points)
+        if status in (TORQUE_NOT_FINITE, UNSTABLE):
+            return "unstable", ticks, tangential, offset
         if status == CONTACT:  # the Python loop's sensing and bookkeeping of the last tick
             self._sense()
             k = min(self._tick, reference.n_ticks - 1)
@@ -739,7 +745,51 @@ class ContactEnv(gym.Env):
                 cost.sums, cost.kernel_weights, checks.state, checks.kernel_limits,
                 checks.lower, checks.upper,
             )  # fmt: skip
-        return (FAILURES[code] if code else None), ran, tangential, offset
+        return (FAILURES[code] if code else None), ticks, tangential, offset
+
+    def _planned_step(self, args: list, residual: np.ndarray, count: int) -> tuple:
+        """:meth:`_driven_ticks` of a zero base torque: the step's ticks in one call.
+        (ticks, status, code, q and q̇ after the last tick run)."""
+        n = self.n_joints
+        torques = np.ascontiguousarray(self._step_torques(residual, count))
+        q_log, dq_log = np.empty((count, n)), np.empty((count, n))
+        args[_TORQUE], args[_TICK], args[_Q], args[_DQ] = torques, self._tick, q_log, dq_log
+        ticks, status, code = planned_ticks(*args)
+        if not ticks:
+            return ticks, status, code, self._q, self._dq
+        self._tick += ticks
+        self._last_torque = torques[ticks - 1].copy()
+        sensed = ticks - 1 if status in (UNSTABLE, CONTACT) else ticks
+        if sensed:  # q, q̇ and the reference of the last tick sensed, as _sense sets them
+            self._q, self._dq = _frozen(q_log[sensed - 1]), _frozen(dq_log[sensed - 1])
+            self._point = self.reference.point(self._tick - ticks + sensed)
+        return ticks, status, code, q_log[ticks - 1].copy(), dq_log[ticks - 1].copy()
+
+    def _controlled_ticks(self, args: list, residual: np.ndarray, count: int) -> tuple:
+        """:meth:`_driven_ticks` with the controller: its ``compute``, then one call, per tick.
+        (ticks, status, code, q and q̇ after the last tick run)."""
+        n, reference, sense = self.n_joints, self.reference, args[16]
+        ticks, status, code = 0, RAN, 0
+        last_q, last_dq = self._q, self._dq
+        while ticks < count:
+            torque = self._base_torque() + residual
+            q, dq = np.empty(n), np.empty(n)
+            args[_TORQUE], args[_TICK], args[_Q], args[_DQ] = torque, self._tick + 1, q, dq
+            status, code = driven_tick(*args)
+            if status == TORQUE_NOT_FINITE:
+                break
+            ticks += 1
+            self._tick += 1
+            self._last_torque = torque
+            last_q, last_dq = q, dq
+            if status != RAN and status != FAILED:  # unstable, or left to Python
+                break
+            self._q, self._dq = _frozen(q), _frozen(dq)
+            self._impulse, self._force = sense[0].item(), sense[1].item()
+            self._point = reference.point(self._tick)
+            if status == FAILED:
+                break
+        return ticks, status, code, last_q, last_dq
 
     def _base_torque(self) -> np.ndarray:
         """The base controller's torque at the current tick (NaN when it cannot compute)."""

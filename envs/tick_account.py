@@ -194,4 +194,3 @@ def account_tick(
         force_desired,
     )  # fmt: skip
     return code, tangential, offset
-

@@ -34,11 +34,11 @@ def _hybrid_torques(env_id: str, kwargs: tuple, steps: int) -> np.ndarray:
 
 def _episodes(
     env_id: str, kwargs: dict, compiled: bool, steps: int, scale: float, replay: bool,
-    shrink_contact_rows: bool = False,
+    shrink_contact_rows: bool = False, controller: str = "none",
 ) -> tuple[list[tuple], bool]:  # fmt: skip
     """Every step's (observation bytes, reward, terminated, truncated, info) and whether the
     compiled loop ran. Replayed torques (``replay``) are added to the residual per tick."""
-    env = gym.make(env_id, controller="none", **kwargs)
+    env = gym.make(env_id, controller=controller, **kwargs)
     inner = env.unwrapped
     if replay:
         rows = _hybrid_torques(env_id, tuple(sorted(kwargs.items())), 400)
@@ -54,12 +54,12 @@ def _episodes(
     def started() -> None:
         nonlocal used
         if not compiled:
-            inner._planned = None
+            inner._driven = None
         elif shrink_contact_rows:
-            driver, bias = inner._planned
+            driver, bias, zero = inner._driven
             small = np.zeros((0, bullet_capi.CONTACT_COLUMNS))
-            inner._planned = (driver._replace(contact_rows=small), bias)
-        used = used or inner._planned is not None
+            inner._driven = (driver._replace(contact_rows=small), bias, zero)
+        used = used or inner._driven is not None
 
     env.reset(seed=0 if replay else 3)  # the replayed episode's start
     started()
@@ -131,12 +131,42 @@ def test_the_compiled_tick_loop_gives_the_python_loops_episodes(case: str) -> No
         assert fast == slow, f"step {i} differs"  # observation, reward, flags, info, metrics
 
 
-def test_a_tick_with_more_contact_points_than_rows_is_finished_in_python() -> None:
+@pytest.mark.parametrize("controller", ["none", "hybrid"])
+def test_a_tick_with_more_contact_points_than_rows_is_finished_in_python(controller: str) -> None:
     env_id, kwargs = "OrthoGym/PolishSphere-v1", {"duration": 0.5}
-    compiled, used = _episodes(env_id, kwargs, True, 30, 0.0, True, shrink_contact_rows=True)
-    python, _ = _episodes(env_id, kwargs, False, 30, 0.0, True)
+    replay = controller == "none"
+    compiled, used = _episodes(
+        env_id, kwargs, True, 30, 0.0, replay, shrink_contact_rows=True, controller=controller
+    )
+    python, _ = _episodes(env_id, kwargs, False, 30, 0.0, replay, controller=controller)
     assert used
     assert compiled == python
+
+
+_CONTROLLED = {  # controller: (id, env kwargs, steps, action scale)
+    "hybrid": ("OrthoGym/PolishSphere-v1", {"duration": 1.0}, 60, 0.05),
+    "adaptive": ("OrthoGym/Contact-v1", {"duration": 0.5, "payload_mass": 0.3}, 30, 0.05),
+    "ilc": ("OrthoGym/WriteBoard-v1", {"duration": 0.5}, 30, 0.05),
+    "hybrid_paper": ("OrthoGym/PolishPlane-v1", {"duration": 0.5}, 30, 0.05),
+    "adaptive_paper": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
+    "ilc_paper": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
+    "computed_torque": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
+    "raibert_craig": ("OrthoGym/PolishPlane-v1", {"duration": 0.5}, 30, 0.05),
+    "impedance": ("OrthoGym/PolishSphere-v1", {"duration": 0.5, "torque_limit": 40.0}, 30, 0.3),
+    "feedforward": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
+}
+
+
+@pytest.mark.parametrize("controller", sorted(_CONTROLLED))
+def test_a_controllers_ticks_through_the_kernel_give_the_python_loops_episodes(
+    controller: str,
+) -> None:
+    env_id, kwargs, steps, scale = _CONTROLLED[controller]
+    compiled, used = _episodes(env_id, kwargs, True, steps, scale, False, controller=controller)
+    python, _ = _episodes(env_id, kwargs, False, steps, scale, False, controller=controller)
+    assert used, "the kernel did not run"
+    for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
+        assert fast == slow, f"step {i} differs"
 
 
 @pytest.mark.parametrize(
@@ -147,15 +177,14 @@ def test_a_tick_with_more_contact_points_than_rows_is_finished_in_python() -> No
         ("OrthoGym/PolishSphere-v1", "none", {"sensor_cutoff": 50.0}),  # the sensor's filter
         ("OrthoGym/PolishSphere-v1", "none", {"tip_friction": 0.5}),  # applied in Python
         ("OrthoGym/PolishSphere-v1", "none", {"actuation_delay": 2}),
-        ("OrthoGym/PolishSphere-v1", "hybrid", {}),  # a torque that depends on the state
     ],
 )
-def test_what_the_kernel_cannot_follow_runs_the_python_loop(
+def test_what_the_kernels_cannot_follow_runs_the_python_loop(
     env_id: str, controller: str, kwargs: dict
 ) -> None:
     env = gym.make(env_id, controller=controller, **kwargs)
     env.reset(seed=0)
-    assert env.unwrapped._planned is None
+    assert env.unwrapped._driven is None
     env.close()
 
 
@@ -163,7 +192,7 @@ def test_recording_the_ticks_runs_the_python_loop_and_records_every_tick() -> No
     env = gym.make("OrthoGym/PolishSphere-v1", controller="none", duration=0.3)
     inner = env.unwrapped
     env.reset(seed=0)
-    assert inner._planned is not None
+    assert inner._driven is not None
     inner.record_ticks(True)
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     ticks = 0
