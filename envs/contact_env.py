@@ -683,8 +683,9 @@ class ContactEnv(gym.Env):
             return
         driver = self.world.tick_driver()
         if driver is not None:
+            # a whole step in one call needs a zero base torque and no proxy to place
             zero = bool(getattr(self.controller, "zero_torque", False))  # ControllerBase's
-            self._driven = (driver, sensor.bias, zero)
+            self._driven = (driver, sensor.bias, zero and not self.world.places_proxy)
 
     def _step_torques(self, residual: np.ndarray, count: int) -> np.ndarray:
         """The torques (count, n) of the next ``count`` ticks when the base torque is zero:
@@ -769,10 +770,16 @@ class ContactEnv(gym.Env):
         """:meth:`_driven_ticks` with the controller: its ``compute``, then one call, per tick.
         (ticks, status, code, q and q̇ after the last tick run)."""
         n, reference, sense = self.n_joints, self.reference, args[16]
+        place = self.world.place_proxy if self.world.places_proxy else None
         ticks, status, code = 0, RAN, 0
         last_q, last_dq = self._q, self._dq
         while ticks < count:
             torque = self._base_torque() + residual
+            if place is not None:
+                if not math.isfinite(float(torque @ torque)):
+                    status = TORQUE_NOT_FINITE  # the Python loop places nothing then
+                    break
+                place()  # from the server's tip position of now, as step_owned does
             q, dq = np.empty(n), np.empty(n)
             args[_TORQUE], args[_TICK], args[_Q], args[_DQ] = torque, self._tick + 1, q, dq
             status, code = driven_tick(*args)

@@ -650,15 +650,28 @@ class World:
     def tick_driver(self) -> TickDriver | None:
         """What a compiled loop needs to run this world's ticks itself (with the kernels of
         :mod:`.bullet_capi`), or None when its ticks must go through :meth:`step_owned`:
-        no C API handle, a tangent-plane proxy (placed in Python every tick), viscous tip
-        friction or an actuation delay. After such a loop, call :meth:`ticks_driven`."""
-        if self._handle is None or self._proxy or self._xi > 0.0 or self._delay:
+        no C API handle, viscous tip friction or an actuation delay. With a tangent-plane
+        proxy (:attr:`places_proxy`) the loop calls :meth:`place_proxy` before every tick.
+        After such a loop, call :meth:`ticks_driven`."""
+        if self._handle is None or self._xi > 0.0 or self._delay:
             return None
         limit = np.empty(0) if self._limit is None else self._limit
         return TickDriver(
             self._handle, self._robot, self._dofs, self._joint_array, self._state_scratch,
             self._contact_body, self._tool, self._contact_info, self._contact_rows, limit,
         )  # fmt: skip
+
+    @property
+    def places_proxy(self) -> bool:
+        """Whether the contact body is the tangent-plane proxy, placed before every tick."""
+        return self._proxy
+
+    def place_proxy(self) -> None:
+        """For a loop driving the ticks (:meth:`tick_driver`): put the proxy on the tangent
+        plane at the point closest to the tip for the coming tick, as :meth:`step_owned`
+        does before it steps (the order of the two commands does not matter to the server)."""
+        self._link = None
+        self._place_proxy()
 
     def ticks_driven(
         self, count: int, applied: JointVector, q: JointVector, dq: JointVector,

@@ -154,6 +154,10 @@ _CONTROLLED = {  # controller: (id, env kwargs, steps, action scale)
     "raibert_craig": ("OrthoGym/PolishPlane-v1", {"duration": 0.5}, 30, 0.05),
     "impedance": ("OrthoGym/PolishSphere-v1", {"duration": 0.5, "torque_limit": 40.0}, 30, 0.3),
     "feedforward": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
+    # the tangent-plane proxy, placed in Python before every tick
+    "hybrid_panel": ("OrthoGym/PolishPanel-v1", {"duration": 0.5}, 30, 0.05),
+    "ilc_cylinder": ("OrthoGym/GrindCylinder-v1", {"duration": 0.5}, 30, 0.05),
+    "none_circle": ("OrthoGym/PlanarCircle-v1", {"duration": 0.5}, 30, 0.3),
 }
 
 
@@ -162,8 +166,13 @@ def test_a_controllers_ticks_through_the_kernel_give_the_python_loops_episodes(
     controller: str,
 ) -> None:
     env_id, kwargs, steps, scale = _CONTROLLED[controller]
-    compiled, used = _episodes(env_id, kwargs, True, steps, scale, False, controller=controller)
-    python, _ = _episodes(env_id, kwargs, False, steps, scale, False, controller=controller)
+    name = (
+        controller.split("_")[0]
+        if controller.endswith(("panel", "cylinder", "circle"))
+        else controller
+    )
+    compiled, used = _episodes(env_id, kwargs, True, steps, scale, False, controller=name)
+    python, _ = _episodes(env_id, kwargs, False, steps, scale, False, controller=name)
     assert used, "the kernel did not run"
     for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
         assert fast == slow, f"step {i} differs"
@@ -172,7 +181,6 @@ def test_a_controllers_ticks_through_the_kernel_give_the_python_loops_episodes(
 @pytest.mark.parametrize(
     ("env_id", "controller", "kwargs"),
     [
-        ("OrthoGym/PolishPanel-v1", "none", {}),  # the tangent-plane proxy is placed in Python
         ("OrthoGym/PolishSphere-v1", "none", {"force_noise_std": 0.1}),  # draws from the rng
         ("OrthoGym/PolishSphere-v1", "none", {"sensor_cutoff": 50.0}),  # the sensor's filter
         ("OrthoGym/PolishSphere-v1", "none", {"tip_friction": 0.5}),  # applied in Python

@@ -152,9 +152,11 @@ def test_create_close_cycles_release_clients_and_memory() -> None:
 
 
 def test_panel_worlds_do_not_leak_the_mesh() -> None:
-    """PyBullet leaks the Python lists given to createVisualShape (~25 MB per panel)."""
+    """PyBullet leaks the Python lists given to createVisualShape (~25 MB per panel).
+    The allocator's heap settles over the first ten or so worlds (about 11 MB, then flat
+    to 48 worlds), so the growth is measured after a dozen."""
     spec, panel = _spec("iiwa7"), Panel(Pose((0.6, 0.0, 0.3)))
-    for _ in range(3):
+    for _ in range(12):
         World(spec, panel).close()
     before = _rss_mb()
     for _ in range(12):
