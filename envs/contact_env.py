@@ -46,6 +46,11 @@ from .variation import task_variant
 _TORQUE, _TICK, _Q, _DQ = 10, 11, -3, -2
 
 
+#: The World methods of the Python tick loop that the compiled loop does not call.
+_TICK_METHODS = ("step_owned", "joint_state", "joint_state_finite", "contact_force",
+                 "measured_force")  # fmt: skip
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     """``array``, made read-only (q and q̇ handed to the controller)."""
     array.setflags(write=False)
@@ -670,12 +675,16 @@ class ContactEnv(gym.Env):
         (:meth:`World.tick_driver`), a force sensor that only adds its bias, the wrench
         observed without a sensor chain, and a serial chain for x(q). With a controller whose
         torque is zero, a whole policy step is one call; otherwise one call per tick follows
-        the controller's (Python) ``compute``.
+        the controller's (Python) ``compute``. A world whose tick methods were replaced on the
+        instance (a spy or wrapper of :data:`_TICK_METHODS`) keeps the Python loop, which
+        calls them.
         """
         self._driven: tuple | None = None
         sensor = self.world.perturbations.sensor()
+        wrapped = any(name in vars(self.world) for name in _TICK_METHODS)
         if not (
-            self._chain is not None
+            not wrapped
+            and self._chain is not None
             and self._wrench_chain is None
             and sensor.noise_std == 0.0
             and not sensor.shapes_signal

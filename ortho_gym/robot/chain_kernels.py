@@ -83,3 +83,101 @@ def chain_tip_position(
     for r in range(3):
         out[r] = pos[r] + _row_sum(rot[r, 0] * tip[0], rot[r, 1] * tip[1], rot[r, 2] * tip[2], r)
     return out
+
+
+@njit(**_JIT)
+def _cross_minus(p: Array, f: Array, w: Array, out: Array) -> None:
+    """out = p × w − f × w, each cross product as Eigen forms it (a₁b₂ − a₂b₁, …)."""
+    out[0] = (p[1] * w[2] - p[2] * w[1]) - (f[1] * w[2] - f[2] * w[1])
+    out[1] = (p[2] * w[0] - p[0] * w[2]) - (f[2] * w[0] - f[0] * w[2])
+    out[2] = (p[0] * w[1] - p[1] * w[0]) - (f[0] * w[1] - f[1] * w[0])
+
+
+@njit(**_JIT)
+def _chain_axes(
+    rotations: Array, translations: Array, axes: Array, tip: Array, q: Array
+) -> tuple[Array, Array, Array]:
+    """(x (3,), the joint origins pᵢ (n, 3), the joint axes ωᵢ = ⁰Rᵢ e_a (n, 3)) in world
+    axes, by the arithmetic of :func:`chain_tip_position`."""
+    n = q.shape[0]
+    rot = np.empty((3, 3))
+    pos = np.empty(3)
+    local = np.empty((3, 3))
+    product = np.empty((3, 3))
+    origins = np.empty((n, 3))
+    omegas = np.empty((n, 3))
+    for i in range(n):
+        s, c = math.sin(q[i]), math.cos(q[i])
+        placement = rotations[i]
+        a = axes[i]
+        b, d = (a + 1) % 3, (a + 2) % 3
+        for r in range(3):
+            local[r, a] = placement[r, a]
+            local[r, b] = c * placement[r, b] + s * placement[r, d]
+        local[0, d] = local[1, a] * local[2, b] - local[2, a] * local[1, b]
+        local[1, d] = local[2, a] * local[0, b] - local[0, a] * local[2, b]
+        local[2, d] = local[0, a] * local[1, b] - local[1, a] * local[0, b]
+        p = translations[i]
+        if i == 0:
+            rot[:, :] = local
+            pos[:] = p
+        else:
+            for r in range(3):
+                pos[r] = pos[r] + _row_sum(
+                    rot[r, 0] * p[0], rot[r, 1] * p[1], rot[r, 2] * p[2], r
+                )
+            for r in range(3):
+                for k in range(3):
+                    product[r, k] = _row_sum(
+                        rot[r, 0] * local[0, k], rot[r, 1] * local[1, k],
+                        rot[r, 2] * local[2, k], r,
+                    )  # fmt: skip
+            rot[:, :] = product
+        origins[i] = pos
+        for r in range(3):
+            omegas[i, r] = rot[r, a]
+    x = np.empty(3)
+    for r in range(3):
+        x[r] = pos[r] + _row_sum(rot[r, 0] * tip[0], rot[r, 1] * tip[1], rot[r, 2] * tip[2], r)
+    return x, origins, omegas
+
+
+@njit(**_JIT)
+def chain_tip_position_jacobian(
+    rotations: Array, translations: Array, axes: Array, tip: Array, q: Array
+) -> tuple[Array, Array]:
+    """(x(q) (3,), m; J_x(q) (3, n), m/rad) of the chain (arguments of
+    :func:`chain_tip_position`), bit-identical to :meth:`RobotModel.tip_position_jacobian`.
+
+    Pinocchio's ``computeJointJacobians`` column of joint i is (pᵢ × ωᵢ, ωᵢ) with ωᵢ = ⁰Rᵢ
+    e_a, pᵢ the joint's origin; ``getFrameJacobian`` in LOCAL_WORLD_ALIGNED axes subtracts
+    x × ωᵢ from the linear part: J_x[:, i] = pᵢ × ωᵢ − x × ωᵢ (= ωᵢ × (x − pᵢ)).
+    """
+    x, origins, omegas = _chain_axes(rotations, translations, axes, tip, q)
+    jacobian = np.empty((3, q.shape[0]))
+    for i in range(q.shape[0]):
+        p, w = origins[i], omegas[i]
+        jacobian[0, i] = (p[1] * w[2] - p[2] * w[1]) - (x[1] * w[2] - x[2] * w[1])
+        jacobian[1, i] = (p[2] * w[0] - p[0] * w[2]) - (x[2] * w[0] - x[0] * w[2])
+        jacobian[2, i] = (p[0] * w[1] - p[1] * w[0]) - (x[0] * w[1] - x[1] * w[0])
+    return x, jacobian
+
+
+@njit(**_JIT)
+def chain_tip_jacobian(
+    rotations: Array, translations: Array, axes: Array, tip: Array, q: Array
+) -> Array:
+    """J_x(q) (3, n), m/rad, bit-identical to :meth:`RobotModel.tip_jacobian`
+    (``computeFrameJacobian``, LOCAL_WORLD_ALIGNED): the origin is moved first,
+    J_x[:, i] = (pᵢ − x) × ωᵢ."""
+    x, origins, omegas = _chain_axes(rotations, translations, axes, tip, q)
+    jacobian = np.empty((3, q.shape[0]))
+    d = np.empty(3)
+    for i in range(q.shape[0]):
+        w = omegas[i]
+        for r in range(3):
+            d[r] = origins[i, r] - x[r]
+        jacobian[0, i] = d[1] * w[2] - d[2] * w[1]
+        jacobian[1, i] = d[2] * w[0] - d[0] * w[2]
+        jacobian[2, i] = d[0] * w[1] - d[1] * w[0]
+    return jacobian
