@@ -113,6 +113,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
@@ -307,6 +308,33 @@ def _sphere_of(surface: object) -> tuple[Array, Vec3] | None:
     )
 
 
+class LearningTickArrays(NamedTuple):
+    """:meth:`LearningController.tick_arrays`: the model's kinematic chain (the fields of
+    :class:`~ortho_gym.robot.model.KinematicChain`), the tip sphere (R, p), then the arrays
+    of :func:`~.ilc_kernels.ilc_tick` in its order."""
+
+    rotations: Array
+    translations: Array
+    axes: Array
+    tip: Array
+    sphere_rotation: Array
+    sphere_origin: Array
+    parameters: Array
+    state: Array
+    torque_memory: Array
+    force_memory: Array
+    stiffness: Array
+    damping: Array
+    desired_postures: Array
+    desired_normals: Array
+    rec_e: Array
+    rec_normal: Array
+    rec_f: Array
+    seen: Array
+    lapack: Array
+    lapack_int: Array
+
+
 @dataclass(frozen=True)
 class TrialRecord:
     """Figures of one finished trial, from the controller's own records.
@@ -491,6 +519,32 @@ class LearningController(MemoryPersistence):
                 raise AssertionError(f"ilc_tick status {status}")  # pragma: no cover
         self._last_tick = tick
         return torque
+
+    def tick_arrays(self) -> LearningTickArrays | None:
+        """What a compiled tick loop needs to run :meth:`compute` itself
+        (:func:`ortho_gym.envs.tick_loop.learning_ticks`): the model's kinematic chain, the
+        sphere of the tip surface, and the arrays :meth:`compute` passes to
+        :func:`~.ilc_kernels.ilc_tick` (the loop updates them in place, as ``compute`` does).
+        None when ``compute`` needs Python every tick: a tip surface that is not a sphere
+        (∇φ from the surface) or a model without a chain. Valid until the next
+        :meth:`reset` (which makes new records); after the loop, call :meth:`ticks_computed`.
+        """
+        chain_of = getattr(self._model, "kinematic_chain", None)
+        chain = chain_of() if chain_of is not None else None
+        if chain is None or self._sphere is None or self._kinematics is None:
+            return None
+        rotation, origin = self._sphere
+        return LearningTickArrays(
+            *chain, rotation, origin, self._parameters, self._state, self._u, self._sigma,
+            self.stiffness, self.damping, self._desired_postures, self._desired_normals,
+            self._rec_e, self._rec_normal, self._rec_f, self._seen, self._lapack,
+            self._lapack_int,
+        )  # fmt: skip
+
+    def ticks_computed(self, last_tick: int) -> None:
+        """After a compiled loop computed this controller's ticks up to ``last_tick``: the
+        tick :meth:`diagnostics` reports, as :meth:`compute` would have left it."""
+        self._last_tick = int(last_tick)
 
     def end_episode(self) -> None:
         """Eqs. (46′)–(47′): update the memories from the trial's records, once per trial.

@@ -37,6 +37,7 @@ from .tick_loop import (
     TORQUE_NOT_FINITE,
     UNSTABLE,
     driven_tick,
+    learning_ticks,
     planned_ticks,
 )
 from .variation import task_variant
@@ -726,8 +727,11 @@ class ContactEnv(gym.Env):
             checks.lower, checks.upper, None, None, applied,
         ]  # fmt: skip
         count = min(self._ticks_per_step, self._last_tick - self._tick)
+        law = self._law_arrays() if not zero else None
         if zero:
             ticks, status, code, q, dq = self._planned_step(args, residual, count)
+        elif law is not None:
+            ticks, status, code, q, dq = self._learning_step(args, residual, count, law)
         else:
             ticks, status, code, q, dq = self._controlled_ticks(args, residual, count)
         if status == SERVER_ERROR:
@@ -773,6 +777,38 @@ class ContactEnv(gym.Env):
         if sensed:  # q, q̇ and the reference of the last tick sensed, as _sense sets them
             self._q, self._dq = _frozen(q_log[sensed - 1]), _frozen(dq_log[sensed - 1])
             self._point = self.reference.point(self._tick - ticks + sensed)
+        return ticks, status, code, q_log[ticks - 1].copy(), dq_log[ticks - 1].copy()
+
+    def _law_arrays(self) -> tuple | None:
+        """The controller's arrays for a compiled law (``tick_arrays``, the learning
+        controller's) when this world needs nothing placed in Python each tick, else None."""
+        tick_arrays = getattr(self.controller, "tick_arrays", None)
+        if tick_arrays is None or self.world.places_proxy:
+            return None
+        return tick_arrays()
+
+    def _learning_step(self, args: list, residual: np.ndarray, count: int, law: tuple) -> tuple:
+        """:meth:`_driven_ticks` with the controller's law compiled too
+        (:func:`.tick_loop.learning_ticks`): the step's ticks in one call, as
+        :meth:`_planned_step`. (ticks, status, code, q and q̇ after the last tick run)."""
+        n, reference, start = self.n_joints, self.reference, self._tick
+        q_log, dq_log, torques = np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
+        args[_TORQUE], args[_TICK], args[_Q], args[_DQ] = residual, start, q_log, dq_log
+        ticks, status, code = learning_ticks(
+            *args, self._q, self._dq, torques, reference.q, reference.joint_impulse,
+            reference.joint_force, *law,
+        )  # fmt: skip
+        computed = ticks if status == TORQUE_NOT_FINITE else ticks - 1
+        if computed >= 0:  # the last tick whose law ran (LEFT: Python computes the next)
+            self.controller.ticks_computed(start + computed)
+        if not ticks:
+            return ticks, status, code, self._q, self._dq
+        self._tick += ticks
+        self._last_torque = torques[ticks - 1].copy()
+        sensed = ticks - 1 if status in (UNSTABLE, CONTACT) else ticks
+        if sensed:  # q, q̇ and the reference of the last tick sensed, as _sense sets them
+            self._q, self._dq = _frozen(q_log[sensed - 1]), _frozen(dq_log[sensed - 1])
+            self._point = reference.point(start + sensed)
         return ticks, status, code, q_log[ticks - 1].copy(), dq_log[ticks - 1].copy()
 
     def _controlled_ticks(self, args: list, residual: np.ndarray, count: int) -> tuple:

@@ -19,7 +19,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ortho_gym.robot.chain_kernels import chain_tip_position
+from ortho_gym.baselines.ilc_kernels import DESIRED, DONE, MISSED, NEEDS_DESIRED, ilc_tick
+from ortho_gym.robot.chain_kernels import (
+    chain_tip_jacobian,
+    chain_tip_position,
+    chain_tip_position_jacobian,
+)
 from ortho_gym.sim.bullet_capi import (
     read_contact_points,
     read_joint_states,
@@ -46,6 +51,10 @@ SERVER_ERROR = 4
 #: ‖τ‖² is not finite (NaN or ±inf in the torque): nothing was sent, the episode ends
 #: ``"unstable"`` (the Python loop's check before a tick).
 TORQUE_NOT_FINITE = 5
+#: The controller's law of the next tick cannot run compiled (it raised, or needs Python: a
+#: degenerate normal, ∇φ from the surface): nothing of that tick ran; the Python loop
+#: computes it again (the law is idempotent for a tick it has seen) and goes on.
+LEFT = 6
 
 #: Layout of the sensing state: F = ∫f dt (N·s), the measured force f_m (N), the true force f
 #: (N), the contact flag (0/1), then the last tick's ‖e_t‖ and e·n (m).
@@ -142,3 +151,108 @@ def planned_ticks(
         if status != RAN:
             return (j if status == TORQUE_NOT_FINITE else j + 1), status, code
     return torques.shape[0], RAN, 0
+
+
+@njit(**_JIT)
+def _learning_law(
+    q: Array, dq: Array, q_d: Array, tip_normal: Array, x: Array, jacobian: Array, tick: int,
+    force: float, impulse_d: float, force_d: float, desired_jacobian: Array,
+    have_desired: bool, arrays: tuple, law: Array,
+) -> int:  # fmt: skip
+    """:func:`~ortho_gym.baselines.ilc_kernels.ilc_tick` on the sphere, its arrays (from the
+    sphere's rotation on, in its order) in ``arrays``."""
+    (rotation, origin, params, state, torque_memory, force_memory, stiffness, damping,
+     postures, normals, rec_e, rec_normal, rec_f, seen, lapack, lapack_int) = arrays  # fmt: skip
+    return ilc_tick(
+        q, dq, q_d, tip_normal, x, jacobian, np.zeros(3), rotation, origin, True, tick, force,
+        impulse_d, force_d, params, state, torque_memory, force_memory, stiffness, damping,
+        desired_jacobian, have_desired, postures, normals, rec_e, rec_normal, rec_f, seen,
+        lapack, lapack_int, law,
+    )  # fmt: skip
+
+
+@njit(**_JIT)
+def learning_ticks(
+    handle: int, robot: int, dofs: Array, joints: Array, scratch: Array, contact_body: int,
+    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array,
+    residual: Array, tick: int, last_row: int,
+    desired: Array, normals: Array, desired_force: Array,
+    sense: Array, bias: float, time_step: float, contact_threshold: float,
+    rotations: Array, translations: Array, axes: Array, tip: Array,
+    sums: Array, settle_ticks: int, cost: Array, weights: Array,
+    failure_state: Array, limits: Array, lower: Array, upper: Array,
+    q_log: Array, dq_log: Array, applied: Array,
+    q0: Array, dq0: Array, torque_log: Array, reference_q: Array,
+    joint_impulse_d: Array, joint_force_d: Array,
+    law_rotations: Array, law_translations: Array, law_axes: Array, law_tip: Array,
+    sphere_rotation: Array, sphere_origin: Array, params: Array, state: Array,
+    torque_memory: Array, force_memory: Array, stiffness: Array, damping: Array,
+    desired_postures: Array, desired_normals: Array, rec_e: Array, rec_normal: Array,
+    rec_f: Array, seen: Array, lapack: Array, lapack_int: Array,
+) -> tuple:  # fmt: skip
+    """Up to ``len(torque_log)`` ticks of the iterative learning controller with the residual
+    ``residual`` (N·m): (ticks run, status, failure code), as :func:`planned_ticks`.
+
+    Each tick is :meth:`LearningController.compute` at the env tick ``tick + j`` (its
+    :func:`~ortho_gym.baselines.ilc_kernels.ilc_tick` on x(q), J_x(q) of the controller's
+    chain ``law_*``, bit-identical to Pinocchio's, and J_x(q_d) when the tick's q_d is not
+    in the desired-normal cache), with q, q̇ the state of the tick before (``q0``, ``dq0``
+    first), f_m = ``sense[MEASURED]`` and the reference row min(tick + j, last_row); then
+    τ = v + residual (into ``torque_log[j]``) and :func:`driven_tick`. A tick whose law
+    does not give :data:`~ortho_gym.baselines.ilc_kernels.DONE` stops the loop with
+    :data:`LEFT`, before anything of it is sent.
+    """
+    n = q0.shape[0]
+    q, dq = q0.copy(), dq0.copy()  # (read-only inputs: the type of the rows below)
+    law = np.empty(n)
+    no_jacobian = np.zeros((3, n))
+    for j in range(torque_log.shape[0]):
+        now = tick + j
+        k = min(max(now, 0), last_row)
+        q_d = reference_q[k]
+        desired_jacobian, have_desired = no_jacobian, False
+        if params[DESIRED] != 0.0 and state[MISSED] != 0.0:  # as compute guesses
+            desired_jacobian = chain_tip_jacobian(
+                law_rotations, law_translations, law_axes, law_tip, q_d
+            )
+            have_desired = True
+        x, jacobian = chain_tip_position_jacobian(
+            law_rotations, law_translations, law_axes, law_tip, q
+        )
+        arrays = (
+            sphere_rotation, sphere_origin, params, state, torque_memory, force_memory,
+            stiffness, damping, desired_postures, desired_normals, rec_e, rec_normal, rec_f,
+            seen, lapack, lapack_int,
+        )  # fmt: skip
+        status = -1
+        for _ in range(2):
+            try:  # (a call of at most 30 arguments: Python 3.11 builds a longer one's tuple)
+                status = _learning_law(
+                    q, dq, q_d, normals[k], x, jacobian, now, sense[MEASURED],
+                    joint_impulse_d[k], joint_force_d[k], desired_jacobian, have_desired,
+                    arrays, law,
+                )  # fmt: skip
+            except Exception:  # compute raises it again in Python
+                status = -1
+            if status != NEEDS_DESIRED or have_desired:
+                break
+            desired_jacobian = chain_tip_jacobian(
+                law_rotations, law_translations, law_axes, law_tip, q_d
+            )
+            have_desired = True
+        if status != DONE:
+            return j, LEFT, 0
+        torque = torque_log[j]
+        for i in range(n):
+            torque[i] = law[i] + residual[i]
+        status, code = driven_tick(
+            handle, robot, dofs, joints, scratch, contact_body, tool, contact_info,
+            contact_rows, torque_limit, torque, now + 1, last_row, desired, normals,
+            desired_force, sense, bias, time_step, contact_threshold, rotations,
+            translations, axes, tip, sums, settle_ticks, cost, weights, failure_state, limits,
+            lower, upper, q_log[j], dq_log[j], applied,
+        )  # fmt: skip
+        if status != RAN:
+            return (j if status == TORQUE_NOT_FINITE else j + 1), status, code
+        q, dq = q_log[j], dq_log[j]
+    return torque_log.shape[0], RAN, 0

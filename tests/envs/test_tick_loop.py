@@ -147,6 +147,8 @@ _CONTROLLED = {  # controller: (id, env kwargs, steps, action scale)
     "hybrid": ("OrthoGym/PolishSphere-v1", {"duration": 1.0}, 60, 0.05),
     "adaptive": ("OrthoGym/Contact-v1", {"duration": 0.5, "payload_mass": 0.3}, 30, 0.05),
     "ilc": ("OrthoGym/WriteBoard-v1", {"duration": 0.5}, 30, 0.05),
+    # the learning law compiled too (a sphere): three trials, the first fills the q_d cache
+    "ilc_sphere": ("OrthoGym/PolishSphere-v1", {"duration": 0.3}, 45, 0.05),
     "hybrid_paper": ("OrthoGym/PolishPlane-v1", {"duration": 0.5}, 30, 0.05),
     "adaptive_paper": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
     "ilc_paper": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
@@ -168,7 +170,7 @@ def test_a_controllers_ticks_through_the_kernel_give_the_python_loops_episodes(
     env_id, kwargs, steps, scale = _CONTROLLED[controller]
     name = (
         controller.split("_")[0]
-        if controller.endswith(("panel", "cylinder", "circle"))
+        if controller.endswith(("panel", "cylinder", "circle", "sphere"))
         else controller
     )
     compiled, used = _episodes(env_id, kwargs, True, steps, scale, False, controller=name)
@@ -212,3 +214,71 @@ def test_recording_the_ticks_runs_the_python_loop_and_records_every_tick() -> No
             break
     assert len(inner.take_tick_log()["time"]) == ticks > 0
     env.close()
+
+
+def _learning_episodes(degenerate_at_path: bool) -> tuple[list[tuple], list[tuple], list]:
+    """(compiled, Python) steps of three ILC trials on PolishSphere, and the (ticks, status)
+    of every compiled call. With ``degenerate_at_path`` the kernel's copy of the sphere's
+    degenerate distance is the radius of the path's sphere, so the ticks that sink below it
+    are left to Python (status LEFT) and the others run compiled."""
+    from ortho_gym.baselines.ilc_kernels import DEGENERATE
+    from ortho_gym.envs import contact_env
+
+    calls: list = []
+    kernel = contact_env.learning_ticks
+
+    def recording(*args):
+        result = kernel(*args)
+        calls.append(result[:2])
+        return result
+
+    def run(compiled: bool) -> list[tuple]:
+        env = gym.make("OrthoGym/PolishSphere-v1", controller="ilc", duration=0.3)
+        inner = env.unwrapped
+        if degenerate_at_path:
+            arrays = inner._law_arrays
+            _, origin = inner.controller._sphere
+            radius = float(np.linalg.norm(inner.reference.position[0] - origin))
+
+            def patched():
+                law = arrays()
+                parameters = law.parameters.copy()
+                parameters[DEGENERATE] = radius
+                return law._replace(parameters=parameters)
+
+            inner._law_arrays = patched
+        rng = np.random.default_rng(5)
+        out = []
+        env.reset(seed=0)
+        for _ in range(45):
+            if not compiled:
+                inner._driven = None
+            action = rng.uniform(-0.05, 0.05, env.action_space.shape).astype(np.float32)
+            obs, reward, terminated, truncated, info = env.step(action)
+            out.append((obs.tobytes(), reward, terminated, truncated, repr(sorted(info.items()))))
+            if terminated or truncated:
+                env.reset()
+        env.close()
+        return out
+
+    contact_env.learning_ticks = recording
+    try:
+        compiled = run(True)
+    finally:
+        contact_env.learning_ticks = kernel
+    return compiled, run(False), calls
+
+
+@pytest.mark.parametrize("degenerate_at_path", [False, True])
+def test_the_compiled_learning_law_gives_the_python_loops_trials(degenerate_at_path: bool) -> None:
+    from ortho_gym.envs.tick_loop import LEFT
+
+    compiled, python, calls = _learning_episodes(degenerate_at_path)
+    for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
+        assert fast == slow, f"step {i} differs"
+    ran = sum(ticks for ticks, _ in calls)
+    left = [ticks for ticks, status in calls if status == LEFT]
+    if degenerate_at_path:  # both kinds of tick, and a step left to Python halfway
+        assert left and ran > 0 and any(0 < ticks < 20 for ticks in left)
+    else:
+        assert not left and ran > 600  # every tick of the trials (fewer when one fails)
