@@ -26,17 +26,44 @@ with K·Δt/H₇₇ ≥ 2 is not. Default λ = 20 1/s: c ≈ 40 1/s (V falls e-f
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from ortho_gym.constraint import Gains, TickDecomposition
-from ortho_gym.kernels import hybrid_torque
+from ortho_gym.constraint import MIN_NORMAL_NORM, Gains, TickDecomposition, tick_decomposition
+from ortho_gym.kernels import (
+    LAW_DELTA_FORCE,
+    LAW_DELTA_IMPULSE,
+    LAW_IMPULSE,
+    LAW_LAST_FORCE,
+    LAW_LAST_TICK,
+    LAW_NORM,
+    LAW_S_H_S,
+    hybrid_torque,
+)
 from ortho_gym.reference.task import ReferencePoint
+from ortho_gym.robot.model import TickTerms
+from ortho_gym.surfaces.primitives import _DEGENERATE, sphere_of
 from ortho_gym.type_aliases import JointVector
 
 from .base import ControllerBase, ControllerContext, ControlState, check_finite_gain
 from .orthogonal import OrthogonalTerms
+
+
+class HybridTickArrays(NamedTuple):
+    """:meth:`HybridController.tick_arrays`: the model's ``tick_terms`` (q, q̇ ↦ x, J_x,
+    J̇_x, H, C, g), the tip sphere (R, p), then the arrays of
+    :func:`~ortho_gym.kernels.hybrid_sphere_law`: parameters, B₀, state, rows."""
+
+    tick_terms: Callable[[JointVector, JointVector], TickTerms]
+    sphere_rotation: np.ndarray
+    sphere_origin: np.ndarray
+    parameters: np.ndarray
+    damping: np.ndarray
+    state: np.ndarray
+    rows: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -89,6 +116,7 @@ class HybridController(ControllerBase):
         self._xi = float(context.tip_friction) if self.config.compensate_friction else 0.0
         self._damping = np.asarray(context.model.damping, dtype=np.float64)  # B₀, fixed
         self._last_tick_terms: tuple[float, TickDecomposition] | None = None
+        self._sphere = sphere_of(self._terms.tip_surface)  # for tick_arrays
 
     def reset(self) -> None:
         super().reset()
@@ -115,6 +143,45 @@ class HybridController(ControllerBase):
         )
         self._last_tick_terms = (s_h_s, dec)  # the diagnostics, formed when asked
         return u
+
+    def tick_arrays(self) -> HybridTickArrays | None:
+        """What a compiled tick loop needs to run :meth:`compute` with the model's terms
+        from Python (:func:`ortho_gym.envs.tick_loop.law_driven_tick`): the model's
+        ``tick_terms``, the tip sphere and the arrays of
+        :func:`~ortho_gym.kernels.hybrid_sphere_law` (the state holds this controller's
+        impulse integrator). None when the tip surface is not a sphere or the model has no
+        ``tick_terms``. After the loop, call :meth:`ticks_computed` with the same arrays."""
+        sphere = self._sphere
+        tick_terms = getattr(self._model, "tick_terms", None)
+        if (
+            sphere is None
+            or tick_terms is None
+            or type(self).compute is not HybridController.compute
+        ):
+            return None  # (a subclass's compute is its own)
+        last_tick, last_force, impulse = self._terms.integrator_state()
+        cfg = self.config
+        params = np.array([
+            cfg.alpha, cfg.beta, cfg.gamma, cfg.damping, self._xi, self._terms.time_step,
+            _DEGENERATE, MIN_NORMAL_NORM,
+        ])  # fmt: skip
+        state = np.array([last_tick, last_force, impulse, 0.0, 0.0, 0.0, 0.0])
+        rows = np.empty((8, self._damping.shape[0]))
+        return HybridTickArrays(tick_terms, *sphere, params, self._damping, state, rows)
+
+    def ticks_computed(self, arrays: HybridTickArrays, computed: bool) -> None:
+        """After a compiled loop ran :meth:`compute`'s law: its impulse integrator, and, when
+        it ``computed`` a tick, that tick's diagnostics, as :meth:`compute` leaves them."""
+        state = arrays.state
+        self._terms.set_integrator_state(
+            int(state[LAW_LAST_TICK]), state[LAW_LAST_FORCE], state[LAW_IMPULSE]
+        )
+        if computed:
+            dec = tick_decomposition(
+                arrays.rows.copy(), float(state[LAW_NORM]), float(state[LAW_DELTA_IMPULSE]),
+                float(state[LAW_DELTA_FORCE]), self.config.beta,
+            )  # fmt: skip
+            self._last_tick_terms = (float(state[LAW_S_H_S]), dec)
 
     def diagnostics(self) -> dict[str, float]:
         """V = ½(sᵀHs + βΔF_φ²), ‖s‖, ‖s₀‖ and ΔF_φ of the last :meth:`compute`.

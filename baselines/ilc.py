@@ -121,8 +121,7 @@ from scipy.signal import butter, sosfiltfilt
 from ortho_gym.constraint import MIN_NORMAL_NORM, check_normal_norm
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.surfaces.base import grad_hess
-from ortho_gym.surfaces.offset import OffsetSurface
-from ortho_gym.surfaces.primitives import _DEGENERATE, Sphere
+from ortho_gym.surfaces.primitives import _DEGENERATE, sphere_of
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
 
 from .base import (
@@ -291,23 +290,6 @@ def _check_int(name: str, value: object, low: int, high: int | None) -> None:
         raise ValueError(f"{name} must be {limits}, got {value!r}")
 
 
-def _sphere_of(surface: object) -> tuple[Array, Vec3] | None:
-    """(R, p) of the sphere whose (offset) surface ``surface`` is, else None.
-
-    ∇φ of an offset surface is its base's; a sphere's is computed in the ILC's kernel by
-    the sphere's own (:func:`ortho_gym.kernels.sphere_grad_hess`), other surfaces are asked.
-    """
-    base = surface
-    while type(base) is OffsetSurface:
-        base = base.base
-    if type(base) is not Sphere:
-        return None
-    return (
-        np.ascontiguousarray(base.pose.rotation, dtype=float),
-        np.ascontiguousarray(base.pose.position, dtype=float),
-    )
-
-
 class LearningTickArrays(NamedTuple):
     """:meth:`LearningController.tick_arrays`: the model's kinematic chain (the fields of
     :class:`~ortho_gym.robot.model.KinematicChain`), the tip sphere (R, p), then the arrays
@@ -398,7 +380,7 @@ class LearningController(MemoryPersistence):
         self._sos = self._design_filter()
         self._tip_surface = context.tip_surface
         self._kinematics = getattr(model, "tip_position_jacobian", None)
-        self._sphere = _sphere_of(self._tip_surface)
+        self._sphere = sphere_of(self._tip_surface)
         self._no_sphere = (np.eye(3), np.zeros(3))
         self._no_gradient = np.zeros(3)
         self._no_jacobian = np.zeros((3, self._n))
@@ -531,8 +513,13 @@ class LearningController(MemoryPersistence):
         """
         chain_of = getattr(self._model, "kinematic_chain", None)
         chain = chain_of() if chain_of is not None else None
-        if chain is None or self._sphere is None or self._kinematics is None:
-            return None
+        if (
+            chain is None
+            or self._sphere is None
+            or self._kinematics is None
+            or type(self).compute is not LearningController.compute
+        ):
+            return None  # (a subclass's compute is its own)
         rotation, origin = self._sphere
         return LearningTickArrays(
             *chain, rotation, origin, self._parameters, self._state, self._u, self._sigma,

@@ -48,6 +48,16 @@ class OrthogonalTerms:
         self._last_force = 0.0
         self.joint_impulse = 0.0
 
+    def integrator_state(self) -> tuple[int, float, float]:
+        """(last tick seen, −1: none; f_φ at it, N·m; F_φ, N·m·s): the impulse integrator."""
+        return self._last_tick, self._last_force, self.joint_impulse
+
+    def set_integrator_state(self, last_tick: int, last_force: float, impulse: float) -> None:
+        """Set the impulse integrator (from a compiled law that ran this object's ticks)."""
+        self._last_tick = int(last_tick)
+        self._last_force = float(last_force)
+        self.joint_impulse = float(impulse)
+
     def tick(
         self, state: ControlState, reference: ReferencePoint
     ) -> tuple[TickDecomposition, TickTerms]:

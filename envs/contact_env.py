@@ -12,6 +12,7 @@ from gymnasium import spaces
 
 from ortho_gym.baselines import ControllerContext, make_controller
 from ortho_gym.baselines.base import control_state
+from ortho_gym.baselines.hybrid import HybridTickArrays
 from ortho_gym.baselines.protocols import EstimatingController, LearningController
 from ortho_gym.reference.task import Reference, ReferencePoint, build_reference
 from ortho_gym.sim.config import Perturbations
@@ -32,11 +33,13 @@ from .tick_account import FAILURES, account_tick
 from .tick_loop import (
     CONTACT,
     FAILED,
+    LEFT,
     RAN,
     SERVER_ERROR,
     TORQUE_NOT_FINITE,
     UNSTABLE,
     driven_tick,
+    law_driven_tick,
     learning_ticks,
     planned_ticks,
 )
@@ -730,6 +733,8 @@ class ContactEnv(gym.Env):
         law = self._law_arrays() if not zero else None
         if zero:
             ticks, status, code, q, dq = self._planned_step(args, residual, count)
+        elif isinstance(law, HybridTickArrays):
+            ticks, status, code, q, dq = self._hybrid_step(args, residual, count, law)
         elif law is not None:
             ticks, status, code, q, dq = self._learning_step(args, residual, count, law)
         else:
@@ -780,11 +785,12 @@ class ContactEnv(gym.Env):
         return ticks, status, code, q_log[ticks - 1].copy(), dq_log[ticks - 1].copy()
 
     def _law_arrays(self) -> tuple | None:
-        """The controller's arrays for a compiled law (``tick_arrays``, the learning
-        controller's) when this world needs nothing placed in Python each tick, else None."""
+        """The controller's arrays for a compiled law (``tick_arrays``: the learning and the
+        hybrid controllers') when this world needs nothing placed in Python each tick, else
+        None."""
         tick_arrays = getattr(self.controller, "tick_arrays", None)
-        if tick_arrays is None or self.world.places_proxy:
-            return None
+        if tick_arrays is None or self.world.places_proxy or "compute" in vars(self.controller):
+            return None  # (a compute replaced on the instance, a spy, is called instead)
         return tick_arrays()
 
     def _learning_step(self, args: list, residual: np.ndarray, count: int, law: tuple) -> tuple:
@@ -801,6 +807,49 @@ class ContactEnv(gym.Env):
         computed = ticks if status == TORQUE_NOT_FINITE else ticks - 1
         if computed >= 0:  # the last tick whose law ran (LEFT: Python computes the next)
             self.controller.ticks_computed(start + computed)
+        if not ticks:
+            return ticks, status, code, self._q, self._dq
+        self._tick += ticks
+        self._last_torque = torques[ticks - 1].copy()
+        sensed = ticks - 1 if status in (UNSTABLE, CONTACT) else ticks
+        if sensed:  # q, q̇ and the reference of the last tick sensed, as _sense sets them
+            self._q, self._dq = _frozen(q_log[sensed - 1]), _frozen(dq_log[sensed - 1])
+            self._point = reference.point(start + sensed)
+        return ticks, status, code, q_log[ticks - 1].copy(), dq_log[ticks - 1].copy()
+
+    def _hybrid_step(
+        self, args: list, residual: np.ndarray, count: int, law: HybridTickArrays
+    ) -> tuple:
+        """:meth:`_driven_ticks` with the hybrid controller's law compiled into each tick's
+        call (:func:`.tick_loop.law_driven_tick`), after the model's terms from Pinocchio.
+        (ticks, status, code, q and q̇ after the last tick run)."""
+        n, reference, start = self.n_joints, self.reference, self._tick
+        q_log, dq_log, torques = np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
+        tick_terms = law.tick_terms
+        fixed = (reference.q, reference.dq, reference.ddq, reference.joint_impulse,
+                 reference.joint_force)  # fmt: skip
+        constants = law[1:]
+        q, dq = np.array(self._q), np.array(self._dq)  # writable, as the rows after
+        ticks, status, code = 0, RAN, 0
+        while ticks < count:
+            terms = tick_terms(q, dq)
+            args[_TORQUE], args[_TICK] = torques[ticks], start + ticks + 1
+            args[_Q], args[_DQ] = q_log[ticks], dq_log[ticks]
+            status, code = law_driven_tick(
+                *args, residual, q, dq, *fixed, terms.position, terms.jacobian,
+                terms.jacobian_dot, terms.mass_matrix, terms.coriolis_matrix, terms.gravity,
+                *constants,
+            )  # fmt: skip
+            if status == LEFT or status == TORQUE_NOT_FINITE:
+                break
+            ticks += 1
+            if status != RAN and status != FAILED:
+                break
+            q, dq = q_log[ticks - 1], dq_log[ticks - 1]
+            if status == FAILED:
+                break
+        # the law ran for every tick run, and for a tick whose torque was not finite
+        self.controller.ticks_computed(law, ticks > 0 or status == TORQUE_NOT_FINITE)
         if not ticks:
             return ticks, status, code, self._q, self._dq
         self._tick += ticks

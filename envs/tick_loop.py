@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from ortho_gym.baselines.ilc_kernels import DESIRED, DONE, MISSED, NEEDS_DESIRED, ilc_tick
+from ortho_gym.kernels import LAW_DONE, hybrid_sphere_law
 from ortho_gym.robot.chain_kernels import (
     chain_tip_jacobian,
     chain_tip_position,
@@ -256,3 +257,47 @@ def learning_ticks(
             return (j if status == TORQUE_NOT_FINITE else j + 1), status, code
         q, dq = q_log[j], dq_log[j]
     return torque_log.shape[0], RAN, 0
+
+
+@njit(**_JIT)
+def law_driven_tick(
+    handle: int, robot: int, dofs: Array, joints: Array, scratch: Array, contact_body: int,
+    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array,
+    torque: Array, tick: int, last_row: int,
+    desired: Array, normals: Array, desired_force: Array,
+    sense: Array, bias: float, time_step: float, contact_threshold: float,
+    rotations: Array, translations: Array, axes: Array, tip: Array,
+    sums: Array, settle_ticks: int, cost: Array, weights: Array,
+    failure_state: Array, limits: Array, lower: Array, upper: Array,
+    q: Array, dq: Array, applied: Array,
+    residual: Array, q_now: Array, dq_now: Array, reference_q: Array, reference_dq: Array,
+    reference_ddq: Array, joint_impulse_d: Array, joint_force_d: Array,
+    position: Array, jacobian: Array, jacobian_dot: Array, mass: Array, coriolis: Array,
+    gravity: Array, sphere_rotation: Array, sphere_origin: Array, params: Array,
+    damping: Array, state: Array, rows: Array,
+) -> tuple:  # fmt: skip
+    """The hybrid controller's tick with the model's terms at (``q_now``, ``dq_now``) given
+    (x, J_x, J̇_x, H, C, g from Pinocchio): its law
+    (:func:`~ortho_gym.kernels.hybrid_sphere_law`) at the env tick ``tick − 1`` with the
+    reference row min(tick − 1, last_row) and f_m = ``sense[MEASURED]``, τ = u + ``residual``
+    into ``torque``, then :func:`driven_tick` (which reaches ``tick``): (status, code), or
+    (:data:`LEFT`, 0) when the law leaves the tick to Python (nothing sent)."""
+    now = tick - 1
+    k = min(max(now, 0), last_row)
+    law = np.empty(q_now.shape[0])
+    status = hybrid_sphere_law(
+        position, jacobian, jacobian_dot, mass, coriolis, gravity, q_now, dq_now,
+        reference_q[k], reference_dq[k], reference_ddq[k], joint_impulse_d[k],
+        joint_force_d[k], sense[MEASURED], now, sphere_rotation, sphere_origin, params,
+        damping, state, rows, law,
+    )  # fmt: skip
+    if status != LAW_DONE:
+        return LEFT, 0
+    for i in range(law.shape[0]):
+        torque[i] = law[i] + residual[i]
+    return driven_tick(
+        handle, robot, dofs, joints, scratch, contact_body, tool, contact_info, contact_rows,
+        torque_limit, torque, tick, last_row, desired, normals, desired_force, sense, bias,
+        time_step, contact_threshold, rotations, translations, axes, tip, sums, settle_ticks,
+        cost, weights, failure_state, limits, lower, upper, q, dq, applied,
+    )  # fmt: skip

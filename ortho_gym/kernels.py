@@ -227,3 +227,68 @@ def panel_hess_local(
     weingarten = 0.5 * (weingarten + weingarten.T)
     hess = np.linalg.solve(np.eye(3) + distance * weingarten, weingarten)
     return 0.5 * (hess + hess.T)
+
+
+#: Layout of :func:`hybrid_sphere_law`'s parameters: α (1/s), β, γ (1/s), λ (1/s), ξ (N·s/m),
+#: Δt (s), the sphere's degenerate distance (m), the minimum ‖J_xᵀ∇φ‖ (m/rad).
+(HYBRID_ALPHA, HYBRID_BETA, HYBRID_GAMMA, HYBRID_SHAPING, HYBRID_FRICTION, HYBRID_TIME_STEP,
+ HYBRID_DEGENERATE, HYBRID_MIN_NORM) = range(8)  # fmt: skip
+#: Layout of its state: the impulse integrator of
+#: :class:`~ortho_gym.baselines.orthogonal.OrthogonalTerms` (last tick seen, −1: none; f_φ at
+#: it, N·m; F_φ, N·m·s), then the last tick computed's ‖J_xᵀ∇φ‖, ΔF_φ, Δf_φ and sᵀHs (its
+#: rows of :func:`orthogonal_tick` are in ``rows``): the controller's diagnostics.
+(LAW_LAST_TICK, LAW_LAST_FORCE, LAW_IMPULSE, LAW_NORM, LAW_DELTA_IMPULSE, LAW_DELTA_FORCE,
+ LAW_S_H_S) = range(7)  # fmt: skip
+#: :func:`hybrid_sphere_law`'s statuses: the torque is formed; or not, and the caller's
+#: Python law must run the tick (the sphere's centre, or J_φ undefined, where it raises).
+LAW_DONE, LAW_LEFT = 0, 1
+
+
+@njit(**_JIT)
+def hybrid_sphere_law(
+    position: Array, jacobian: Array, jacobian_dot: Array, mass: Array, coriolis: Array,
+    gravity: Array, q: Array, dq: Array, q_d: Array, dq_d: Array, ddq_d: Array,
+    impulse_d: float, force_d: float, force: float, tick: int, sphere_rotation: Array,
+    sphere_origin: Array, params: Array, damping: Array, state: Array, rows: Array,
+    torque: Array,
+) -> int:  # fmt: skip
+    """:meth:`HybridController.compute <ortho_gym.baselines.hybrid.HybridController.compute>`
+    on a spherical tip surface in one call: u (N·m) into ``torque``, the status.
+
+    The model's terms at (q, q̇) (x, J_x, J̇_x, H, C, g of ``tick_terms``), then ∇φ, ∇²φ of the
+    sphere (:func:`sphere_grad_hess`), the decomposition with the trapezoidal F_φ
+    (:func:`orthogonal_tick`, ``integrate``), and u of :func:`hybrid_torque` with the force
+    term f_φ,d − γΔF_φ: the Python law's calls in its order, so u is bit-identical to it.
+    ``force`` is the measured tip force f (N); ``params`` and ``state`` as laid out above.
+    :data:`LAW_LEFT` at the sphere's centre (nothing changed) or when ‖J_xᵀ∇φ‖ is not above
+    the minimum (the integrator has advanced, as the Python law's before it raises).
+    """
+    grad, hess, rho = sphere_grad_hess(sphere_rotation, sphere_origin, position)
+    if rho < params[HYBRID_DEGENERATE]:
+        return LAW_LEFT
+    last_tick = state[LAW_LAST_TICK]
+    steps = -1 if tick <= 0 or last_tick < 0 else tick - int(last_tick)
+    out = np.empty(rows.shape)
+    norm, joint_force, joint_impulse = orthogonal_tick(
+        grad, hess, jacobian, jacobian_dot, q, dq, q_d, dq_d, ddq_d, impulse_d, force_d,
+        params[HYBRID_ALPHA], params[HYBRID_BETA], force, state[LAW_IMPULSE], True,
+        state[LAW_LAST_FORCE], params[HYBRID_TIME_STEP], steps, out,
+    )  # fmt: skip
+    state[LAW_LAST_TICK] = tick
+    state[LAW_LAST_FORCE] = joint_force
+    state[LAW_IMPULSE] = joint_impulse
+    if not norm > params[HYBRID_MIN_NORM]:
+        return LAW_LEFT
+    delta_impulse = joint_impulse - impulse_d
+    u, s_h_s = hybrid_torque(
+        mass, coriolis, gravity, damping, out[0], out[4], out[5], out[6],
+        force_d - params[HYBRID_GAMMA] * delta_impulse, params[HYBRID_SHAPING],
+        params[HYBRID_FRICTION], jacobian,
+    )  # fmt: skip
+    torque[:] = u
+    rows[:, :] = out
+    state[LAW_NORM] = norm
+    state[LAW_DELTA_IMPULSE] = delta_impulse
+    state[LAW_DELTA_FORCE] = joint_force - force_d
+    state[LAW_S_H_S] = s_h_s
+    return LAW_DONE

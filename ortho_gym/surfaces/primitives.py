@@ -298,3 +298,20 @@ class Cylinder(LocalFrameSurface):
     def collision(self) -> CollisionSpec:
         """Cylinder of radius R and height ``length`` at the pose (axis along local z)."""
         return self.offset_collision(0.0)
+
+
+def sphere_of(surface: object) -> tuple[np.ndarray, Vec3] | None:
+    """(R, p) of the sphere whose (offset) surface ``surface`` is, else None.
+
+    ∇φ of an offset surface is its base's: a compiled law computes a sphere's ∇φ, ∇²φ with
+    :func:`ortho_gym.kernels.sphere_grad_hess` (the sphere's own arithmetic) from these.
+    """
+    base = surface
+    while type(base) is OffsetSurface:
+        base = base.base
+    if type(base) is not Sphere:
+        return None
+    return (
+        np.ascontiguousarray(base.pose.rotation, dtype=float),
+        np.ascontiguousarray(base.pose.position, dtype=float),
+    )

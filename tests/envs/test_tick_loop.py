@@ -282,3 +282,89 @@ def test_the_compiled_learning_law_gives_the_python_loops_trials(degenerate_at_p
         assert left and ran > 0 and any(0 < ticks < 20 for ticks in left)
     else:
         assert not left and ran > 600  # every tick of the trials (fewer when one fails)
+
+
+def _hybrid_episodes(threshold: float | None) -> tuple[list[tuple], list[tuple], list]:
+    """(compiled, Python) steps of ``hybrid`` episodes on PolishSphere, and the status of
+    every compiled tick. With ``threshold`` the kernel's copy of the minimum ‖J_xᵀ∇φ‖ is it,
+    so that the ticks at or below it are left to Python (status LEFT)."""
+    from ortho_gym.envs import contact_env
+    from ortho_gym.kernels import HYBRID_MIN_NORM
+
+    statuses: list = []
+    kernel = contact_env.law_driven_tick
+
+    def recording(*args):
+        result = kernel(*args)
+        statuses.append(result[0])
+        return result
+
+    def run(compiled: bool) -> list[tuple]:
+        env = gym.make("OrthoGym/PolishSphere-v1", controller="hybrid", duration=0.4)
+        inner = env.unwrapped
+        if threshold is not None:
+            arrays = inner._law_arrays
+
+            def patched():
+                law = arrays()
+                parameters = law.parameters.copy()
+                parameters[HYBRID_MIN_NORM] = threshold
+                return law._replace(parameters=parameters)
+
+            inner._law_arrays = patched
+        rng = np.random.default_rng(9)
+        out = []
+        env.reset(seed=0)
+        for _ in range(40):
+            if not compiled:
+                inner._driven = None
+            action = rng.uniform(-0.05, 0.05, env.action_space.shape).astype(np.float32)
+            obs, reward, terminated, truncated, info = env.step(action)
+            out.append((obs.tobytes(), reward, terminated, truncated, repr(sorted(info.items()))))
+            if terminated or truncated:
+                env.reset()
+        env.close()
+        return out
+
+    contact_env.law_driven_tick = recording
+    try:
+        compiled = run(True)
+    finally:
+        contact_env.law_driven_tick = kernel
+    return compiled, run(False), statuses
+
+
+def _median_normal_norm() -> float:
+    """The median ‖J_xᵀ∇φ‖ over the first steps of the hybrid episode (from the law's state)."""
+    from ortho_gym.kernels import LAW_NORM
+
+    env = gym.make("OrthoGym/PolishSphere-v1", controller="hybrid", duration=0.4)
+    inner = env.unwrapped
+    env.reset(seed=0)
+    norms = []
+    arrays = inner._law_arrays
+
+    def keeping():
+        law = arrays()
+        norms.append(law.state)
+        return law
+
+    inner._law_arrays = keeping
+    for _ in range(20):
+        env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+    env.close()
+    return float(np.median([state[LAW_NORM] for state in norms]))
+
+
+@pytest.mark.parametrize("left", [False, True])
+def test_the_compiled_hybrid_law_gives_the_python_loops_episodes(left: bool) -> None:
+    from ortho_gym.envs.tick_loop import LEFT, RAN
+
+    compiled, python, statuses = _hybrid_episodes(_median_normal_norm() if left else None)
+    for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
+        assert fast == slow, f"step {i} differs"
+    ran, handed = statuses.count(RAN), statuses.count(LEFT)
+    if left:  # both kinds of tick
+        assert ran > 50 and handed > 5, (ran, handed)  # (a step goes on in Python after LEFT)
+    else:
+        assert handed == 0 and ran > 700
