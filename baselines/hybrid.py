@@ -45,21 +45,36 @@ from ortho_gym.kernels import (
 )
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.robot.model import TickTerms
-from ortho_gym.surfaces.primitives import _DEGENERATE, sphere_of
+from ortho_gym.surfaces.primitives import _DEGENERATE, constant_grad_hess, sphere_of
 from ortho_gym.type_aliases import JointVector
 
 from .base import ControllerBase, ControllerContext, ControlState, check_finite_gain
 from .orthogonal import OrthogonalTerms
 
 
+def _law_surface(surface: object) -> tuple | None:
+    """(use_sphere, R, p, ∇φ, ∇²φ) of :func:`~ortho_gym.kernels.hybrid_law` for a sphere or a
+    plane (its constant ∇φ, ∇²φ), else None."""
+    sphere = sphere_of(surface)
+    if sphere is not None:
+        return (True, *sphere, np.zeros(3), np.zeros((3, 3)))
+    constant = constant_grad_hess(surface)
+    if constant is not None:
+        return (False, np.eye(3), np.zeros(3), *constant)
+    return None
+
+
 class HybridTickArrays(NamedTuple):
     """:meth:`HybridController.tick_arrays`: the model's ``tick_terms`` (q, q̇ ↦ x, J_x,
-    J̇_x, H, C, g), the tip sphere (R, p), then the arrays of
-    :func:`~ortho_gym.kernels.hybrid_sphere_law`: parameters, B₀, state, rows."""
+    J̇_x, H, C, g), the tip surface (a sphere's R, p, or a plane's constant ∇φ, ∇²φ), then
+    the arrays of :func:`~ortho_gym.kernels.hybrid_law`: parameters, B₀, state, rows."""
 
     tick_terms: Callable[[JointVector, JointVector], TickTerms]
+    use_sphere: bool
     sphere_rotation: np.ndarray
     sphere_origin: np.ndarray
+    grad: np.ndarray
+    hess: np.ndarray
     parameters: np.ndarray
     damping: np.ndarray
     state: np.ndarray
@@ -116,7 +131,7 @@ class HybridController(ControllerBase):
         self._xi = float(context.tip_friction) if self.config.compensate_friction else 0.0
         self._damping = np.asarray(context.model.damping, dtype=np.float64)  # B₀, fixed
         self._last_tick_terms: tuple[float, TickDecomposition] | None = None
-        self._sphere = sphere_of(self._terms.tip_surface)  # for tick_arrays
+        self._law_surface = _law_surface(self._terms.tip_surface)  # for tick_arrays
 
     def reset(self) -> None:
         super().reset()
@@ -147,14 +162,14 @@ class HybridController(ControllerBase):
     def tick_arrays(self) -> HybridTickArrays | None:
         """What a compiled tick loop needs to run :meth:`compute` with the model's terms
         from Python (:func:`ortho_gym.envs.tick_loop.law_driven_tick`): the model's
-        ``tick_terms``, the tip sphere and the arrays of
-        :func:`~ortho_gym.kernels.hybrid_sphere_law` (the state holds this controller's
-        impulse integrator). None when the tip surface is not a sphere or the model has no
-        ``tick_terms``. After the loop, call :meth:`ticks_computed` with the same arrays."""
-        sphere = self._sphere
+        ``tick_terms``, the tip surface and the arrays of
+        :func:`~ortho_gym.kernels.hybrid_law` (the state holds this controller's impulse
+        integrator). None when the tip surface is neither a sphere nor a plane (∇φ, ∇²φ
+        from the surface every tick) or the model has no ``tick_terms``. After the loop,
+        call :meth:`ticks_computed` with the same arrays."""
         tick_terms = getattr(self._model, "tick_terms", None)
         if (
-            sphere is None
+            self._law_surface is None
             or tick_terms is None
             or type(self).compute is not HybridController.compute
         ):
@@ -167,7 +182,9 @@ class HybridController(ControllerBase):
         ])  # fmt: skip
         state = np.array([last_tick, last_force, impulse, 0.0, 0.0, 0.0, 0.0])
         rows = np.empty((8, self._damping.shape[0]))
-        return HybridTickArrays(tick_terms, *sphere, params, self._damping, state, rows)
+        return HybridTickArrays(
+            tick_terms, *self._law_surface, params, self._damping, state, rows
+        )
 
     def ticks_computed(self, arrays: HybridTickArrays, computed: bool) -> None:
         """After a compiled loop ran :meth:`compute`'s law: its impulse integrator, and, when

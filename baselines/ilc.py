@@ -121,7 +121,7 @@ from scipy.signal import butter, sosfiltfilt
 from ortho_gym.constraint import MIN_NORMAL_NORM, check_normal_norm
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.surfaces.base import grad_hess
-from ortho_gym.surfaces.primitives import _DEGENERATE, sphere_of
+from ortho_gym.surfaces.primitives import _DEGENERATE, constant_grad_hess, sphere_of
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
 
 from .base import (
@@ -292,15 +292,17 @@ def _check_int(name: str, value: object, low: int, high: int | None) -> None:
 
 class LearningTickArrays(NamedTuple):
     """:meth:`LearningController.tick_arrays`: the model's kinematic chain (the fields of
-    :class:`~ortho_gym.robot.model.KinematicChain`), the tip sphere (R, p), then the arrays
-    of :func:`~.ilc_kernels.ilc_tick` in its order."""
+    :class:`~ortho_gym.robot.model.KinematicChain`), the tip surface (a sphere's R, p, or a
+    plane's constant ∇φ), then the arrays of :func:`~.ilc_kernels.ilc_tick` in its order."""
 
     rotations: Array
     translations: Array
     axes: Array
     tip: Array
+    use_sphere: bool
     sphere_rotation: Array
     sphere_origin: Array
+    gradient: Array
     parameters: Array
     state: Array
     torque_memory: Array
@@ -381,6 +383,8 @@ class LearningController(MemoryPersistence):
         self._tip_surface = context.tip_surface
         self._kinematics = getattr(model, "tip_position_jacobian", None)
         self._sphere = sphere_of(self._tip_surface)
+        constant = constant_grad_hess(self._tip_surface)  # a plane's ∇φ, for tick_arrays
+        self._constant_gradient = None if constant is None else constant[0]
         self._no_sphere = (np.eye(3), np.zeros(3))
         self._no_gradient = np.zeros(3)
         self._no_jacobian = np.zeros((3, self._n))
@@ -508,24 +512,26 @@ class LearningController(MemoryPersistence):
         sphere of the tip surface, and the arrays :meth:`compute` passes to
         :func:`~.ilc_kernels.ilc_tick` (the loop updates them in place, as ``compute`` does).
         None when ``compute`` needs Python every tick: a tip surface that is not a sphere
-        (∇φ from the surface) or a model without a chain. Valid until the next
+        nor a plane (∇φ from the surface) or a model without a chain. Valid until the next
         :meth:`reset` (which makes new records); after the loop, call :meth:`ticks_computed`.
         """
         chain_of = getattr(self._model, "kinematic_chain", None)
         chain = chain_of() if chain_of is not None else None
         if (
             chain is None
-            or self._sphere is None
+            or (self._sphere is None and self._constant_gradient is None)
             or self._kinematics is None
             or type(self).compute is not LearningController.compute
         ):
             return None  # (a subclass's compute is its own)
-        rotation, origin = self._sphere
+        use_sphere = self._sphere is not None
+        rotation, origin = self._sphere if use_sphere else self._no_sphere
+        gradient = self._no_gradient if use_sphere else self._constant_gradient
         return LearningTickArrays(
-            *chain, rotation, origin, self._parameters, self._state, self._u, self._sigma,
-            self.stiffness, self.damping, self._desired_postures, self._desired_normals,
-            self._rec_e, self._rec_normal, self._rec_f, self._seen, self._lapack,
-            self._lapack_int,
+            *chain, use_sphere, rotation, origin, gradient, self._parameters, self._state,
+            self._u, self._sigma, self.stiffness, self.damping, self._desired_postures,
+            self._desired_normals, self._rec_e, self._rec_normal, self._rec_f, self._seen,
+            self._lapack, self._lapack_int,
         )  # fmt: skip
 
     def ticks_computed(self, last_tick: int) -> None:

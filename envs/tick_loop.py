@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from ortho_gym.baselines.ilc_kernels import DESIRED, DONE, MISSED, NEEDS_DESIRED, ilc_tick
-from ortho_gym.kernels import LAW_DONE, hybrid_sphere_law
+from ortho_gym.kernels import LAW_DONE, hybrid_law
 from ortho_gym.robot.chain_kernels import (
     chain_tip_jacobian,
     chain_tip_position,
@@ -160,12 +160,14 @@ def _learning_law(
     force: float, impulse_d: float, force_d: float, desired_jacobian: Array,
     have_desired: bool, arrays: tuple, law: Array,
 ) -> int:  # fmt: skip
-    """:func:`~ortho_gym.baselines.ilc_kernels.ilc_tick` on the sphere, its arrays (from the
-    sphere's rotation on, in its order) in ``arrays``."""
-    (rotation, origin, params, state, torque_memory, force_memory, stiffness, damping,
-     postures, normals, rec_e, rec_normal, rec_f, seen, lapack, lapack_int) = arrays  # fmt: skip
+    """:func:`~ortho_gym.baselines.ilc_kernels.ilc_tick` on a sphere or with a constant
+    ∇φ (a plane), its other arrays in ``arrays`` (use_sphere, R, p, ∇φ, then from the
+    parameters on, in its order)."""
+    (use_sphere, rotation, origin, gradient, params, state, torque_memory, force_memory,
+     stiffness, damping, postures, normals, rec_e, rec_normal, rec_f, seen, lapack,
+     lapack_int) = arrays  # fmt: skip
     return ilc_tick(
-        q, dq, q_d, tip_normal, x, jacobian, np.zeros(3), rotation, origin, True, tick, force,
+        q, dq, q_d, tip_normal, x, jacobian, gradient, rotation, origin, use_sphere, tick, force,
         impulse_d, force_d, params, state, torque_memory, force_memory, stiffness, damping,
         desired_jacobian, have_desired, postures, normals, rec_e, rec_normal, rec_f, seen,
         lapack, lapack_int, law,
@@ -186,12 +188,14 @@ def learning_ticks(
     q0: Array, dq0: Array, torque_log: Array, reference_q: Array,
     joint_impulse_d: Array, joint_force_d: Array,
     law_rotations: Array, law_translations: Array, law_axes: Array, law_tip: Array,
-    sphere_rotation: Array, sphere_origin: Array, params: Array, state: Array,
+    use_sphere: bool, sphere_rotation: Array, sphere_origin: Array, gradient: Array,
+    params: Array, state: Array,
     torque_memory: Array, force_memory: Array, stiffness: Array, damping: Array,
     desired_postures: Array, desired_normals: Array, rec_e: Array, rec_normal: Array,
     rec_f: Array, seen: Array, lapack: Array, lapack_int: Array,
 ) -> tuple:  # fmt: skip
-    """Up to ``len(torque_log)`` ticks of the iterative learning controller with the residual
+    """Up to ``len(torque_log)`` ticks of the iterative learning controller (on a sphere, or a
+    plane's constant ∇φ ``gradient``) with the residual
     ``residual`` (N·m): (ticks run, status, failure code), as :func:`planned_ticks`.
 
     Each tick is :meth:`LearningController.compute` at the env tick ``tick + j`` (its
@@ -221,9 +225,9 @@ def learning_ticks(
             law_rotations, law_translations, law_axes, law_tip, q
         )
         arrays = (
-            sphere_rotation, sphere_origin, params, state, torque_memory, force_memory,
-            stiffness, damping, desired_postures, desired_normals, rec_e, rec_normal, rec_f,
-            seen, lapack, lapack_int,
+            use_sphere, sphere_rotation, sphere_origin, gradient, params, state,
+            torque_memory, force_memory, stiffness, damping, desired_postures,
+            desired_normals, rec_e, rec_normal, rec_f, seen, lapack, lapack_int,
         )  # fmt: skip
         status = -1
         for _ in range(2):
@@ -273,23 +277,23 @@ def law_driven_tick(
     residual: Array, q_now: Array, dq_now: Array, reference_q: Array, reference_dq: Array,
     reference_ddq: Array, joint_impulse_d: Array, joint_force_d: Array,
     position: Array, jacobian: Array, jacobian_dot: Array, mass: Array, coriolis: Array,
-    gravity: Array, sphere_rotation: Array, sphere_origin: Array, params: Array,
-    damping: Array, state: Array, rows: Array,
+    gravity: Array, use_sphere: bool, sphere_rotation: Array, sphere_origin: Array,
+    grad: Array, hess: Array, params: Array, damping: Array, state: Array, rows: Array,
 ) -> tuple:  # fmt: skip
     """The hybrid controller's tick with the model's terms at (``q_now``, ``dq_now``) given
     (x, J_x, J̇_x, H, C, g from Pinocchio): its law
-    (:func:`~ortho_gym.kernels.hybrid_sphere_law`) at the env tick ``tick − 1`` with the
+    (:func:`~ortho_gym.kernels.hybrid_law`) at the env tick ``tick − 1`` with the
     reference row min(tick − 1, last_row) and f_m = ``sense[MEASURED]``, τ = u + ``residual``
     into ``torque``, then :func:`driven_tick` (which reaches ``tick``): (status, code), or
     (:data:`LEFT`, 0) when the law leaves the tick to Python (nothing sent)."""
     now = tick - 1
     k = min(max(now, 0), last_row)
     law = np.empty(q_now.shape[0])
-    status = hybrid_sphere_law(
+    status = hybrid_law(
         position, jacobian, jacobian_dot, mass, coriolis, gravity, q_now, dq_now,
         reference_q[k], reference_dq[k], reference_ddq[k], joint_impulse_d[k],
-        joint_force_d[k], sense[MEASURED], now, sphere_rotation, sphere_origin, params,
-        damping, state, rows, law,
+        joint_force_d[k], sense[MEASURED], now, use_sphere, sphere_rotation, sphere_origin,
+        grad, hess, params, damping, state, rows, law,
     )  # fmt: skip
     if status != LAW_DONE:
         return LEFT, 0

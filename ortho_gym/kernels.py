@@ -229,7 +229,7 @@ def panel_hess_local(
     return 0.5 * (hess + hess.T)
 
 
-#: Layout of :func:`hybrid_sphere_law`'s parameters: α (1/s), β, γ (1/s), λ (1/s), ξ (N·s/m),
+#: Layout of :func:`hybrid_law`'s parameters: α (1/s), β, γ (1/s), λ (1/s), ξ (N·s/m),
 #: Δt (s), the sphere's degenerate distance (m), the minimum ‖J_xᵀ∇φ‖ (m/rad).
 (HYBRID_ALPHA, HYBRID_BETA, HYBRID_GAMMA, HYBRID_SHAPING, HYBRID_FRICTION, HYBRID_TIME_STEP,
  HYBRID_DEGENERATE, HYBRID_MIN_NORM) = range(8)  # fmt: skip
@@ -239,21 +239,22 @@ def panel_hess_local(
 #: rows of :func:`orthogonal_tick` are in ``rows``): the controller's diagnostics.
 (LAW_LAST_TICK, LAW_LAST_FORCE, LAW_IMPULSE, LAW_NORM, LAW_DELTA_IMPULSE, LAW_DELTA_FORCE,
  LAW_S_H_S) = range(7)  # fmt: skip
-#: :func:`hybrid_sphere_law`'s statuses: the torque is formed; or not, and the caller's
+#: :func:`hybrid_law`'s statuses: the torque is formed; or not, and the caller's
 #: Python law must run the tick (the sphere's centre, or J_φ undefined, where it raises).
 LAW_DONE, LAW_LEFT = 0, 1
 
 
 @njit(**_JIT)
-def hybrid_sphere_law(
+def hybrid_law(
     position: Array, jacobian: Array, jacobian_dot: Array, mass: Array, coriolis: Array,
     gravity: Array, q: Array, dq: Array, q_d: Array, dq_d: Array, ddq_d: Array,
-    impulse_d: float, force_d: float, force: float, tick: int, sphere_rotation: Array,
-    sphere_origin: Array, params: Array, damping: Array, state: Array, rows: Array,
-    torque: Array,
+    impulse_d: float, force_d: float, force: float, tick: int, use_sphere: bool,
+    sphere_rotation: Array, sphere_origin: Array, grad: Array, hess: Array, params: Array,
+    damping: Array, state: Array, rows: Array, torque: Array,
 ) -> int:  # fmt: skip
     """:meth:`HybridController.compute <ortho_gym.baselines.hybrid.HybridController.compute>`
-    on a spherical tip surface in one call: u (N·m) into ``torque``, the status.
+    in one call, on a spherical tip surface (``use_sphere``) or one of constant ∇φ, ∇²φ
+    (``grad``, ``hess``: a plane): u (N·m) into ``torque``, the status.
 
     The model's terms at (q, q̇) (x, J_x, J̇_x, H, C, g of ``tick_terms``), then ∇φ, ∇²φ of the
     sphere (:func:`sphere_grad_hess`), the decomposition with the trapezoidal F_φ
@@ -263,9 +264,10 @@ def hybrid_sphere_law(
     :data:`LAW_LEFT` at the sphere's centre (nothing changed) or when ‖J_xᵀ∇φ‖ is not above
     the minimum (the integrator has advanced, as the Python law's before it raises).
     """
-    grad, hess, rho = sphere_grad_hess(sphere_rotation, sphere_origin, position)
-    if rho < params[HYBRID_DEGENERATE]:
-        return LAW_LEFT
+    if use_sphere:
+        grad, hess, rho = sphere_grad_hess(sphere_rotation, sphere_origin, position)
+        if rho < params[HYBRID_DEGENERATE]:
+            return LAW_LEFT
     last_tick = state[LAW_LAST_TICK]
     steps = -1 if tick <= 0 or last_tick < 0 else tick - int(last_tick)
     out = np.empty(rows.shape)

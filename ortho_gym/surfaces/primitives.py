@@ -315,3 +315,15 @@ def sphere_of(surface: object) -> tuple[np.ndarray, Vec3] | None:
         np.ascontiguousarray(base.pose.rotation, dtype=float),
         np.ascontiguousarray(base.pose.position, dtype=float),
     )
+
+
+def constant_grad_hess(surface: object) -> tuple[Vec3, Mat3] | None:
+    """(∇φ, ∇²φ) of a surface where they do not depend on x (a plane, or its offset), as its
+    ``grad_hess`` gives them at every finite x (bit for bit: R e_z and R 0 Rᵀ), else None."""
+    base = surface
+    while type(base) is OffsetSurface:
+        base = base.base
+    if type(base) is not Plane:
+        return None
+    grad, hess = base.grad_hess(np.asarray(base.pose.position, dtype=float))
+    return np.array(grad, dtype=float), np.array(hess, dtype=float)

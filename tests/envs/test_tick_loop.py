@@ -149,6 +149,8 @@ _CONTROLLED = {  # controller: (id, env kwargs, steps, action scale)
     "ilc": ("OrthoGym/WriteBoard-v1", {"duration": 0.5}, 30, 0.05),
     # the learning law compiled too (a sphere): three trials, the first fills the q_d cache
     "ilc_sphere": ("OrthoGym/PolishSphere-v1", {"duration": 0.3}, 45, 0.05),
+    # the compiled laws with a plane's constant ∇φ, ∇²φ (ilc above is on the board)
+    "hybrid_plane": ("OrthoGym/PolishPlane-v1", {"duration": 0.5}, 30, 0.05),
     "hybrid_paper": ("OrthoGym/PolishPlane-v1", {"duration": 0.5}, 30, 0.05),
     "adaptive_paper": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
     "ilc_paper": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
@@ -170,7 +172,7 @@ def test_a_controllers_ticks_through_the_kernel_give_the_python_loops_episodes(
     env_id, kwargs, steps, scale = _CONTROLLED[controller]
     name = (
         controller.split("_")[0]
-        if controller.endswith(("panel", "cylinder", "circle", "sphere"))
+        if controller.endswith(("panel", "cylinder", "circle", "sphere", "plane"))
         else controller
     )
     compiled, used = _episodes(env_id, kwargs, True, steps, scale, False, controller=name)

@@ -363,3 +363,22 @@ def test_the_panel_closest_point_stops_where_newton_cycles_at_rounding_level() -
     local = np.array([[0.19999919839276742, 0.2000088247112004, 0.008655619180988519]])
     xy = s.closest_xy_local(local)
     assert np.all(np.isfinite(xy))
+
+
+def test_constant_grad_hess_is_the_planes_grad_hess_at_every_point_and_none_elsewhere() -> None:
+    from ortho_gym.surfaces.primitives import Cylinder, Plane, Sphere, constant_grad_hess, sphere_of
+
+    pose = POSE
+    rng = np.random.default_rng(4)
+    for surface in (Plane(pose), Plane(pose).offset(0.01)):
+        grad, hess = constant_grad_hess(surface)
+        for x in rng.uniform(-2.0, 2.0, (200, 3)):
+            g, h = grad_hess(surface, x)
+            assert np.array_equal(g, grad) and np.array_equal(h, hess)
+            assert np.array_equal(np.signbit(h), np.signbit(hess))  # the zeros' signs too
+        assert sphere_of(surface) is None
+    sphere = Sphere(pose, 0.3).offset(0.01)
+    assert constant_grad_hess(sphere) is None
+    _, origin = sphere_of(sphere)
+    assert np.array_equal(origin, sphere.base.pose.position)
+    assert constant_grad_hess(Cylinder(pose, 0.2, 0.5)) is None
