@@ -10,8 +10,17 @@ bookkeeping of :func:`~ortho_gym.envs.tick_account.account_tick`, so a step make
 instead of ~20 Python ticks. Every operation is the Python loop's, in its order: the episode
 is bit-identical to it (tested against the Python loop on every kind of ending).
 
-The status codes (:data:`RAN` … :data:`SERVER_ERROR`) tell what stopped it; the last tick
-run is the one concerned.
+With a controller, :func:`driven_tick` is one tick after the controller's ``compute`` in
+Python; two controllers' laws are compiled in too (``tick_arrays`` of the controller, on a
+sphere or a plane): :func:`learning_ticks` runs the iterative learning controller's law
+(:func:`~ortho_gym.baselines.ilc_kernels.ilc_tick` on this module's x(q), J_x(q), which are
+Pinocchio's bit for bit) and a whole policy step in one call; :func:`law_driven_tick` runs the
+hybrid controller's law (:func:`~ortho_gym.kernels.hybrid_law`) with the model's H, C, g,
+J_x, J̇_x from Pinocchio, called in Python before each tick. A tick such a law cannot run
+(:data:`LEFT`) is computed again by the Python loop, which is idempotent for it.
+
+The status codes (:data:`RAN` … :data:`LEFT`) tell what stopped it; the last tick run is
+the one concerned.
 """
 
 from __future__ import annotations
