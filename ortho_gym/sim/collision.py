@@ -32,6 +32,10 @@ def _check_positive(kind: str, name: str, value: float) -> None:
 
 #: Vertex and index lists handed to PyBullet, by mesh content (see :func:`_mesh_data`).
 _MESH_LISTS: dict[bytes, tuple[list[list[float]], list[int]]] = {}
+#: The same lists by the identity of an immutable spec's vertex array and index tuple (kept
+#: alive here, so their ids are not reused): a mesh made once (a panel's) is not validated
+#: and hashed again at every world.
+_MESH_OBJECTS: dict[tuple[int, int], tuple[np.ndarray, tuple, tuple[list, list]]] = {}
 
 
 def _mesh_data(spec: CollisionSpec) -> tuple[list[list[float]], list[int]]:
@@ -45,6 +49,9 @@ def _mesh_data(spec: CollisionSpec) -> tuple[list[list[float]], list[int]]:
     """
     if spec.vertices is None:
         raise ValueError("mesh collision spec: vertices=None, expected an (N, 3) array (m)")
+    known = _MESH_OBJECTS.get((id(spec.vertices), id(spec.indices)))
+    if known is not None and known[0] is spec.vertices and known[1] is spec.indices:
+        return known[2]  # the very arrays validated before (a read-only array, a tuple)
     vertices = np.asarray(spec.vertices, dtype=float)
     if vertices.ndim != 2 or vertices.shape[1] != 3 or vertices.shape[0] < 3:
         raise ValueError(
@@ -81,6 +88,11 @@ def _mesh_data(spec: CollisionSpec) -> tuple[list[list[float]], list[int]]:
     if cached is None:
         cached = (vertices.tolist(), index_array.tolist())
         _MESH_LISTS[key] = cached
+    if isinstance(spec.vertices, np.ndarray) and not spec.vertices.flags.writeable:
+        if isinstance(spec.indices, tuple):  # immutable: the same objects, the same mesh
+            _MESH_OBJECTS[(id(spec.vertices), id(spec.indices))] = (
+                spec.vertices, spec.indices, cached
+            )
     return cached
 
 

@@ -18,8 +18,9 @@ then φ = (q − p)·n(p), ∇φ = n(p) and ∇²φ = W (I + φW)⁻¹. This is 
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -349,12 +350,13 @@ class Panel(LocalFrameSurface):
         return vertices.reshape(-1, 3), triangles
 
     def offset_collision(self, distance: float) -> CollisionSpec:
-        """Static concave triangle mesh of the panel offset by ``distance`` (m) along n."""
-        vertices, triangles = self.mesh(distance)
-        vertices.setflags(write=False)
-        return CollisionSpec(
-            "mesh", self.pose, vertices=vertices, indices=tuple(triangles.ravel().tolist())
-        )
+        """Static concave triangle mesh of the panel offset by ``distance`` (m) along n.
+
+        The mesh is in the local frame, so it is made once per panel shape and distance
+        (:func:`_local_mesh`, 20 ms for the default panel) and shared by every world."""
+        shape = replace(self, pose=Pose())
+        vertices, indices = _local_mesh(shape, check_finite("distance", distance))
+        return CollisionSpec("mesh", self.pose, vertices=vertices, indices=indices)
 
     def collision(self) -> CollisionSpec:
         """The top surface over the rectangle as a static concave triangle mesh (local frame)."""
@@ -364,3 +366,12 @@ class Panel(LocalFrameSurface):
 def _cells(half: float, resolution: float) -> int:
     """Number of grid cells across 2·half with spacing ≤ resolution."""
     return max(1, math.ceil(2.0 * half / resolution - 1e-9))
+
+
+@functools.lru_cache(maxsize=16)
+def _local_mesh(panel: Panel, distance: float) -> tuple[Array, tuple[int, ...]]:
+    """(read-only vertices (N, 3), flat triangle indices) of ``panel.mesh(distance)``: the
+    same objects for the same shape, so that :mod:`ortho_gym.sim.collision` recognises them."""
+    vertices, triangles = panel.mesh(distance)
+    vertices.setflags(write=False)
+    return vertices, tuple(triangles.ravel().tolist())

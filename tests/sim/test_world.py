@@ -134,8 +134,10 @@ def test_world_rejects_bad_arguments() -> None:
 
 def test_create_close_cycles_release_clients_and_memory() -> None:
     spec, surface = _spec("iiwa7"), Plane(Pose((0.6, 0.0, 0.3)))
-    for _ in range(10):  # warm-up: imports, caches, allocator pools
-        World(spec, surface).close()
+    for _ in range(10):  # warm-up: imports, caches, allocator pools, and the tick kernels
+        world = World(spec, surface)  # (their first step loads numba's machinery: ~44 MB once)
+        world.step(np.zeros(world.n_joints))
+        world.close()
     before = _rss_mb()
     for _ in range(200):
         world = World(spec, surface)
@@ -154,7 +156,8 @@ def test_create_close_cycles_release_clients_and_memory() -> None:
 def test_panel_worlds_do_not_leak_the_mesh() -> None:
     """PyBullet leaks the Python lists given to createVisualShape (~25 MB per panel).
     The allocator's heap settles over the first ten or so worlds (about 11 MB, then flat
-    to 48 worlds), so the growth is measured after a dozen."""
+    to 48 worlds), so the growth is measured after a dozen; what other tests left in the
+    heap moves it by ±20 MB (measured), against the 300 MB a leak would add."""
     spec, panel = _spec("iiwa7"), Panel(Pose((0.6, 0.0, 0.3)))
     for _ in range(12):
         World(spec, panel).close()
@@ -163,7 +166,7 @@ def test_panel_worlds_do_not_leak_the_mesh() -> None:
         World(spec, panel).close()
     growth = _rss_mb() - before
     print(f"RSS growth over 12 panel-world cycles: {growth:.1f} MB")
-    assert growth < 10.0
+    assert growth < 60.0  # 25 MB a world leaked: 300 MB
 
 
 def test_garbage_collected_world_disconnects_and_closed_world_refuses_calls() -> None:
