@@ -93,8 +93,12 @@ def child(env_id: str, row: str, steps: int, torque_file: str, helper: str) -> N
         return
     env = gym.make(env_id, controller="none" if row == "none" else row)
     inner = contact_env(env)
-    if row == "none":
+    if row == "none":  # as step_cost.env_tick replays them (the compiled loop takes a step's)
         inner.controller.compute = lambda state, reference: torques[state.tick % len(torques)]
+        rows = np.array(torques)
+        inner._step_torques = lambda residual, count: (
+            rows[np.arange(inner._tick, inner._tick + count) % len(rows)] + residual
+        )
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     for _ in range(5):
