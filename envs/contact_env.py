@@ -774,14 +774,25 @@ class ContactEnv(gym.Env):
         q_log, dq_log = np.empty((count, n)), np.empty((count, n))
         args[_TORQUE], args[_TICK], args[_Q], args[_DQ] = torques, self._tick, q_log, dq_log
         ticks, status, code = planned_ticks(*args)
+        return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
+
+    def _logged_ticks(
+        self, ticks: int, status: int, code: int, torques: np.ndarray, q_log: np.ndarray,
+        dq_log: np.ndarray,
+    ) -> tuple:  # fmt: skip
+        """After a kernel ran ``ticks`` ticks from the env tick ``self._tick`` with their
+        torques and states in the logs: the env's tick, last torque, and the q, q̇ and
+        reference of the last tick sensed, as :meth:`_sense` sets them. (ticks, status,
+        code, q and q̇ after the last tick run.)"""
         if not ticks:
             return ticks, status, code, self._q, self._dq
+        start = self._tick
         self._tick += ticks
         self._last_torque = torques[ticks - 1].copy()
         sensed = ticks - 1 if status in (UNSTABLE, CONTACT) else ticks
-        if sensed:  # q, q̇ and the reference of the last tick sensed, as _sense sets them
+        if sensed:
             self._q, self._dq = _frozen(q_log[sensed - 1]), _frozen(dq_log[sensed - 1])
-            self._point = self.reference.point(self._tick - ticks + sensed)
+            self._point = self.reference.point(start + sensed)
         return ticks, status, code, q_log[ticks - 1].copy(), dq_log[ticks - 1].copy()
 
     def _law_arrays(self) -> tuple | None:
@@ -807,15 +818,7 @@ class ContactEnv(gym.Env):
         computed = ticks if status == TORQUE_NOT_FINITE else ticks - 1
         if computed >= 0:  # the last tick whose law ran (LEFT: Python computes the next)
             self.controller.ticks_computed(start + computed)
-        if not ticks:
-            return ticks, status, code, self._q, self._dq
-        self._tick += ticks
-        self._last_torque = torques[ticks - 1].copy()
-        sensed = ticks - 1 if status in (UNSTABLE, CONTACT) else ticks
-        if sensed:  # q, q̇ and the reference of the last tick sensed, as _sense sets them
-            self._q, self._dq = _frozen(q_log[sensed - 1]), _frozen(dq_log[sensed - 1])
-            self._point = reference.point(start + sensed)
-        return ticks, status, code, q_log[ticks - 1].copy(), dq_log[ticks - 1].copy()
+        return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
 
     def _hybrid_step(
         self, args: list, residual: np.ndarray, count: int, law: HybridTickArrays
@@ -850,15 +853,7 @@ class ContactEnv(gym.Env):
                 break
         # the law ran for every tick run, and for a tick whose torque was not finite
         self.controller.ticks_computed(law, ticks > 0 or status == TORQUE_NOT_FINITE)
-        if not ticks:
-            return ticks, status, code, self._q, self._dq
-        self._tick += ticks
-        self._last_torque = torques[ticks - 1].copy()
-        sensed = ticks - 1 if status in (UNSTABLE, CONTACT) else ticks
-        if sensed:  # q, q̇ and the reference of the last tick sensed, as _sense sets them
-            self._q, self._dq = _frozen(q_log[sensed - 1]), _frozen(dq_log[sensed - 1])
-            self._point = reference.point(start + sensed)
-        return ticks, status, code, q_log[ticks - 1].copy(), dq_log[ticks - 1].copy()
+        return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
 
     def _controlled_ticks(self, args: list, residual: np.ndarray, count: int) -> tuple:
         """:meth:`_driven_ticks` with the controller: its ``compute``, then one call, per tick.

@@ -50,47 +50,7 @@ def chain_tip_position(
     """x(q) (3,), m, of the chain: ``rotations`` (n, 3, 3) and ``translations`` (n, 3) the
     joint placements in their parents' frames, ``axes`` (n,) int 0/1/2 the joint axes (x, y,
     z, positive), ``tip`` (3,) the tip centre in the last joint's frame, ``q`` (n,) rad."""
-    rot = np.empty((3, 3))
-    pos = np.empty(3)
-    local = np.empty((3, 3))
-    product = np.empty((3, 3))
-    for i in range(q.shape[0]):
-        s, c = math.sin(q[i]), math.cos(q[i])
-        placement = rotations[i]
-        a = axes[i]
-        b, d = (a + 1) % 3, (a + 2) % 3
-        for r in range(3):
-            local[r, a] = placement[r, a]
-            local[r, b] = c * placement[r, b] + s * placement[r, d]
-        # column d = column a × column b
-        local[0, d] = local[1, a] * local[2, b] - local[2, a] * local[1, b]
-        local[1, d] = local[2, a] * local[0, b] - local[0, a] * local[2, b]
-        local[2, d] = local[0, a] * local[1, b] - local[1, a] * local[0, b]
-        p = translations[i]
-        if i == 0:
-            rot[:, :] = local
-            pos[:] = p
-            continue
-        for r in range(3):  # pos ← pos + rot p_i (with the rotation before this joint)
-            pos[r] = pos[r] + _row_sum(rot[r, 0] * p[0], rot[r, 1] * p[1], rot[r, 2] * p[2], r)
-        for r in range(3):
-            for k in range(3):
-                product[r, k] = _row_sum(
-                    rot[r, 0] * local[0, k], rot[r, 1] * local[1, k], rot[r, 2] * local[2, k], r
-                )
-        rot[:, :] = product
-    out = np.empty(3)
-    for r in range(3):
-        out[r] = pos[r] + _row_sum(rot[r, 0] * tip[0], rot[r, 1] * tip[1], rot[r, 2] * tip[2], r)
-    return out
-
-
-@njit(**_JIT)
-def _cross_minus(p: Array, f: Array, w: Array, out: Array) -> None:
-    """out = p × w − f × w, each cross product as Eigen forms it (a₁b₂ − a₂b₁, …)."""
-    out[0] = (p[1] * w[2] - p[2] * w[1]) - (f[1] * w[2] - f[2] * w[1])
-    out[1] = (p[2] * w[0] - p[0] * w[2]) - (f[2] * w[0] - f[0] * w[2])
-    out[2] = (p[0] * w[1] - p[1] * w[0]) - (f[0] * w[1] - f[1] * w[0])
+    return _chain_axes(rotations, translations, axes, tip, q)[0]
 
 
 @njit(**_JIT)

@@ -218,41 +218,41 @@ def test_recording_the_ticks_runs_the_python_loop_and_records_every_tick() -> No
     env.close()
 
 
-def _learning_episodes(degenerate_at_path: bool) -> tuple[list[tuple], list[tuple], list]:
-    """(compiled, Python) steps of three ILC trials on PolishSphere, and the (ticks, status)
-    of every compiled call. With ``degenerate_at_path`` the kernel's copy of the sphere's
-    degenerate distance is the radius of the path's sphere, so the ticks that sink below it
-    are left to Python (status LEFT) and the others run compiled."""
-    from ortho_gym.baselines.ilc_kernels import DEGENERATE
+def _law_episodes(
+    controller: str, kernel: str, duration: float, steps: int, seed: int,
+    parameter: tuple[int, float] | None,
+) -> tuple[list[tuple], list[tuple], list]:  # fmt: skip
+    """(compiled, Python) steps of zero-mean random-action ``controller`` episodes on
+    PolishSphere (reset on every ending), and what every call of the compiled ``kernel`` of
+    :mod:`ortho_gym.envs.contact_env` returned. ``parameter`` (index, value) changes the
+    kernel's copy of one of the law's parameters (so that some ticks are left to Python)."""
     from ortho_gym.envs import contact_env
 
-    calls: list = []
-    kernel = contact_env.learning_ticks
+    results: list = []
+    original = getattr(contact_env, kernel)
 
     def recording(*args):
-        result = kernel(*args)
-        calls.append(result[:2])
+        result = original(*args)
+        results.append(result)
         return result
 
     def run(compiled: bool) -> list[tuple]:
-        env = gym.make("OrthoGym/PolishSphere-v1", controller="ilc", duration=0.3)
+        env = gym.make("OrthoGym/PolishSphere-v1", controller=controller, duration=duration)
         inner = env.unwrapped
-        if degenerate_at_path:
+        if parameter is not None:
             arrays = inner._law_arrays
-            _, origin = inner.controller._sphere
-            radius = float(np.linalg.norm(inner.reference.position[0] - origin))
 
             def patched():
                 law = arrays()
                 parameters = law.parameters.copy()
-                parameters[DEGENERATE] = radius
+                parameters[parameter[0]] = parameter[1]
                 return law._replace(parameters=parameters)
 
             inner._law_arrays = patched
-        rng = np.random.default_rng(5)
+        rng = np.random.default_rng(seed)
         out = []
         env.reset(seed=0)
-        for _ in range(45):
+        for _ in range(steps):
             if not compiled:
                 inner._driven = None
             action = rng.uniform(-0.05, 0.05, env.action_space.shape).astype(np.float32)
@@ -263,19 +263,33 @@ def _learning_episodes(degenerate_at_path: bool) -> tuple[list[tuple], list[tupl
         env.close()
         return out
 
-    contact_env.learning_ticks = recording
+    setattr(contact_env, kernel, recording)
     try:
         compiled = run(True)
     finally:
-        contact_env.learning_ticks = kernel
-    return compiled, run(False), calls
+        setattr(contact_env, kernel, original)
+    return compiled, run(False), results
 
 
 @pytest.mark.parametrize("degenerate_at_path", [False, True])
 def test_the_compiled_learning_law_gives_the_python_loops_trials(degenerate_at_path: bool) -> None:
+    """Three ILC trials. With ``degenerate_at_path`` the kernel's copy of the sphere's
+    degenerate distance is the radius of the path's sphere, so the ticks that sink below it
+    are left to Python (status LEFT) and the others run compiled."""
+    from ortho_gym.baselines.ilc_kernels import DEGENERATE
     from ortho_gym.envs.tick_loop import LEFT
 
-    compiled, python, calls = _learning_episodes(degenerate_at_path)
+    parameter = None
+    if degenerate_at_path:
+        env = gym.make("OrthoGym/PolishSphere-v1", controller="ilc", duration=0.3)
+        _, origin = env.unwrapped.controller._sphere
+        parameter = (
+            DEGENERATE,
+            float(np.linalg.norm(env.unwrapped.reference.position[0] - origin)),
+        )
+        env.close()
+    compiled, python, results = _law_episodes("ilc", "learning_ticks", 0.3, 45, 5, parameter)
+    calls = [result[:2] for result in results]
     for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
         assert fast == slow, f"step {i} differs"
     ran = sum(ticks for ticks, _ in calls)
@@ -284,56 +298,6 @@ def test_the_compiled_learning_law_gives_the_python_loops_trials(degenerate_at_p
         assert left and ran > 0 and any(0 < ticks < 20 for ticks in left)
     else:
         assert not left and ran > 600  # every tick of the trials (fewer when one fails)
-
-
-def _hybrid_episodes(threshold: float | None) -> tuple[list[tuple], list[tuple], list]:
-    """(compiled, Python) steps of ``hybrid`` episodes on PolishSphere, and the status of
-    every compiled tick. With ``threshold`` the kernel's copy of the minimum ‖J_xᵀ∇φ‖ is it,
-    so that the ticks at or below it are left to Python (status LEFT)."""
-    from ortho_gym.envs import contact_env
-    from ortho_gym.kernels import HYBRID_MIN_NORM
-
-    statuses: list = []
-    kernel = contact_env.law_driven_tick
-
-    def recording(*args):
-        result = kernel(*args)
-        statuses.append(result[0])
-        return result
-
-    def run(compiled: bool) -> list[tuple]:
-        env = gym.make("OrthoGym/PolishSphere-v1", controller="hybrid", duration=0.4)
-        inner = env.unwrapped
-        if threshold is not None:
-            arrays = inner._law_arrays
-
-            def patched():
-                law = arrays()
-                parameters = law.parameters.copy()
-                parameters[HYBRID_MIN_NORM] = threshold
-                return law._replace(parameters=parameters)
-
-            inner._law_arrays = patched
-        rng = np.random.default_rng(9)
-        out = []
-        env.reset(seed=0)
-        for _ in range(40):
-            if not compiled:
-                inner._driven = None
-            action = rng.uniform(-0.05, 0.05, env.action_space.shape).astype(np.float32)
-            obs, reward, terminated, truncated, info = env.step(action)
-            out.append((obs.tobytes(), reward, terminated, truncated, repr(sorted(info.items()))))
-            if terminated or truncated:
-                env.reset()
-        env.close()
-        return out
-
-    contact_env.law_driven_tick = recording
-    try:
-        compiled = run(True)
-    finally:
-        contact_env.law_driven_tick = kernel
-    return compiled, run(False), statuses
 
 
 def _median_normal_norm() -> float:
@@ -360,9 +324,14 @@ def _median_normal_norm() -> float:
 
 @pytest.mark.parametrize("left", [False, True])
 def test_the_compiled_hybrid_law_gives_the_python_loops_episodes(left: bool) -> None:
+    """Hybrid episodes; with ``left`` the kernel's copy of the minimum ‖J_xᵀ∇φ‖ is the
+    path's median, so that the ticks at or below it are left to Python (status LEFT)."""
     from ortho_gym.envs.tick_loop import LEFT, RAN
+    from ortho_gym.kernels import HYBRID_MIN_NORM
 
-    compiled, python, statuses = _hybrid_episodes(_median_normal_norm() if left else None)
+    parameter = (HYBRID_MIN_NORM, _median_normal_norm()) if left else None
+    compiled, python, results = _law_episodes("hybrid", "law_driven_tick", 0.4, 40, 9, parameter)
+    statuses = [result[0] for result in results]
     for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
         assert fast == slow, f"step {i} differs"
     ran, handed = statuses.count(RAN), statuses.count(LEFT)
