@@ -44,7 +44,6 @@ from ortho_gym.kernels import (
     hybrid_torque,
 )
 from ortho_gym.reference.task import ReferencePoint
-from ortho_gym.robot.model import TickTerms
 from ortho_gym.surfaces.primitives import _DEGENERATE, constant_grad_hess, sphere_of
 from ortho_gym.type_aliases import JointVector
 
@@ -65,11 +64,12 @@ def _law_surface(surface: object) -> tuple | None:
 
 
 class HybridTickArrays(NamedTuple):
-    """:meth:`HybridController.tick_arrays`: the model's ``tick_terms`` (q, q̇ ↦ x, J_x,
-    J̇_x, H, C, g), the tip surface (a sphere's R, p, or a plane's constant ∇φ, ∇²φ), then
-    the arrays of :func:`~ortho_gym.kernels.hybrid_law`: parameters, B₀, state, rows."""
+    """:meth:`HybridController.tick_arrays`: the model's per-tick terms (q, q̇ ↦ (x, J_x,
+    J̇_x, H, C, g), ``RobotModel._tick_terms_now``), the tip surface (a sphere's R, p, or a
+    plane's constant ∇φ, ∇²φ), then the arrays of :func:`~ortho_gym.kernels.hybrid_law`:
+    parameters, B₀, state, rows."""
 
-    tick_terms: Callable[[JointVector, JointVector], TickTerms]
+    tick_terms: Callable[[JointVector, JointVector], tuple]
     use_sphere: bool
     sphere_rotation: np.ndarray
     sphere_origin: np.ndarray
@@ -161,13 +161,14 @@ class HybridController(ControllerBase):
 
     def tick_arrays(self) -> HybridTickArrays | None:
         """What a compiled tick loop needs to run :meth:`compute` with the model's terms
-        from Python (:func:`ortho_gym.envs.tick_loop.law_driven_tick`): the model's
-        ``tick_terms``, the tip surface and the arrays of
-        :func:`~ortho_gym.kernels.hybrid_law` (the state holds this controller's impulse
-        integrator). None when the tip surface is neither a sphere nor a plane (∇φ, ∇²φ
-        from the surface every tick) or the model has no ``tick_terms``. After the loop,
-        call :meth:`ticks_computed` with the same arrays."""
-        tick_terms = getattr(self._model, "tick_terms", None)
+        from Python (:func:`ortho_gym.envs.tick_loop.law_driven_tick`): the model's lean
+        ``tick_terms`` (the same values as a tuple, without checks and copies), the tip
+        surface and the arrays of :func:`~ortho_gym.kernels.hybrid_law` (the state holds this
+        controller's impulse integrator). None when the tip surface is neither a sphere nor
+        a plane (∇φ, ∇²φ from the surface every tick) or the model is not a ``RobotModel``.
+        After the loop, call :meth:`ticks_computed` with the same arrays."""
+        # the model's per-tick terms as a tuple (x, J_x, J̇_x, H, C, g): RobotModel's lean call
+        tick_terms = getattr(self._model, "_tick_terms_now", None)
         if (
             self._law_surface is None
             or tick_terms is None

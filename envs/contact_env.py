@@ -838,11 +838,7 @@ class ContactEnv(gym.Env):
             terms = tick_terms(q, dq)
             args[_TORQUE], args[_TICK] = torques[ticks], start + ticks + 1
             args[_Q], args[_DQ] = q_log[ticks], dq_log[ticks]
-            status, code = law_driven_tick(
-                *args, residual, q, dq, *fixed, terms.position, terms.jacobian,
-                terms.jacobian_dot, terms.mass_matrix, terms.coriolis_matrix, terms.gravity,
-                *constants,
-            )  # fmt: skip
+            status, code = law_driven_tick(*args, residual, q, dq, *fixed, *terms, *constants)
             if status == LEFT or status == TORQUE_NOT_FINITE:
                 break
             ticks += 1

@@ -440,6 +440,18 @@ class RobotModel:
         gravity = pin.computeGeneralizedGravity(m, d, q).copy()
         return TickTerms(position, jac, jac_dot, mass, coriolis, gravity, dq.copy())
 
+    def _tick_terms_now(self, q: JointVector, dq: JointVector) -> tuple:
+        """(x, J_x, J̇_x, H, C, g) of :meth:`tick_terms`, bit for bit, for a compiled law that
+        uses them before the next call into this model (internal: q, q̇ are float64 arrays of
+        shape (n,), not checked; H, C and g are Pinocchio's own workspace, not copies)."""
+        m, d, tip = self._model, self._data, self._tip
+        coriolis = pin.computeCoriolisMatrix(m, d, q, dq)
+        position = pin.updateFramePlacement(m, d, tip).translation.copy()
+        jac = pin.getFrameJacobian(m, d, tip, _LWA)[:3]
+        jac_dot = pin.getFrameJacobianTimeVariation(m, d, tip, _LWA)[:3]
+        mass = pin.crba(m, d, q)
+        return position, jac, jac_dot, mass, coriolis, pin.computeGeneralizedGravity(m, d, q)
+
     def _tick_inertia_terms(
         self, q: JointVector, dq: JointVector
     ) -> tuple[JointVector, JointVector, Vec3, Array, Array, JointMatrix]:

@@ -412,6 +412,19 @@ def test_tick_terms_equal_the_separate_kinematics_and_dynamics_calls(model: Robo
             np.testing.assert_array_equal(getattr(terms, field), value, err_msg=field)
 
 
+def test_the_lean_tick_terms_are_the_tick_terms_bit_for_bit(model: RobotModel) -> None:
+    """The compiled hybrid law's call (_tick_terms_now) gives tick_terms' x, J_x, J̇_x, H, C, g
+    exactly, also after a pass at another state."""
+    other = RobotModel(model.spec)
+    fields = ("position", "jacobian", "jacobian_dot", "mass_matrix", "coriolis_matrix", "gravity")
+    for q, dq, q_other, dq_other in _samples(model, seed=13):
+        other._tick_terms_now(q_other, dq_other)
+        lean = other._tick_terms_now(np.asarray(q, float), np.asarray(dq, float))
+        terms = model.tick_terms(q, dq)
+        for got, field in zip(lean, fields, strict=True):
+            np.testing.assert_array_equal(got, getattr(terms, field), err_msg=field)
+
+
 def test_tick_inertia_terms_are_the_tick_terms_bit_for_bit(model: RobotModel) -> None:
     """The adaptive controller's lighter pass gives x, J_x, J̇_x and H exactly as
     tick_terms does, in fresh arrays (also after a pass at another state)."""
