@@ -218,7 +218,8 @@ def compute_only(env_id: str, controllers: Sequence[str], repeats: int, ticks: i
 
 
 def make_and_reset(env_id: str) -> tuple[float, float, float]:
-    """(gym.make with an empty cache, gym.make with a cached reference, reset()) in seconds."""
+    """(gym.make with an empty cache, gym.make with a cached reference (the median of 5),
+    reset()) in seconds."""
     from ortho_gym.reference import task as task_module
 
     previous = os.environ.get("ORTHO_GYM_CACHE")
@@ -228,11 +229,14 @@ def make_and_reset(env_id: str) -> tuple[float, float, float]:
         start = time.perf_counter()
         env = gym.make(env_id)
         cold = time.perf_counter() - start
-        env.close()
-        task_module._MEMORY_CACHE.clear()  # a new process: only the disk cache is warm
-        start = time.perf_counter()
-        env = gym.make(env_id)
-        warm = time.perf_counter() - start
+        warms = []
+        for _ in range(5):  # one make is at the mercy of a GC pause or the page cache
+            env.close()
+            task_module._MEMORY_CACHE.clear()  # a new process: only the disk cache is warm
+            start = time.perf_counter()
+            env = gym.make(env_id)
+            warms.append(time.perf_counter() - start)
+        warm = statistics.median(warms)
         env.reset(seed=0)
         reset = timed(lambda: env.reset(seed=1), 50)
         env.close()
