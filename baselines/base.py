@@ -89,9 +89,10 @@ class Controller(Protocol):
     zeros; the env then runs a policy step's ticks in one compiled call.
 
     Two controllers offer their law to the env's compiled tick loop
-    (:mod:`ortho_gym.envs.tick_loop`) through ``tick_arrays()`` and ``ticks_computed(...)``:
-    ``hybrid`` (:meth:`~.hybrid.HybridController.tick_arrays`, one compiled call per tick
-    after Pinocchio's terms) and ``ilc`` (:meth:`~.ilc.LearningController.tick_arrays`, a
+    (:mod:`ortho_gym.envs.tick_loop`) through ``tick_arrays()`` and
+    ``ticks_computed(arrays, last_tick)``: ``hybrid``
+    (:meth:`~.hybrid.HybridController.tick_arrays`, one compiled call per tick after
+    Pinocchio's terms) and ``ilc`` (:meth:`~.ilc.LearningController.tick_arrays`, a
     policy step in one call), on a spherical or plane tip surface; the env's results are
     bit-identical to calling :meth:`compute` (tested). ``tick_arrays()`` returns None where
     the law needs Python, and the env calls :meth:`compute`; so it does when ``compute`` is

@@ -44,23 +44,11 @@ from ortho_gym.kernels import (
     hybrid_torque,
 )
 from ortho_gym.reference.task import ReferencePoint
-from ortho_gym.surfaces.primitives import _DEGENERATE, constant_grad_hess, sphere_of
+from ortho_gym.surfaces.primitives import _DEGENERATE, law_surface
 from ortho_gym.type_aliases import JointVector
 
 from .base import ControllerBase, ControllerContext, ControlState, check_finite_gain
 from .orthogonal import OrthogonalTerms
-
-
-def _law_surface(surface: object) -> tuple | None:
-    """(use_sphere, R, p, ∇φ, ∇²φ) of :func:`~ortho_gym.kernels.hybrid_law` for a sphere or a
-    plane (its constant ∇φ, ∇²φ), else None."""
-    sphere = sphere_of(surface)
-    if sphere is not None:
-        return (True, *sphere, np.zeros(3), np.zeros((3, 3)))
-    constant = constant_grad_hess(surface)
-    if constant is not None:
-        return (False, np.eye(3), np.zeros(3), *constant)
-    return None
 
 
 class HybridTickArrays(NamedTuple):
@@ -131,7 +119,13 @@ class HybridController(ControllerBase):
         self._xi = float(context.tip_friction) if self.config.compensate_friction else 0.0
         self._damping = np.asarray(context.model.damping, dtype=np.float64)  # B₀, fixed
         self._last_tick_terms: tuple[float, TickDecomposition] | None = None
-        self._law_surface = _law_surface(self._terms.tip_surface)  # for tick_arrays
+        # for tick_arrays: the tip surface and the parameters of the compiled law
+        self._law_surface = law_surface(self._terms.tip_surface)
+        cfg = self.config
+        self._law_parameters = np.array([
+            cfg.alpha, cfg.beta, cfg.gamma, cfg.damping, self._xi, self._terms.time_step,
+            _DEGENERATE, MIN_NORMAL_NORM,
+        ])  # fmt: skip
 
     def reset(self) -> None:
         super().reset()
@@ -176,25 +170,21 @@ class HybridController(ControllerBase):
         ):
             return None  # (a subclass's compute is its own)
         last_tick, last_force, impulse = self._terms.integrator_state()
-        cfg = self.config
-        params = np.array([
-            cfg.alpha, cfg.beta, cfg.gamma, cfg.damping, self._xi, self._terms.time_step,
-            _DEGENERATE, MIN_NORMAL_NORM,
-        ])  # fmt: skip
         state = np.array([last_tick, last_force, impulse, 0.0, 0.0, 0.0, 0.0])
         rows = np.empty((8, self._damping.shape[0]))
         return HybridTickArrays(
-            tick_terms, *self._law_surface, params, self._damping, state, rows
+            tick_terms, *self._law_surface, self._law_parameters, self._damping, state, rows
         )
 
-    def ticks_computed(self, arrays: HybridTickArrays, computed: bool) -> None:
-        """After a compiled loop ran :meth:`compute`'s law: its impulse integrator, and, when
-        it ``computed`` a tick, that tick's diagnostics, as :meth:`compute` leaves them."""
+    def ticks_computed(self, arrays: HybridTickArrays, last_tick: int | None) -> None:
+        """After a compiled loop ran :meth:`compute`'s law with ``arrays``: its impulse
+        integrator, and, when it computed a tick (``last_tick``, the last; None: none), that
+        tick's diagnostics (kept in ``arrays``), as :meth:`compute` leaves them."""
         state = arrays.state
         self._terms.set_integrator_state(
             int(state[LAW_LAST_TICK]), state[LAW_LAST_FORCE], state[LAW_IMPULSE]
         )
-        if computed:
+        if last_tick is not None:
             dec = tick_decomposition(
                 arrays.rows.copy(), float(state[LAW_NORM]), float(state[LAW_DELTA_IMPULSE]),
                 float(state[LAW_DELTA_FORCE]), self.config.beta,

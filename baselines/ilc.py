@@ -121,7 +121,7 @@ from scipy.signal import butter, sosfiltfilt
 from ortho_gym.constraint import MIN_NORMAL_NORM, check_normal_norm
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.surfaces.base import grad_hess
-from ortho_gym.surfaces.primitives import _DEGENERATE, constant_grad_hess, sphere_of
+from ortho_gym.surfaces.primitives import _DEGENERATE, law_surface, sphere_of
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
 
 from .base import (
@@ -383,8 +383,10 @@ class LearningController(MemoryPersistence):
         self._tip_surface = context.tip_surface
         self._kinematics = getattr(model, "tip_position_jacobian", None)
         self._sphere = sphere_of(self._tip_surface)
-        constant = constant_grad_hess(self._tip_surface)  # a plane's ∇φ, for tick_arrays
-        self._constant_gradient = None if constant is None else constant[0]
+        # for tick_arrays: the tip surface of the compiled law and the model's chain
+        self._law_surface = law_surface(self._tip_surface)
+        chain_of = getattr(model, "kinematic_chain", None)
+        self._chain = chain_of() if chain_of is not None else None
         self._no_sphere = (np.eye(3), np.zeros(3))
         self._no_gradient = np.zeros(3)
         self._no_jacobian = np.zeros((3, self._n))
@@ -509,35 +511,34 @@ class LearningController(MemoryPersistence):
     def tick_arrays(self) -> LearningTickArrays | None:
         """What a compiled tick loop needs to run :meth:`compute` itself
         (:func:`ortho_gym.envs.tick_loop.learning_ticks`): the model's kinematic chain, the
-        sphere of the tip surface, and the arrays :meth:`compute` passes to
-        :func:`~.ilc_kernels.ilc_tick` (the loop updates them in place, as ``compute`` does).
+        tip surface (:func:`~ortho_gym.surfaces.primitives.law_surface`), and the arrays
+        :meth:`compute` passes to :func:`~.ilc_kernels.ilc_tick` (the loop updates them in
+        place, as ``compute`` does).
         None when ``compute`` needs Python every tick: a tip surface that is not a sphere
         nor a plane (∇φ from the surface) or a model without a chain. Valid until the next
         :meth:`reset` (which makes new records); after the loop, call :meth:`ticks_computed`.
         """
-        chain_of = getattr(self._model, "kinematic_chain", None)
-        chain = chain_of() if chain_of is not None else None
         if (
-            chain is None
-            or (self._sphere is None and self._constant_gradient is None)
+            self._chain is None
+            or self._law_surface is None
             or self._kinematics is None
             or type(self).compute is not LearningController.compute
         ):
             return None  # (a subclass's compute is its own)
-        use_sphere = self._sphere is not None
-        rotation, origin = self._sphere if use_sphere else self._no_sphere
-        gradient = self._no_gradient if use_sphere else self._constant_gradient
+        use_sphere, rotation, origin, gradient, _ = self._law_surface
         return LearningTickArrays(
-            *chain, use_sphere, rotation, origin, gradient, self._parameters, self._state,
+            *self._chain, use_sphere, rotation, origin, gradient, self._parameters, self._state,
             self._u, self._sigma, self.stiffness, self.damping, self._desired_postures,
             self._desired_normals, self._rec_e, self._rec_normal, self._rec_f, self._seen,
             self._lapack, self._lapack_int,
         )  # fmt: skip
 
-    def ticks_computed(self, last_tick: int) -> None:
-        """After a compiled loop computed this controller's ticks up to ``last_tick``: the
-        tick :meth:`diagnostics` reports, as :meth:`compute` would have left it."""
-        self._last_tick = int(last_tick)
+    def ticks_computed(self, arrays: LearningTickArrays, last_tick: int | None) -> None:
+        """After a compiled loop ran :meth:`compute`'s law with ``arrays`` (updated in place):
+        the tick :meth:`diagnostics` reports, the last it computed (None: none, nothing
+        changes), as :meth:`compute` would have left it."""
+        if last_tick is not None:
+            self._last_tick = int(last_tick)
 
     def end_episode(self) -> None:
         """Eqs. (46′)–(47′): update the memories from the trial's records, once per trial.

@@ -13,6 +13,7 @@ from gymnasium import spaces
 from ortho_gym.baselines import ControllerContext, make_controller
 from ortho_gym.baselines.base import control_state
 from ortho_gym.baselines.hybrid import HybridTickArrays
+from ortho_gym.baselines.ilc import LearningTickArrays
 from ortho_gym.baselines.protocols import EstimatingController, LearningController
 from ortho_gym.reference.task import Reference, ReferencePoint, build_reference
 from ortho_gym.sim.config import Perturbations
@@ -735,7 +736,7 @@ class ContactEnv(gym.Env):
             ticks, status, code, q, dq = self._planned_step(args, residual, count)
         elif isinstance(law, HybridTickArrays):
             ticks, status, code, q, dq = self._hybrid_step(args, residual, count, law)
-        elif law is not None:
+        elif isinstance(law, LearningTickArrays):
             ticks, status, code, q, dq = self._learning_step(args, residual, count, law)
         else:
             ticks, status, code, q, dq = self._controlled_ticks(args, residual, count)
@@ -776,6 +777,13 @@ class ContactEnv(gym.Env):
         ticks, status, code = planned_ticks(*args)
         return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
 
+    def _law_ran(self, law: tuple, start: int, ticks: int, status: int) -> None:
+        """Tell the controller whose law a kernel ran from the env tick ``start`` which tick
+        it computed last: the last tick run, or the one whose torque was not finite (its law
+        ran); None when none (LEFT before the first: Python computes that tick)."""
+        computed = ticks if status == TORQUE_NOT_FINITE else ticks - 1
+        self.controller.ticks_computed(law, start + computed if computed >= 0 else None)
+
     def _logged_ticks(
         self, ticks: int, status: int, code: int, torques: np.ndarray, q_log: np.ndarray,
         dq_log: np.ndarray,
@@ -804,7 +812,9 @@ class ContactEnv(gym.Env):
             return None  # (a compute replaced on the instance, a spy, is called instead)
         return tick_arrays()
 
-    def _learning_step(self, args: list, residual: np.ndarray, count: int, law: tuple) -> tuple:
+    def _learning_step(
+        self, args: list, residual: np.ndarray, count: int, law: LearningTickArrays
+    ) -> tuple:
         """:meth:`_driven_ticks` with the controller's law compiled too
         (:func:`.tick_loop.learning_ticks`): the step's ticks in one call, as
         :meth:`_planned_step`. (ticks, status, code, q and q̇ after the last tick run)."""
@@ -815,9 +825,7 @@ class ContactEnv(gym.Env):
             *args, self._q, self._dq, torques, reference.q, reference.joint_impulse,
             reference.joint_force, *law,
         )  # fmt: skip
-        computed = ticks if status == TORQUE_NOT_FINITE else ticks - 1
-        if computed >= 0:  # the last tick whose law ran (LEFT: Python computes the next)
-            self.controller.ticks_computed(start + computed)
+        self._law_ran(law, start, ticks, status)
         return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
 
     def _hybrid_step(
@@ -842,13 +850,10 @@ class ContactEnv(gym.Env):
             if status == LEFT or status == TORQUE_NOT_FINITE:
                 break
             ticks += 1
-            if status != RAN and status != FAILED:
+            if status != RAN:  # failed, unstable, or left to Python
                 break
             q, dq = q_log[ticks - 1], dq_log[ticks - 1]
-            if status == FAILED:
-                break
-        # the law ran for every tick run, and for a tick whose torque was not finite
-        self.controller.ticks_computed(law, ticks > 0 or status == TORQUE_NOT_FINITE)
+        self._law_ran(law, start, ticks, status)
         return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
 
     def _controlled_ticks(self, args: list, residual: np.ndarray, count: int) -> tuple:

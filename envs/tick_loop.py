@@ -220,6 +220,11 @@ def learning_ticks(
     q, dq = q0.copy(), dq0.copy()  # (read-only inputs: the type of the rows below)
     law = np.empty(n)
     no_jacobian = np.zeros((3, n))
+    arrays = (
+        use_sphere, sphere_rotation, sphere_origin, gradient, params, state,
+        torque_memory, force_memory, stiffness, damping, desired_postures,
+        desired_normals, rec_e, rec_normal, rec_f, seen, lapack, lapack_int,
+    )  # fmt: skip
     for j in range(torque_log.shape[0]):
         now = tick + j
         k = min(max(now, 0), last_row)
@@ -233,11 +238,6 @@ def learning_ticks(
         x, jacobian = chain_tip_position_jacobian(
             law_rotations, law_translations, law_axes, law_tip, q
         )
-        arrays = (
-            use_sphere, sphere_rotation, sphere_origin, gradient, params, state,
-            torque_memory, force_memory, stiffness, damping, desired_postures,
-            desired_normals, rec_e, rec_normal, rec_f, seen, lapack, lapack_int,
-        )  # fmt: skip
         status = -1
         for _ in range(2):
             try:  # (a call of at most 30 arguments: Python 3.11 builds a longer one's tuple)
