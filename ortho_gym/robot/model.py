@@ -45,6 +45,8 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from ortho_gym.robot.pinocchio_capi import Handles
+from ortho_gym.robot.pinocchio_capi import handles as capi_handles
 from ortho_gym.robot.regressor_kernels import assemble_regressors, regressor_inputs
 from ortho_gym.robot.spec import TOOL_LINK, RobotSpec
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
@@ -243,6 +245,7 @@ class RobotModel:
     def _set_model(self, model: pin.Model) -> None:
         self._model = model
         self._data = model.createData()
+        self._handles_cache: dict[tuple[int, int], tuple[pin.Data, Handles | None]] = {}
 
     # ------------------------------------------------------------------ description
 
@@ -451,6 +454,18 @@ class RobotModel:
         jac_dot = pin.getFrameJacobianTimeVariation(m, d, tip, _LWA)[:3]
         mass = pin.crba(m, d, q)
         return position, jac, jac_dot, mass, coriolis, pin.computeGeneralizedGravity(m, d, q)
+
+    def _compiled_handles(self, free: bool = False) -> Handles | None:
+        """The C++ addresses of this model's Pinocchio ``Model`` and ``Data`` (``free``: of
+        the model without gravity of the regressors) and the tip frame, for the kernels of
+        :mod:`~ortho_gym.robot.pinocchio_capi` (internal); None when they cannot be used
+        there (then the Python calls are made). Found and checked once per pair."""
+        model, data = (self._free_model, self._free_data) if free else (self._model, self._data)
+        key = (id(model), id(data))
+        entry = self._handles_cache.get(key)
+        if entry is None or entry[0] is not data:  # (the data kept: its id is not reused)
+            entry = self._handles_cache[key] = (data, capi_handles(model, data, self._tip)[0])
+        return entry[1]
 
     def _tick_inertia_terms(
         self, q: JointVector, dq: JointVector
