@@ -119,18 +119,57 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from ortho_gym.constraint import Gains
+from ortho_gym.constraint import MIN_NORMAL_NORM, Gains
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.robot.model import RobotModel
+from ortho_gym.robot.pinocchio_capi import workspace as capi_workspace
+from ortho_gym.surfaces.primitives import _DEGENERATE, law_surface
 from ortho_gym.type_aliases import Array, JointVector
 
 from . import adaptive_kernels as kernels
 from .base import ControllerContext, ControlState, check_finite_gain
 from .orthogonal import OrthogonalTerms
 from .protocols import DynamicsModel
+
+
+class AdaptiveTickArrays(NamedTuple):
+    """:meth:`AdaptiveController.tick_arrays`: what
+    :func:`~ortho_gym.baselines.adaptive_kernels.adaptive_law` takes after the env's
+    arguments, in its order (from ``model``, the Pinocchio objects of the nominal model and
+    of the one without gravity, to ``torque``'s predecessor ``filter_vectors``)."""
+
+    model: int
+    data: int
+    free_model: int
+    free_data: int
+    frame: int
+    words: np.ndarray
+    scratch: np.ndarray
+    use_sphere: bool
+    sphere_rotation: np.ndarray
+    sphere_origin: np.ndarray
+    grad: np.ndarray
+    hess: np.ndarray
+    parameters: np.ndarray
+    state: np.ndarray
+    terms: np.ndarray
+    mass: np.ndarray
+    rows: np.ndarray
+    inputs: np.ndarray
+    blocks: np.ndarray
+    zeros: np.ndarray
+    work: np.ndarray
+    parameter_table: np.ndarray
+    gains: np.ndarray
+    thetas: np.ndarray
+    pending: np.ndarray
+    filter_vectors: np.ndarray
+    last_q: np.ndarray
+
 
 #: The parameter classes of Θ, in the order of :attr:`AdaptiveConfig.typical_magnitudes`.
 PARAMETER_CLASSES: tuple[str, ...] = ("mass", "first_moment", "inertia", "damping")
@@ -343,7 +382,9 @@ class AdaptiveController:
         p = theta0.shape[0]
         # Θ̂ is never changed in place (a diagnostics record may hold the last tick's): each
         # update writes the one of these two buffers that is not the current Θ̂
-        self._theta_buffers = (np.empty(p), np.empty(p))
+        # (rows 1 and 2 of one table: a compiled loop takes them with a copy of Θ̂ in row 0)
+        self._theta_table = np.empty((3, p))
+        self._theta_buffers = (self._theta_table[1], self._theta_table[2])
         self._pending_buffer = np.zeros(p)
         self._pending: Array | None = None  # Γ⁻¹Yᵀs of the last tick, applied at the next
         self._pending_tick = -1
@@ -379,6 +420,13 @@ class AdaptiveController:
         self._flags = (kernels.ALL_ADAPTED if self._all_adapted else 0) | (
             kernels.TORQUE_ON if self._torque_on else 0
         )
+        # for tick_arrays: the tip surface, the law's parameters, its buffers (made once)
+        self._law_surface = law_surface(self._terms.tip_surface)
+        self._law_parameters = np.array([
+            cfg.gains.alpha, cfg.gains.beta, cfg.gamma, self._dt, cfg.warmup_time,
+            _DEGENERATE, MIN_NORMAL_NORM, 1e-6, float(self._flags),
+        ])  # fmt: skip
+        self._law_buffers: tuple | None = None
 
     # ------------------------------------------------------------------ read-only views
 
@@ -652,6 +700,94 @@ class AdaptiveController:
             self._torque_error if self._torque_on else None,
         )
         return u
+
+    def tick_arrays(self) -> AdaptiveTickArrays | None:
+        """What a compiled tick loop needs to run :meth:`compute` with Pinocchio's C++
+        functions (:func:`~ortho_gym.baselines.adaptive_kernels.adaptive_law`): the nominal
+        model's objects for compiled code, the tip surface, the law's parameters, its state
+        (what ``compute`` keeps between ticks) and buffers, and the controller's own arrays
+        (workspace, Θ̂ buffers, pending update, filter vectors), which the loop updates in
+        place. None when the tip surface is neither a sphere nor a plane, the model is not
+        a ``RobotModel`` whose C++ objects can be reached, or ``compute`` is overridden.
+        After the loop, call :meth:`ticks_computed` with the same arrays."""
+        if (
+            self._law_surface is None
+            or not self._fast_regressors
+            or type(self).compute is not AdaptiveController.compute
+        ):
+            return None
+        if self._law_buffers is None:
+            model = self._model
+            handles, free = model._compiled_handles(), model._compiled_handles(free=True)
+            if handles is None or free is None:
+                return None
+            n = self._n
+            self._law_buffers = (
+                handles.model, handles.data, free.model, free.data, handles.frame,
+                *capi_workspace(n),
+            )  # fmt: skip
+            self._law_work = (
+                np.empty((7, n)), np.empty((n, n)), np.empty((8, n)), np.empty((4, n)),
+                np.empty((6, n, 10 * n)), np.zeros(n),
+            )  # fmt: skip
+            self._law_q = np.zeros(n)
+        first, second = self._theta_buffers
+        theta_row = 1 if self._theta_hat is first else 2 if self._theta_hat is second else 0
+        if theta_row == 0:
+            self._theta_table[0] = self._theta_hat
+        flt = self._torque_filter
+        last_tick, last_force, impulse = self._terms.integrator_state()
+        state = np.zeros(kernels.STATE_SIZE)
+        state[kernels.STATE_LAST_TICK : kernels.STATE_IMPULSE + 1] = last_tick, last_force, impulse
+        state[kernels.STATE_PENDING_TICK] = self._pending_tick
+        state[kernels.STATE_PENDING] = 1.0 if self._pending is not None else 0.0
+        state[kernels.STATE_THETA] = theta_row
+        state[kernels.STATE_PROJECTIONS] = self._projections
+        state[kernels.STATE_STARTED] = 1.0 if flt.started else 0.0
+        state[kernels.STATE_SLOT] = 1.0 if flt.slot else 0.0
+        state[kernels.STATE_TORQUE_ERROR] = self._torque_error
+        return AdaptiveTickArrays(
+            *self._law_buffers, *self._law_surface, self._law_parameters, state,
+            *self._law_work, self._work, self._parameter_table, self._gain_vector,
+            self._theta_table, self._pending_buffer, flt.vectors, self._law_q,
+        )  # fmt: skip
+
+    def ticks_computed(self, arrays: AdaptiveTickArrays, last_tick: int | None) -> None:
+        """After a compiled loop ran :meth:`compute`'s law with ``arrays``: what ``compute``
+        keeps between ticks (integrator, pending update, Θ̂, projections, torque filter)
+        and, when it computed a tick (``last_tick``, the last; None: none), that tick's
+        diagnostics record, as :meth:`compute` leaves them."""
+        state = arrays.state
+        self._terms.set_integrator_state(
+            int(state[kernels.STATE_LAST_TICK]),
+            float(state[kernels.STATE_LAST_FORCE]),
+            float(state[kernels.STATE_IMPULSE]),
+        )
+        self._pending = self._pending_buffer if state[kernels.STATE_PENDING] != 0.0 else None
+        self._pending_tick = int(state[kernels.STATE_PENDING_TICK])
+        theta_row = int(state[kernels.STATE_THETA])
+        if theta_row:  # (row 0: Θ̂ is unchanged, the copy's original stays)
+            self._theta_hat = self._theta_buffers[theta_row - 1]
+        self._projections = int(state[kernels.STATE_PROJECTIONS])
+        flt = self._torque_filter
+        flt.started = state[kernels.STATE_STARTED] != 0.0
+        flt.slot = state[kernels.STATE_SLOT] != 0.0
+        self._torque_error = float(state[kernels.STATE_TORQUE_ERROR])
+        if last_tick is None:
+            return
+        self._warmup = float(state[kernels.STATE_WARMUP])
+        self._residual = arrays.rows[6].copy()
+        self._diagnostics = None
+        self._diagnostic_record = (
+            self._law_q.copy(),
+            self._residual,
+            float(state[kernels.STATE_S_S]),
+            float(state[kernels.STATE_S0_S0]),
+            float(state[kernels.STATE_DELTA_IMPULSE]),
+            self._theta_hat,
+            self._projections,
+            self._torque_error if self._torque_on else None,
+        )
 
     def _public_regressors(
         self, q: JointVector, dq: JointVector, dq_r: JointVector, ddq_r: JointVector, slot: bool

@@ -22,7 +22,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ortho_gym.robot.regressor_kernels import assemble_regressors
+from ortho_gym.kernels import orthogonal_tick, sphere_grad_hess
+from ortho_gym.robot.pinocchio_capi import inertia_terms, torque_regressor
+from ortho_gym.robot.regressor_kernels import assemble_regressors, regressor_inputs
 from ortho_gym.type_aliases import Array
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -338,3 +340,142 @@ def adaptive_tick(
         np.dot(residual, residual),
         np.dot(residual_tangent, residual_tangent),
     )
+
+
+#: Layout of :func:`adaptive_law`'s parameters: α (1/s), β, γ (1/s), Δt (s), the warm-up
+#: time T_w (s), the sphere's degenerate distance (m), the minimum ‖J_xᵀ∇φ‖ (m/rad), the
+#: step of the momentum-rate regressor's central difference (rad), the controller's flags.
+(LAW_ALPHA, LAW_BETA, LAW_GAMMA, LAW_TIME_STEP, LAW_WARMUP_TIME, LAW_DEGENERATE,
+ LAW_MIN_NORM, LAW_RATE_STEP, LAW_FLAGS) = range(9)  # fmt: skip
+#: Layout of its state: the impulse integrator (last tick seen, −1: none; f_φ at it, N·m;
+#: F_φ, N·m·s; as in :data:`ortho_gym.kernels.LAW_LAST_TICK`), then what
+#: :meth:`AdaptiveController.compute` keeps between ticks: the tick of the pending update,
+#: whether one is pending (1.0/0.0), which row of the Θ̂ table is Θ̂ (0: the copy of Θ̂
+#: made for the call, 1 and 2: the controller's two buffers), the projections counted, the
+#: torque filter's started and slot flags (1.0/0.0) and last ‖e‖; then the last tick
+#: computed's w, s·s, s₀·s₀ and ΔF_φ (its diagnostics).
+(STATE_LAST_TICK, STATE_LAST_FORCE, STATE_IMPULSE, STATE_PENDING_TICK, STATE_PENDING,
+ STATE_THETA, STATE_PROJECTIONS, STATE_STARTED, STATE_SLOT, STATE_TORQUE_ERROR,
+ STATE_WARMUP, STATE_S_S, STATE_S0_S0, STATE_DELTA_IMPULSE) = range(14)  # fmt: skip
+STATE_SIZE = 14
+#: :func:`adaptive_law`'s statuses: the torque is formed; or not, and the Python law must
+#: run the tick (the sphere's centre, or J_φ undefined, where it raises).
+ADAPTIVE_DONE, ADAPTIVE_LEFT = 0, 1
+
+
+@njit(**_JIT)
+def adaptive_law(
+    model: int, data: int, free_model: int, free_data: int, frame: int, words: Array,
+    scratch: Array, q: Array, dq: Array, q_d: Array, dq_d: Array, ddq_d: Array,
+    impulse_d: float, force_d: float, force: float, tick: int, use_sphere: bool,
+    sphere_rotation: Array, sphere_origin: Array, grad: Array, hess: Array, params: Array,
+    state: Array, terms: Array, mass: Array, rows: Array, inputs: Array, blocks: Array,
+    zeros: Array, work: Array, parameters: Array, gains: Array, thetas: Array,
+    pending: Array, filter_vectors: Array, last_q: Array, torque: Array,
+) -> int:  # fmt: skip
+    """:meth:`AdaptiveController.compute <ortho_gym.baselines.adaptive.AdaptiveController
+    .compute>` at the env tick ``tick`` in one call, on a spherical tip surface
+    (``use_sphere``) or one of constant ∇φ, ∇²φ (a plane): u (N·m) into ``torque``, the
+    status (:data:`ADAPTIVE_DONE`, or :data:`ADAPTIVE_LEFT` with nothing but the impulse
+    integrator changed, as the Python law before it raises).
+
+    The Python law's steps in its order, each bit-identical to it: x, J_x, J̇_x and H₀ of
+    the nominal model (:func:`~ortho_gym.robot.pinocchio_capi.inertia_terms` on ``model``,
+    ``data``; into the rows of ``terms`` (7, n): x in row 0's first three entries, J_x rows
+    1–3, J̇_x rows 4–6), ∇φ, ∇²φ, the decomposition with the trapezoidal F_φ
+    (:func:`~ortho_gym.kernels.orthogonal_tick`, rows into ``rows``), the inputs of the
+    regressors (:func:`~ortho_gym.robot.regressor_kernels.regressor_inputs`, into
+    ``inputs``), Pinocchio's six regressor blocks (two without the composite term; the
+    model without gravity is ``free_model``, ``free_data``; into ``blocks`` (6, n, 10 n)),
+    then :func:`adaptive_tick` with the flags, the warm-up w and the pending update's
+    ticks as ``compute`` forms them. ``thetas`` (3, p): rows 1 and 2 the controller's Θ̂
+    buffers, row 0 a copy of Θ̂ when it is neither; ``params``, ``state`` as laid out above.
+    A tick computed leaves its decomposition in ``rows`` and its q in ``last_q`` (for the
+    diagnostics; a tick left does not).
+    """
+    n = q.shape[0]
+    position = terms[0, :3]
+    jacobian = terms[1:4]
+    jacobian_dot = terms[4:7]
+    inertia_terms(model, data, frame, q, dq, words, scratch, position, jacobian, jacobian_dot, mass)
+    if use_sphere:
+        grad, hess, rho = sphere_grad_hess(sphere_rotation, sphere_origin, position)
+        if rho < params[LAW_DEGENERATE]:
+            return ADAPTIVE_LEFT
+    last_tick = state[STATE_LAST_TICK]
+    steps = -1 if tick <= 0 or last_tick < 0 else tick - int(last_tick)
+    dt = params[LAW_TIME_STEP]
+    out = np.empty(rows.shape)  # (into rows when the tick is computed)
+    norm, joint_force, joint_impulse = orthogonal_tick(
+        grad, hess, jacobian, jacobian_dot, q, dq, q_d, dq_d, ddq_d, impulse_d, force_d,
+        params[LAW_ALPHA], params[LAW_BETA], force, state[STATE_IMPULSE], True,
+        state[STATE_LAST_FORCE], dt, steps, out,
+    )  # fmt: skip
+    state[STATE_LAST_TICK] = tick
+    state[STATE_LAST_FORCE] = joint_force
+    state[STATE_IMPULSE] = joint_impulse
+    if not norm > params[LAW_MIN_NORM]:
+        return ADAPTIVE_LEFT
+    delta_impulse = joint_impulse - impulse_d
+    normal, dq_r, ddq_r, s, s0 = out[0], out[4], out[5], out[6], out[7]
+    flags = int(params[LAW_FLAGS])
+    torque_on = (flags & TORQUE_ON) != 0
+    # RobotModel._tick_regressor_blocks
+    eps = regressor_inputs(q, dq, dq_r, params[LAW_RATE_STEP], inputs)
+    torque_regressor(model, data, q, inputs[0], ddq_r, words, scratch, blocks[0])
+    torque_regressor(free_model, free_data, q, inputs[1], zeros, words, scratch, blocks[1])
+    plus, minus = 3, 3
+    if torque_on:
+        torque_regressor(free_model, free_data, q, zeros, dq, words, scratch, blocks[2])
+        torque_regressor(model, data, q, dq, zeros, words, scratch, blocks[3])
+        if eps > 0.0:
+            torque_regressor(free_model, free_data, inputs[2], zeros, dq, words, scratch, blocks[4])
+            torque_regressor(free_model, free_data, inputs[3], zeros, dq, words, scratch, blocks[5])
+            plus, minus = 4, 5
+    # compute's bookkeeping around adaptive_tick
+    ticks = 0
+    if state[STATE_PENDING] != 0.0:
+        pending_tick = int(state[STATE_PENDING_TICK])
+        if tick > pending_tick:
+            ticks = tick - pending_tick
+        elif tick < pending_tick:  # a new episode without reset()
+            ticks = 1
+    if state[STATE_SLOT] != 0.0:
+        flags |= SLOT
+    flags |= ASSEMBLE
+    warmup_time = params[LAW_WARMUP_TIME]
+    warmup = 1.0 if warmup_time <= 0 else min(1.0, (tick + 1) * dt / warmup_time)
+    if torque_on and (tick + 1) * dt >= warmup_time:
+        flags |= TORQUE_ACTIVE
+    started = state[STATE_STARTED] != 0.0
+    if started:
+        flags |= FILTER_STARTED
+    current = int(state[STATE_THETA])
+    following = 2 if current == 1 else 1
+    target = following if ticks > 0 else current
+    u, projected, finite, error_norm, s_s, s0_s0 = adaptive_tick(
+        work, flags, blocks[0], blocks[1], blocks[2], blocks[3], blocks[plus], blocks[minus],
+        eps, thetas[current], thetas[target], ticks * dt, pending, parameters, gains, mass,
+        jacobian, dq, normal, dq_r, s, s0, force_d - params[LAW_GAMMA] * delta_impulse, norm,
+        force, warmup, filter_vectors,
+    )  # fmt: skip
+    if ticks > 0:
+        state[STATE_THETA] = following
+        if projected:
+            state[STATE_PROJECTIONS] += 1.0
+    if torque_on:
+        state[STATE_STARTED] = 1.0
+        state[STATE_SLOT] = 0.0 if state[STATE_SLOT] != 0.0 else 1.0
+        if started:
+            state[STATE_TORQUE_ERROR] = error_norm
+    state[STATE_PENDING] = 1.0 if finite else 0.0
+    state[STATE_PENDING_TICK] = tick
+    state[STATE_WARMUP] = warmup
+    state[STATE_S_S] = s_s
+    state[STATE_S0_S0] = s0_s0
+    state[STATE_DELTA_IMPULSE] = delta_impulse
+    for i in range(n):
+        torque[i] = u[i]
+        last_q[i] = q[i]
+    rows[:, :] = out
+    return ADAPTIVE_DONE

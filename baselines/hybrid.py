@@ -44,6 +44,7 @@ from ortho_gym.kernels import (
     hybrid_torque,
 )
 from ortho_gym.reference.task import ReferencePoint
+from ortho_gym.robot.pinocchio_capi import workspace as capi_workspace
 from ortho_gym.surfaces.primitives import _DEGENERATE, law_surface
 from ortho_gym.type_aliases import JointVector
 
@@ -53,11 +54,14 @@ from .orthogonal import OrthogonalTerms
 
 class HybridTickArrays(NamedTuple):
     """:meth:`HybridController.tick_arrays`: the model's per-tick terms (q, q̇ ↦ (x, J_x,
-    J̇_x, H, C, g), ``RobotModel._tick_terms_now``), the tip surface (a sphere's R, p, or a
-    plane's constant ∇φ, ∇²φ), then the arrays of :func:`~ortho_gym.kernels.hybrid_law`:
-    parameters, B₀, state, rows."""
+    J̇_x, H, C, g), ``RobotModel._tick_terms_now``), the model's Pinocchio objects for
+    compiled code (the addresses of :mod:`~ortho_gym.robot.pinocchio_capi`, with its
+    ``words``, ``scratch``; None: the terms come from ``tick_terms`` in Python), the tip
+    surface (a sphere's R, p, or a plane's constant ∇φ, ∇²φ), then the arrays of
+    :func:`~ortho_gym.kernels.hybrid_law`: parameters, B₀, state, rows."""
 
     tick_terms: Callable[[JointVector, JointVector], tuple]
+    pinocchio: tuple[int, int, int, np.ndarray, np.ndarray] | None
     use_sphere: bool
     sphere_rotation: np.ndarray
     sphere_origin: np.ndarray
@@ -121,6 +125,7 @@ class HybridController(ControllerBase):
         self._last_tick_terms: tuple[float, TickDecomposition] | None = None
         # for tick_arrays: the tip surface and the parameters of the compiled law
         self._law_surface = law_surface(self._terms.tip_surface)
+        self._pinocchio: tuple[int, int, int, np.ndarray, np.ndarray] | None = None
         cfg = self.config
         self._law_parameters = np.array([
             cfg.alpha, cfg.beta, cfg.gamma, cfg.damping, self._xi, self._terms.time_step,
@@ -171,10 +176,16 @@ class HybridController(ControllerBase):
             return None  # (a subclass's compute is its own)
         last_tick, last_force, impulse = self._terms.integrator_state()
         state = np.array([last_tick, last_force, impulse, 0.0, 0.0, 0.0, 0.0])
-        rows = np.empty((8, self._damping.shape[0]))
+        n = self._damping.shape[0]
+        rows = np.empty((8, n))
+        if self._pinocchio is None:
+            handles = self._model._compiled_handles()
+            if handles is not None:
+                self._pinocchio = (*handles, *capi_workspace(n))
         return HybridTickArrays(
-            tick_terms, *self._law_surface, self._law_parameters, self._damping, state, rows
-        )
+            tick_terms, self._pinocchio, *self._law_surface, self._law_parameters,
+            self._damping, state, rows,
+        )  # fmt: skip
 
     def ticks_computed(self, arrays: HybridTickArrays, last_tick: int | None) -> None:
         """After a compiled loop ran :meth:`compute`'s law with ``arrays``: its impulse

@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ortho_gym.baselines import ControllerContext, make_controller
+from ortho_gym.baselines.adaptive import AdaptiveTickArrays
 from ortho_gym.baselines.base import control_state
 from ortho_gym.baselines.hybrid import HybridTickArrays
 from ortho_gym.baselines.ilc import LearningTickArrays
@@ -39,7 +40,9 @@ from .tick_loop import (
     SERVER_ERROR,
     TORQUE_NOT_FINITE,
     UNSTABLE,
+    adaptive_ticks,
     driven_tick,
+    hybrid_ticks,
     law_driven_tick,
     learning_ticks,
     planned_ticks,
@@ -505,7 +508,10 @@ class ContactEnv(gym.Env):
         cost_sums, weights = step_cost.sums, step_cost.kernel_weights
         checks = self._failures
         check_state, limits, lower, upper = (
-            checks.state, checks.kernel_limits, checks.lower, checks.upper
+            checks.state,
+            checks.kernel_limits,
+            checks.lower,
+            checks.upper,
         )
         driven = self._driven if self._tick_log is None else None
         if driven is not None:
@@ -738,6 +744,8 @@ class ContactEnv(gym.Env):
             ticks, status, code, q, dq = self._hybrid_step(args, residual, count, law)
         elif isinstance(law, LearningTickArrays):
             ticks, status, code, q, dq = self._learning_step(args, residual, count, law)
+        elif isinstance(law, AdaptiveTickArrays):
+            ticks, status, code, q, dq = self._adaptive_step(args, residual, count, law)
         else:
             ticks, status, code, q, dq = self._controlled_ticks(args, residual, count)
         if status == SERVER_ERROR:
@@ -828,18 +836,44 @@ class ContactEnv(gym.Env):
         self._law_ran(law, start, ticks, status)
         return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
 
+    def _adaptive_step(
+        self, args: list, residual: np.ndarray, count: int, law: AdaptiveTickArrays
+    ) -> tuple:
+        """:meth:`_driven_ticks` with the adaptive controller's law compiled in
+        (:func:`.tick_loop.adaptive_ticks`, Pinocchio's C++ functions called from the
+        kernel): the step's ticks in one call, as :meth:`_planned_step`. (ticks, status,
+        code, q and q̇ after the last tick run)."""
+        n, reference, start = self.n_joints, self.reference, self._tick
+        q_log, dq_log, torques = np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
+        args[_TORQUE], args[_TICK], args[_Q], args[_DQ] = residual, start, q_log, dq_log
+        ticks, status, code = adaptive_ticks(
+            *args, self._q, self._dq, torques, reference.q, reference.dq, reference.ddq,
+            reference.joint_impulse, reference.joint_force, *law,
+        )  # fmt: skip
+        self._law_ran(law, start, ticks, status)
+        return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
+
     def _hybrid_step(
         self, args: list, residual: np.ndarray, count: int, law: HybridTickArrays
     ) -> tuple:
-        """:meth:`_driven_ticks` with the hybrid controller's law compiled into each tick's
-        call (:func:`.tick_loop.law_driven_tick`), after the model's terms from Pinocchio.
-        (ticks, status, code, q and q̇ after the last tick run)."""
+        """:meth:`_driven_ticks` with the hybrid controller's law compiled in: the step's
+        ticks in one call (:func:`.tick_loop.hybrid_ticks`, Pinocchio's C++ functions called
+        from the kernel) or, when the model's C++ objects cannot be reached, one call per
+        tick (:func:`.tick_loop.law_driven_tick`) after the model's terms from Pinocchio in
+        Python. (ticks, status, code, q and q̇ after the last tick run)."""
         n, reference, start = self.n_joints, self.reference, self._tick
         q_log, dq_log, torques = np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
-        tick_terms = law.tick_terms
         fixed = (reference.q, reference.dq, reference.ddq, reference.joint_impulse,
                  reference.joint_force)  # fmt: skip
-        constants = law[1:]
+        constants = law[2:]
+        if law.pinocchio is not None:
+            args[_TORQUE], args[_TICK], args[_Q], args[_DQ] = residual, start, q_log, dq_log
+            ticks, status, code = hybrid_ticks(
+                *args, self._q, self._dq, torques, *fixed, *law.pinocchio, *constants
+            )
+            self._law_ran(law, start, ticks, status)
+            return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
+        tick_terms = law.tick_terms
         q, dq = np.array(self._q), np.array(self._dq)  # writable, as the rows after
         ticks, status, code = 0, RAN, 0
         while ticks < count:

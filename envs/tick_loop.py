@@ -11,12 +11,17 @@ instead of ~20 Python ticks. Every operation is the Python loop's, in its order:
 is bit-identical to it (tested against the Python loop on every kind of ending).
 
 With a controller, :func:`driven_tick` is one tick after the controller's ``compute`` in
-Python; two controllers' laws are compiled in too (``tick_arrays`` of the controller, on a
+Python; three controllers' laws are compiled in too (``tick_arrays`` of the controller, on a
 sphere or a plane): :func:`learning_ticks` runs the iterative learning controller's law
 (:func:`~ortho_gym.baselines.ilc_kernels.ilc_tick` on this module's x(q), J_x(q), which are
-Pinocchio's bit for bit) and a whole policy step in one call; :func:`law_driven_tick` runs the
-hybrid controller's law (:func:`~ortho_gym.kernels.hybrid_law`) with the model's H, C, g,
-J_x, J̇_x from Pinocchio, called in Python before each tick. A tick such a law cannot run
+Pinocchio's bit for bit) and a whole policy step in one call; :func:`hybrid_ticks` and
+:func:`adaptive_ticks` run the hybrid and the adaptive controllers' laws
+(:func:`~ortho_gym.kernels.hybrid_law`,
+:func:`~ortho_gym.baselines.adaptive_kernels.adaptive_law`) the same way, the model's terms
+and regressors from Pinocchio's C++ functions called from the kernel
+(:mod:`~ortho_gym.robot.pinocchio_capi`); when those cannot be reached, the hybrid law runs
+one tick a call (:func:`law_driven_tick`) after H, C, g, J_x, J̇_x from Pinocchio in Python,
+and the adaptive controller's ``compute`` runs in Python. A tick such a law cannot run
 (:data:`LEFT`) is computed again by the Python loop, which is idempotent for it.
 
 The status codes (:data:`RAN` … :data:`LEFT`) tell what stopped it; the last tick run is
@@ -28,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ortho_gym.baselines.adaptive_kernels import ADAPTIVE_DONE, adaptive_law
 from ortho_gym.baselines.ilc_kernels import DESIRED, DONE, MISSED, NEEDS_DESIRED, ilc_tick
 from ortho_gym.kernels import LAW_DONE, hybrid_law
 from ortho_gym.robot.chain_kernels import (
@@ -35,6 +41,7 @@ from ortho_gym.robot.chain_kernels import (
     chain_tip_position,
     chain_tip_position_jacobian,
 )
+from ortho_gym.robot.pinocchio_capi import tick_terms
 from ortho_gym.sim.bullet_capi import (
     read_contact_points,
     read_joint_states,
@@ -314,3 +321,118 @@ def law_driven_tick(
         time_step, contact_threshold, rotations, translations, axes, tip, sums, settle_ticks,
         cost, weights, failure_state, limits, lower, upper, q, dq, applied,
     )  # fmt: skip
+
+
+@njit(**_JIT)
+def hybrid_ticks(
+    handle: int, robot: int, dofs: Array, joints: Array, scratch: Array, contact_body: int,
+    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array,
+    residual: Array, tick: int, last_row: int,
+    desired: Array, normals: Array, desired_force: Array,
+    sense: Array, bias: float, time_step: float, contact_threshold: float,
+    rotations: Array, translations: Array, axes: Array, tip: Array,
+    sums: Array, settle_ticks: int, cost: Array, weights: Array,
+    failure_state: Array, limits: Array, lower: Array, upper: Array,
+    q_log: Array, dq_log: Array, applied: Array,
+    q0: Array, dq0: Array, torque_log: Array, reference_q: Array, reference_dq: Array,
+    reference_ddq: Array, joint_impulse_d: Array, joint_force_d: Array,
+    model: int, data: int, frame: int, words: Array, work: Array,
+    use_sphere: bool, sphere_rotation: Array, sphere_origin: Array,
+    grad: Array, hess: Array, params: Array, damping: Array, state: Array, rows: Array,
+) -> tuple:  # fmt: skip
+    """Up to ``len(torque_log)`` ticks of the hybrid controller with the residual
+    ``residual`` (N·m): (ticks run, status, failure code), as :func:`learning_ticks`.
+
+    Each tick is the model's terms at the state of the tick before (``q0``, ``dq0`` first)
+    from Pinocchio's C++ functions
+    (:func:`~ortho_gym.robot.pinocchio_capi.tick_terms` on ``model``, ``data``, the tip
+    ``frame``: the values of ``RobotModel.tick_terms`` bit for bit), then
+    :func:`law_driven_tick` at the env tick ``tick + j + 1`` (τ into ``torque_log[j]``). A
+    tick whose law leaves it to Python stops the loop with :data:`LEFT`, nothing of it sent.
+    """
+    n = q0.shape[0]
+    q, dq = q0.copy(), dq0.copy()  # (read-only inputs: the type of the rows below)
+    position, jacobian, jacobian_dot = np.empty(3), np.empty((3, n)), np.empty((3, n))
+    mass, coriolis, gravity = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+    for j in range(torque_log.shape[0]):
+        tick_terms(
+            model, data, frame, q, dq, words, work, position, jacobian, jacobian_dot, mass,
+            coriolis, gravity,
+        )  # fmt: skip
+        status, code = law_driven_tick(
+            handle, robot, dofs, joints, scratch, contact_body, tool, contact_info,
+            contact_rows, torque_limit, torque_log[j], tick + j + 1, last_row, desired, normals,
+            desired_force, sense, bias, time_step, contact_threshold, rotations,
+            translations, axes, tip, sums, settle_ticks, cost, weights, failure_state, limits,
+            lower, upper, q_log[j], dq_log[j], applied, residual, q, dq, reference_q,
+            reference_dq, reference_ddq, joint_impulse_d, joint_force_d, position, jacobian,
+            jacobian_dot, mass, coriolis, gravity, use_sphere, sphere_rotation, sphere_origin,
+            grad, hess, params, damping, state, rows,
+        )  # fmt: skip
+        if status == LEFT:
+            return j, LEFT, 0
+        if status != RAN:
+            return (j if status == TORQUE_NOT_FINITE else j + 1), status, code
+        q, dq = q_log[j], dq_log[j]
+    return torque_log.shape[0], RAN, 0
+
+
+@njit(**_JIT)
+def adaptive_ticks(
+    handle: int, robot: int, dofs: Array, joints: Array, scratch: Array, contact_body: int,
+    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array,
+    residual: Array, tick: int, last_row: int,
+    desired: Array, normals: Array, desired_force: Array,
+    sense: Array, bias: float, time_step: float, contact_threshold: float,
+    rotations: Array, translations: Array, axes: Array, tip: Array,
+    sums: Array, settle_ticks: int, cost: Array, weights: Array,
+    failure_state: Array, limits: Array, lower: Array, upper: Array,
+    q_log: Array, dq_log: Array, applied: Array,
+    q0: Array, dq0: Array, torque_log: Array, reference_q: Array, reference_dq: Array,
+    reference_ddq: Array, joint_impulse_d: Array, joint_force_d: Array,
+    model: int, data: int, free_model: int, free_data: int, frame: int, words: Array,
+    work_scratch: Array, use_sphere: bool, sphere_rotation: Array, sphere_origin: Array,
+    grad: Array, hess: Array, params: Array, state: Array, terms: Array, mass: Array,
+    rows: Array, inputs: Array, blocks: Array, zeros: Array, work: Array,
+    parameter_table: Array, gains: Array, thetas: Array, pending: Array,
+    filter_vectors: Array, last_q: Array,
+) -> tuple:  # fmt: skip
+    """Up to ``len(torque_log)`` ticks of the adaptive controller with the residual
+    ``residual`` (N·m): (ticks run, status, failure code), as :func:`learning_ticks`.
+
+    Each tick is :func:`~ortho_gym.baselines.adaptive_kernels.adaptive_law` (its Pinocchio
+    calls from the kernel) at the env tick ``tick + j`` with q, q̇ the state of the tick
+    before (``q0``, ``dq0`` first), f_m = ``sense[MEASURED]`` and the reference row
+    min(tick + j, last_row); then τ = u + residual (into ``torque_log[j]``) and
+    :func:`driven_tick`. A tick the law leaves to Python stops the loop with :data:`LEFT`,
+    before anything of it is sent.
+    """
+    n = q0.shape[0]
+    q, dq = q0.copy(), dq0.copy()  # (read-only inputs: the type of the rows below)
+    law = np.empty(n)
+    for j in range(torque_log.shape[0]):
+        now = tick + j
+        k = min(max(now, 0), last_row)
+        status = adaptive_law(
+            model, data, free_model, free_data, frame, words, work_scratch, q, dq,
+            reference_q[k], reference_dq[k], reference_ddq[k], joint_impulse_d[k],
+            joint_force_d[k], sense[MEASURED], now, use_sphere, sphere_rotation,
+            sphere_origin, grad, hess, params, state, terms, mass, rows, inputs, blocks,
+            zeros, work, parameter_table, gains, thetas, pending, filter_vectors, last_q, law,
+        )  # fmt: skip
+        if status != ADAPTIVE_DONE:
+            return j, LEFT, 0
+        torque = torque_log[j]
+        for i in range(n):
+            torque[i] = law[i] + residual[i]
+        status, code = driven_tick(
+            handle, robot, dofs, joints, scratch, contact_body, tool, contact_info,
+            contact_rows, torque_limit, torque, now + 1, last_row, desired, normals,
+            desired_force, sense, bias, time_step, contact_threshold, rotations,
+            translations, axes, tip, sums, settle_ticks, cost, weights, failure_state, limits,
+            lower, upper, q_log[j], dq_log[j], applied,
+        )  # fmt: skip
+        if status != RAN:
+            return (j if status == TORQUE_NOT_FINITE else j + 1), status, code
+        q, dq = q_log[j], dq_log[j]
+    return torque_log.shape[0], RAN, 0

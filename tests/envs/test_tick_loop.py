@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import ortho_gym  # noqa: F401  (registers the ids)
+from ortho_gym.kernels import HYBRID_MIN_NORM
 from ortho_gym.sim import bullet_capi
 
 
@@ -220,12 +221,13 @@ def test_recording_the_ticks_runs_the_python_loop_and_records_every_tick() -> No
 
 def _law_episodes(
     controller: str, kernel: str, duration: float, steps: int, seed: int,
-    parameter: tuple[int, float] | None,
+    parameter: tuple[int, float] | None, python_terms: bool = False,
 ) -> tuple[list[tuple], list[tuple], list]:  # fmt: skip
     """(compiled, Python) steps of zero-mean random-action ``controller`` episodes on
     PolishSphere (reset on every ending), and what every call of the compiled ``kernel`` of
     :mod:`ortho_gym.envs.contact_env` returned. ``parameter`` (index, value) changes the
-    kernel's copy of one of the law's parameters (so that some ticks are left to Python)."""
+    kernel's copy of one of the law's parameters (so that some ticks are left to Python);
+    ``python_terms`` drops the law's Pinocchio handles (the model's terms from Python)."""
     from ortho_gym.envs import contact_env
 
     results: list = []
@@ -239,14 +241,18 @@ def _law_episodes(
     def run(compiled: bool) -> list[tuple]:
         env = gym.make("OrthoGym/PolishSphere-v1", controller=controller, duration=duration)
         inner = env.unwrapped
-        if parameter is not None:
+        if parameter is not None or python_terms:
             arrays = inner._law_arrays
 
             def patched():
                 law = arrays()
-                parameters = law.parameters.copy()
-                parameters[parameter[0]] = parameter[1]
-                return law._replace(parameters=parameters)
+                if python_terms:
+                    law = law._replace(pinocchio=None)
+                if parameter is not None:
+                    parameters = law.parameters.copy()
+                    parameters[parameter[0]] = parameter[1]
+                    law = law._replace(parameters=parameters)
+                return law
 
             inner._law_arrays = patched
         rng = np.random.default_rng(seed)
@@ -324,13 +330,35 @@ def _median_normal_norm() -> float:
 
 @pytest.mark.parametrize("left", [False, True])
 def test_the_compiled_hybrid_law_gives_the_python_loops_episodes(left: bool) -> None:
-    """Hybrid episodes; with ``left`` the kernel's copy of the minimum ‖J_xᵀ∇φ‖ is the
-    path's median, so that the ticks at or below it are left to Python (status LEFT)."""
-    from ortho_gym.envs.tick_loop import LEFT, RAN
-    from ortho_gym.kernels import HYBRID_MIN_NORM
+    """Hybrid episodes, the steps in one call each (Pinocchio's C++ called from the
+    kernel); with ``left`` the kernel's copy of the minimum ‖J_xᵀ∇φ‖ is the path's median,
+    so that the ticks at or below it are left to Python (status LEFT)."""
+    from ortho_gym.envs.tick_loop import LEFT
 
     parameter = (HYBRID_MIN_NORM, _median_normal_norm()) if left else None
-    compiled, python, results = _law_episodes("hybrid", "law_driven_tick", 0.4, 40, 9, parameter)
+    compiled, python, results = _law_episodes("hybrid", "hybrid_ticks", 0.4, 40, 9, parameter)
+    for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
+        assert fast == slow, f"step {i} differs"
+    ran = sum(ticks for ticks, _, _ in results)
+    left_steps = [ticks for ticks, status, _ in results if status == LEFT]
+    if left:  # both kinds of tick, and a step left to Python halfway
+        assert ran > 50 and any(0 < ticks < 20 for ticks in left_steps), (ran, left_steps)
+    else:
+        assert not left_steps and ran > 700
+
+
+@pytest.mark.parametrize("left", [False, True])
+def test_the_hybrid_law_with_the_terms_from_python_gives_the_python_loops_episodes(
+    left: bool,
+) -> None:
+    """The same episodes with the model's terms from Pinocchio's bindings, one kernel call
+    per tick (the path taken when the C++ objects cannot be reached)."""
+    from ortho_gym.envs.tick_loop import LEFT, RAN
+
+    parameter = (HYBRID_MIN_NORM, _median_normal_norm()) if left else None
+    compiled, python, results = _law_episodes(
+        "hybrid", "law_driven_tick", 0.4, 40, 9, parameter, python_terms=True
+    )
     statuses = [result[0] for result in results]
     for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
         assert fast == slow, f"step {i} differs"
@@ -339,3 +367,24 @@ def test_the_compiled_hybrid_law_gives_the_python_loops_episodes(left: bool) -> 
         assert ran > 50 and handed > 5, (ran, handed)  # (a step goes on in Python after LEFT)
     else:
         assert handed == 0 and ran > 700
+
+
+@pytest.mark.parametrize("left", [False, True])
+def test_the_compiled_adaptive_law_gives_the_python_loops_episodes(left: bool) -> None:
+    """Adaptive episodes (the composite torque term on, Θ̂ updated every tick, the warm-up
+    crossed), each step in one call with Pinocchio's C++ called from the kernel; with
+    ``left`` the kernel's copy of the minimum ‖J_xᵀ∇φ‖ is the hybrid path's median, so that
+    some ticks are left to Python (status LEFT) and the Python law goes on from them."""
+    from ortho_gym.baselines.adaptive_kernels import LAW_MIN_NORM
+    from ortho_gym.envs.tick_loop import LEFT
+
+    parameter = (LAW_MIN_NORM, _median_normal_norm()) if left else None
+    compiled, python, results = _law_episodes("adaptive", "adaptive_ticks", 1.2, 70, 4, parameter)
+    for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
+        assert fast == slow, f"step {i} differs"
+    ran = sum(ticks for ticks, _, _ in results)
+    left_steps = [ticks for ticks, status, _ in results if status == LEFT]
+    if left:  # both kinds of tick, and a step left to Python halfway
+        assert ran > 50 and any(0 < ticks < 20 for ticks in left_steps), (ran, left_steps)
+    else:
+        assert not left_steps and ran > 1300
