@@ -30,7 +30,8 @@ reference is a pointer in the calling convention, so the kernels pass:
   column-major; an ``SE3`` is R (column-major) then p.
 
 When anything does not match (another Pinocchio, another platform, a holder of another
-kind), :func:`handles` returns ``None`` with the reason and the callers keep the Python calls.
+kind), :func:`handles` returns ``None`` with the reason and the callers keep the Python calls;
+``ORTHO_GYM_PINOCCHIO_CAPI=0`` in the environment forces that (the same values, slower).
 """
 
 from __future__ import annotations
@@ -226,6 +227,8 @@ def handles(model: pin.Model, data: pin.Data, frame: int) -> tuple[Handles | Non
     leaves it)."""
     if not isinstance(model, pin.Model) or not isinstance(data, pin.Data):
         return None, f"{type(model).__name__}, {type(data).__name__} are not pin.Model, pin.Data"
+    if os.environ.get("ORTHO_GYM_PINOCCHIO_CAPI", "1") == "0":
+        return None, "ORTHO_GYM_PINOCCHIO_CAPI=0: the Pinocchio bindings are called"
     lib, addresses, reason = _library()
     if lib is None:
         return None, reason

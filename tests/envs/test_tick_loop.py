@@ -162,6 +162,7 @@ _CONTROLLED = {  # controller: (id, env kwargs, steps, action scale)
     # the tangent-plane proxy, placed in Python before every tick
     "hybrid_panel": ("OrthoGym/PolishPanel-v1", {"duration": 0.5}, 30, 0.05),
     "ilc_cylinder": ("OrthoGym/GrindCylinder-v1", {"duration": 0.5}, 30, 0.05),
+    "adaptive_panel": ("OrthoGym/PolishPanel-v1", {"duration": 0.5}, 30, 0.05),
     "none_circle": ("OrthoGym/PlanarCircle-v1", {"duration": 0.5}, 30, 0.3),
 }
 
@@ -388,3 +389,33 @@ def test_the_compiled_adaptive_law_gives_the_python_loops_episodes(left: bool) -
         assert ran > 50 and any(0 < ticks < 20 for ticks in left_steps), (ran, left_steps)
     else:
         assert not left_steps and ran > 1300
+
+
+@pytest.mark.parametrize("controller", ["hybrid", "adaptive"])
+def test_without_pinocchios_compiled_calls_the_episodes_are_the_same(
+    controller: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """ORTHO_GYM_PINOCCHIO_CAPI=0 (or a Pinocchio whose C++ objects cannot be reached): the
+    hybrid law one kernel call a tick, the adaptive compute in Python; the same steps."""
+
+    def run() -> list[tuple]:
+        env = gym.make("OrthoGym/PolishSphere-v1", controller=controller, duration=0.3)
+        rng = np.random.default_rng(2)
+        env.reset(seed=1)
+        out = []
+        for _ in range(15):
+            action = rng.uniform(-0.05, 0.05, env.action_space.shape).astype(np.float32)
+            obs, reward, terminated, truncated, info = env.step(action)
+            out.append((obs.tobytes(), reward, terminated, truncated, repr(sorted(info.items()))))
+            if terminated or truncated:
+                break
+        law = env.unwrapped._law_arrays()
+        env.close()
+        return out, law
+
+    compiled, law = run()
+    assert law is not None and getattr(law, "pinocchio", 1) is not None
+    monkeypatch.setenv("ORTHO_GYM_PINOCCHIO_CAPI", "0")
+    python, law = run()
+    assert law is None or law.pinocchio is None  # adaptive: no compiled law; hybrid: per tick
+    assert compiled == python

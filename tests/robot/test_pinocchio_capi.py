@@ -75,3 +75,12 @@ def test_what_is_not_a_pinocchio_model_and_data_gets_no_handles() -> None:
     assert handles is None and "pin.Model" in reason
     handles, reason = capi.handles(robot._model, robot._data, 10_000)
     assert handles is None and "frame 10000" in reason
+
+
+def test_the_environment_variable_turns_the_compiled_calls_off(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    robot = RobotModel(make_robot_spec("planar2"))
+    monkeypatch.setenv("ORTHO_GYM_PINOCCHIO_CAPI", "0")
+    handles, reason = capi.handles(robot._model, robot._data, robot.tip_frame_id)
+    assert handles is None and "ORTHO_GYM_PINOCCHIO_CAPI=0" in reason
