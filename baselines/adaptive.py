@@ -602,7 +602,10 @@ class AdaptiveController:
 
         The arithmetic after the decomposition and the regressors is one compiled call
         (:func:`~ortho_gym.baselines.adaptive_kernels.adaptive_tick`, bit-identical to the
-        numpy it replaces), which also makes the last tick's update of Θ̂ first.
+        numpy it replaces), which also makes the last tick's update of Θ̂ first. In an env
+        on a sphere or a plane the whole of this method runs compiled instead, a policy step
+        in one call (:meth:`tick_arrays`,
+        :func:`~ortho_gym.baselines.adaptive_kernels.adaptive_law`), with the same values.
         """
         tick = state.tick
         ticks = 0  # ticks of the last tick's update still to apply to Θ̂
