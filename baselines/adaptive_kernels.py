@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ortho_gym.kernels import orthogonal_tick, sphere_grad_hess
+from ortho_gym.kernels import integrated_tick, sphere_grad_hess
 from ortho_gym.robot.pinocchio_capi import inertia_terms, torque_regressor
 from ortho_gym.robot.regressor_kernels import assemble_regressors, regressor_inputs
 from ortho_gym.type_aliases import Array
@@ -383,7 +383,7 @@ def adaptive_law(
     the nominal model (:func:`~ortho_gym.robot.pinocchio_capi.inertia_terms` on ``model``,
     ``data``; into the rows of ``terms`` (7, n): x in row 0's first three entries, J_x rows
     1–3, J̇_x rows 4–6), ∇φ, ∇²φ, the decomposition with the trapezoidal F_φ
-    (:func:`~ortho_gym.kernels.orthogonal_tick`, rows into ``rows``), the inputs of the
+    (:func:`~ortho_gym.kernels.integrated_tick`, rows into ``rows``), the inputs of the
     regressors (:func:`~ortho_gym.robot.regressor_kernels.regressor_inputs`, into
     ``inputs``), Pinocchio's six regressor blocks (two without the composite term; the
     model without gravity is ``free_model``, ``free_data``; into ``blocks`` (6, n, 10 n)),
@@ -402,18 +402,12 @@ def adaptive_law(
         grad, hess, rho = sphere_grad_hess(sphere_rotation, sphere_origin, position)
         if rho < params[LAW_DEGENERATE]:
             return ADAPTIVE_LEFT
-    last_tick = state[STATE_LAST_TICK]
-    steps = -1 if tick <= 0 or last_tick < 0 else tick - int(last_tick)
     dt = params[LAW_TIME_STEP]
     out = np.empty(rows.shape)  # (into rows when the tick is computed)
-    norm, joint_force, joint_impulse = orthogonal_tick(
+    norm, _, joint_impulse = integrated_tick(
         grad, hess, jacobian, jacobian_dot, q, dq, q_d, dq_d, ddq_d, impulse_d, force_d,
-        params[LAW_ALPHA], params[LAW_BETA], force, state[STATE_IMPULSE], True,
-        state[STATE_LAST_FORCE], dt, steps, out,
+        params[LAW_ALPHA], params[LAW_BETA], force, tick, dt, state, out,
     )  # fmt: skip
-    state[STATE_LAST_TICK] = tick
-    state[STATE_LAST_FORCE] = joint_force
-    state[STATE_IMPULSE] = joint_impulse
     if not norm > params[LAW_MIN_NORM]:
         return ADAPTIVE_LEFT
     delta_impulse = joint_impulse - impulse_d

@@ -245,6 +245,30 @@ LAW_DONE, LAW_LEFT = 0, 1
 
 
 @njit(**_JIT)
+def integrated_tick(
+    grad: Array, hess: Array, jacobian: Array, jacobian_dot: Array, q: Array, dq: Array,
+    q_d: Array, dq_d: Array, ddq_d: Array, impulse_d: float, force_d: float, alpha: float,
+    beta: float, force: float, tick: int, time_step: float, state: Array, out: Array,
+) -> tuple:  # fmt: skip
+    """:func:`orthogonal_tick` at the env tick ``tick`` with the measured tip force ``force``
+    (N), F_φ advanced by the trapezoidal rule over the ticks since the last one seen, as
+    :class:`~ortho_gym.baselines.orthogonal.OrthogonalTerms` does: ``state[:3]`` is that
+    integrator (:data:`LAW_LAST_TICK`, :data:`LAW_LAST_FORCE`, :data:`LAW_IMPULSE`; a last
+    tick < 0 or ``tick`` ≤ 0 restarts F_φ at 0, the same tick again keeps it), advanced here.
+    (‖a‖, f_φ, F_φ), the rows into ``out``: the compiled laws' decomposition."""
+    last_tick = state[LAW_LAST_TICK]
+    steps = -1 if tick <= 0 or last_tick < 0 else tick - int(last_tick)
+    norm, joint_force, joint_impulse = orthogonal_tick(
+        grad, hess, jacobian, jacobian_dot, q, dq, q_d, dq_d, ddq_d, impulse_d, force_d, alpha,
+        beta, force, state[LAW_IMPULSE], True, state[LAW_LAST_FORCE], time_step, steps, out,
+    )  # fmt: skip
+    state[LAW_LAST_TICK] = tick
+    state[LAW_LAST_FORCE] = joint_force
+    state[LAW_IMPULSE] = joint_impulse
+    return norm, joint_force, joint_impulse
+
+
+@njit(**_JIT)
 def hybrid_law(
     position: Array, jacobian: Array, jacobian_dot: Array, mass: Array, coriolis: Array,
     gravity: Array, q: Array, dq: Array, q_d: Array, dq_d: Array, ddq_d: Array,
@@ -268,17 +292,12 @@ def hybrid_law(
         grad, hess, rho = sphere_grad_hess(sphere_rotation, sphere_origin, position)
         if rho < params[HYBRID_DEGENERATE]:
             return LAW_LEFT
-    last_tick = state[LAW_LAST_TICK]
-    steps = -1 if tick <= 0 or last_tick < 0 else tick - int(last_tick)
     out = np.empty(rows.shape)
-    norm, joint_force, joint_impulse = orthogonal_tick(
+    norm, joint_force, joint_impulse = integrated_tick(
         grad, hess, jacobian, jacobian_dot, q, dq, q_d, dq_d, ddq_d, impulse_d, force_d,
-        params[HYBRID_ALPHA], params[HYBRID_BETA], force, state[LAW_IMPULSE], True,
-        state[LAW_LAST_FORCE], params[HYBRID_TIME_STEP], steps, out,
+        params[HYBRID_ALPHA], params[HYBRID_BETA], force, tick, params[HYBRID_TIME_STEP],
+        state, out,
     )  # fmt: skip
-    state[LAW_LAST_TICK] = tick
-    state[LAW_LAST_FORCE] = joint_force
-    state[LAW_IMPULSE] = joint_impulse
     if not norm > params[HYBRID_MIN_NORM]:
         return LAW_LEFT
     delta_impulse = joint_impulse - impulse_d

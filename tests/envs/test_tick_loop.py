@@ -330,44 +330,31 @@ def _median_normal_norm() -> float:
 
 
 @pytest.mark.parametrize("left", [False, True])
-def test_the_compiled_hybrid_law_gives_the_python_loops_episodes(left: bool) -> None:
-    """Hybrid episodes, the steps in one call each (Pinocchio's C++ called from the
-    kernel); with ``left`` the kernel's copy of the minimum ‖J_xᵀ∇φ‖ is the path's median,
-    so that the ticks at or below it are left to Python (status LEFT)."""
+@pytest.mark.parametrize("kernel", ["hybrid_ticks", "law_driven_tick"])
+def test_the_compiled_hybrid_law_gives_the_python_loops_episodes(left: bool, kernel: str) -> None:
+    """Hybrid episodes, each step in one call with Pinocchio's C++ called from the kernel
+    (``hybrid_ticks``), or one call a tick after the model's terms from the bindings
+    (``law_driven_tick``: the path when the C++ objects cannot be reached); with ``left``
+    the kernel's copy of the minimum ‖J_xᵀ∇φ‖ is the path's median, so that the ticks at or
+    below it are left to Python (status LEFT) and the Python loop goes on from them."""
     from ortho_gym.envs.tick_loop import LEFT
 
     parameter = (HYBRID_MIN_NORM, _median_normal_norm()) if left else None
-    compiled, python, results = _law_episodes("hybrid", "hybrid_ticks", 0.4, 40, 9, parameter)
-    for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
-        assert fast == slow, f"step {i} differs"
-    ran = sum(ticks for ticks, _, _ in results)
-    left_steps = [ticks for ticks, status, _ in results if status == LEFT]
-    if left:  # both kinds of tick, and a step left to Python halfway
-        assert ran > 50 and any(0 < ticks < 20 for ticks in left_steps), (ran, left_steps)
-    else:
-        assert not left_steps and ran > 700
-
-
-@pytest.mark.parametrize("left", [False, True])
-def test_the_hybrid_law_with_the_terms_from_python_gives_the_python_loops_episodes(
-    left: bool,
-) -> None:
-    """The same episodes with the model's terms from Pinocchio's bindings, one kernel call
-    per tick (the path taken when the C++ objects cannot be reached)."""
-    from ortho_gym.envs.tick_loop import LEFT, RAN
-
-    parameter = (HYBRID_MIN_NORM, _median_normal_norm()) if left else None
+    per_tick = kernel == "law_driven_tick"
     compiled, python, results = _law_episodes(
-        "hybrid", "law_driven_tick", 0.4, 40, 9, parameter, python_terms=True
+        "hybrid", kernel, 0.4, 40, 9, parameter, python_terms=per_tick
     )
-    statuses = [result[0] for result in results]
     for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
         assert fast == slow, f"step {i} differs"
-    ran, handed = statuses.count(RAN), statuses.count(LEFT)
-    if left:  # both kinds of tick
-        assert ran > 50 and handed > 5, (ran, handed)  # (a step goes on in Python after LEFT)
+    if per_tick:  # (status, code) a tick: a tick ran or was left
+        results = [(1 if status != LEFT else 0, status, code) for status, code in results]
+    ran = sum(ticks for ticks, _, _ in results)
+    left_calls = [ticks for ticks, status, _ in results if status == LEFT]
+    if left:  # both kinds of tick (in one call a step: one left halfway through it)
+        assert ran > 50 and len(left_calls) > 5, (ran, left_calls)
+        assert per_tick or any(0 < ticks < 20 for ticks in left_calls), left_calls
     else:
-        assert handed == 0 and ran > 700
+        assert not left_calls and ran > 700
 
 
 @pytest.mark.parametrize("left", [False, True])
