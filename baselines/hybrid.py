@@ -159,13 +159,16 @@ class HybridController(ControllerBase):
         return u
 
     def tick_arrays(self) -> HybridTickArrays | None:
-        """What a compiled tick loop needs to run :meth:`compute` with the model's terms
-        from Python (:func:`ortho_gym.envs.tick_loop.law_driven_tick`): the model's lean
-        ``tick_terms`` (the same values as a tuple, without checks and copies), the tip
-        surface and the arrays of :func:`~ortho_gym.kernels.hybrid_law` (the state holds this
-        controller's impulse integrator). None when the tip surface is neither a sphere nor
-        a plane (∇φ, ∇²φ from the surface every tick) or the model is not a ``RobotModel``.
-        After the loop, call :meth:`ticks_computed` with the same arrays."""
+        """What a compiled tick loop needs to run :meth:`compute`: the model's Pinocchio
+        objects for compiled code (a whole policy step in one call,
+        :func:`ortho_gym.envs.tick_loop.hybrid_ticks`; None when they cannot be reached),
+        the model's lean ``tick_terms`` for the other path (the same values as a tuple,
+        without checks and copies; :func:`ortho_gym.envs.tick_loop.law_driven_tick` a
+        tick), the tip surface and the arrays of :func:`~ortho_gym.kernels.hybrid_law` (the
+        state holds this controller's impulse integrator). None when the tip surface is
+        neither a sphere nor a plane (∇φ, ∇²φ from the surface every tick) or the model is
+        not a ``RobotModel``. After the loop, call :meth:`ticks_computed` with the same
+        arrays."""
         # the model's per-tick terms as a tuple (x, J_x, J̇_x, H, C, g): RobotModel's lean call
         tick_terms = getattr(self._model, "_tick_terms_now", None)
         if (
