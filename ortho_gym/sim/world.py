@@ -242,7 +242,9 @@ class World:
         sensor noise, torque limits, delay).
     render_mode : {None, "rgb_array", "human"}
         ``"human"`` opens the PyBullet GUI (one per process); otherwise the client is
-        headless (DIRECT) and :meth:`render` uses the software renderer.
+        headless (DIRECT) and :meth:`render` uses the software renderer. With None the
+        robot's visual shapes are not loaded (a faster construction; the physics is the
+        same) and :meth:`render` raises.
 
     Notes
     -----
@@ -309,6 +311,9 @@ class World:
             c.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
 
         urdf = self._robot_spec.build_urdf()
+        # a world that never renders needs no visual meshes (parsing the Panda's takes 40 ms
+        # of a 90 ms gym.make); collisions and dynamics do not depend on them
+        visuals = pybullet.URDF_IGNORE_VISUAL_SHAPES if self._render_mode is None else 0
         try:
             self._robot = int(
                 c.loadURDF(
@@ -316,7 +321,7 @@ class World:
                     basePosition=[0.0, 0.0, 0.0],
                     baseOrientation=[0.0, 0.0, 0.0, 1.0],
                     useFixedBase=True,
-                    flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                    flags=pybullet.URDF_USE_INERTIA_FROM_FILE | visuals,
                 )
             )
         except pybullet.error as err:
@@ -893,11 +898,17 @@ class World:
 
         Uses PyBullet's software renderer (``ER_TINY_RENDERER``), so it works headless; an
         ``overlay`` (desired and traced paths, force arrow) is drawn on the image with the
-        camera's own matrices.
+        camera's own matrices. Raises ``ValueError`` for a world made with
+        ``render_mode=None`` (it has no visual shapes).
         """
         self._require_open()
         if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
             raise ValueError(f"width={width!r}, height={height!r} must be positive ints")
+        if self._render_mode is None:
+            raise ValueError(
+                "this world was made with render_mode=None, without the robot's visual "
+                "shapes: make it with render_mode='rgb_array' (or 'human') to render"
+            )
         view_spec = camera_named(camera)
         c = self._client
         surface_origin = np.asarray(self._true_surface.pose.position, dtype=float)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import gc
 import math
@@ -127,6 +128,8 @@ def test_world_rejects_bad_arguments() -> None:
             world.reset(np.zeros(7))
         with pytest.raises(ValueError, match="width"):
             world.render(0, 10)
+        with pytest.raises(ValueError, match="render_mode='rgb_array'"):
+            world.render(64, 48)  # made without a render mode: no visual shapes
 
 
 # ------------------------------------------------------------------------------- lifetime
@@ -548,3 +551,27 @@ def test_render_returns_an_rgb_image() -> None:
     assert image.shape == (120, 160, 3)
     assert image.dtype == np.uint8
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 10
+
+
+@pytest.mark.parametrize("robot", ["iiwa7", "panda"])
+def test_a_world_without_visual_shapes_runs_the_same_physics(robot: str) -> None:
+    """render_mode=None loads no visual shapes; the ticks are those of a rendering world,
+    bit for bit (the tip 2 mm above a plane, random torques: it presses on it)."""
+    surface = _under_tip(Plane(Pose()), 0.0, 0.002)
+    rng = np.random.default_rng(3)
+    touching = 0
+    with World(_spec(robot), surface) as bare, World(
+        _spec(robot), surface, render_mode="rgb_array"
+    ) as rendering:
+        for _ in range(300):
+            tau = rng.normal(scale=2.0, size=bare.n_joints)
+            bare.step(tau)
+            rendering.step(tau)
+            for mine, theirs in zip(bare.joint_state(), rendering.joint_state(), strict=True):
+                np.testing.assert_array_equal(mine, theirs)
+            mine, theirs = bare.contact(), rendering.contact()
+            for field in dataclasses.fields(mine):
+                a, b = getattr(mine, field.name), getattr(theirs, field.name)
+                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+            touching += mine.in_contact
+    assert touching > 0, touching
