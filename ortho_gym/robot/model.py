@@ -455,6 +455,13 @@ class RobotModel:
         mass = pin.crba(m, d, q)
         return position, jac, jac_dot, mass, coriolis, pin.computeGeneralizedGravity(m, d, q)
 
+    def __getstate__(self) -> dict:
+        """A copy or a pickle leaves the C++ addresses behind (they are of these objects, in
+        this process): the copy finds its own when it needs them."""
+        state = self.__dict__.copy()
+        state["_handles_cache"] = {}
+        return state
+
     def _compiled_handles(self, free: bool = False) -> Handles | None:
         """The C++ addresses of this model's Pinocchio ``Model`` and ``Data`` (``free``: of
         the model without gravity of the regressors) and the tip frame, for the kernels of

@@ -84,3 +84,23 @@ def test_the_environment_variable_turns_the_compiled_calls_off(
     monkeypatch.setenv("ORTHO_GYM_PINOCCHIO_CAPI", "0")
     handles, reason = capi.handles(robot._model, robot._data, robot.tip_frame_id)
     assert handles is None and "ORTHO_GYM_PINOCCHIO_CAPI=0" in reason
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_copy_finds_its_own_handles(how: str) -> None:
+    """The addresses are of the original's C++ objects: a copy must not carry them."""
+    import copy
+    import pickle
+
+    robot = RobotModel(make_robot_spec("iiwa7"))
+    original = robot._compiled_handles()
+    other = pickle.loads(pickle.dumps(robot)) if how == "pickle" else copy.deepcopy(robot)
+    assert other._handles_cache == {}
+    handles = other._compiled_handles()
+    assert handles is not None and handles.data != original.data
+    q, dq = np.full(robot.n, 0.3), np.full(robot.n, -0.2)
+    words, scratch = capi.workspace(robot.n)
+    n = robot.n
+    out = [np.empty(3), np.empty((3, n)), np.empty((3, n)), np.empty((n, n))]
+    capi.inertia_terms(*handles, q, dq, words, scratch, *out)
+    np.testing.assert_array_equal(out[3], other.mass_matrix(q))
