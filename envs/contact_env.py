@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -743,9 +743,16 @@ class ContactEnv(gym.Env):
         elif isinstance(law, HybridTickArrays):
             ticks, status, code, q, dq = self._hybrid_step(args, residual, count, law)
         elif isinstance(law, LearningTickArrays):
-            ticks, status, code, q, dq = self._learning_step(args, residual, count, law)
+            inputs = (reference.q, reference.joint_impulse, reference.joint_force, *law)
+            ticks, status, code, q, dq = self._one_call_step(
+                learning_ticks, args, residual, count, law, inputs
+            )
         elif isinstance(law, AdaptiveTickArrays):
-            ticks, status, code, q, dq = self._adaptive_step(args, residual, count, law)
+            inputs = (reference.q, reference.dq, reference.ddq, reference.joint_impulse,
+                      reference.joint_force, *law)  # fmt: skip
+            ticks, status, code, q, dq = self._one_call_step(
+                adaptive_ticks, args, residual, count, law, inputs
+            )
         else:
             ticks, status, code, q, dq = self._controlled_ticks(args, residual, count)
         if status == SERVER_ERROR:
@@ -820,36 +827,21 @@ class ContactEnv(gym.Env):
             return None  # (a compute replaced on the instance, a spy, is called instead)
         return tick_arrays()
 
-    def _learning_step(
-        self, args: list, residual: np.ndarray, count: int, law: LearningTickArrays
-    ) -> tuple:
-        """:meth:`_driven_ticks` with the controller's law compiled too
-        (:func:`.tick_loop.learning_ticks`): the step's ticks in one call, as
-        :meth:`_planned_step`. (ticks, status, code, q and q̇ after the last tick run)."""
-        n, reference, start = self.n_joints, self.reference, self._tick
+    def _one_call_step(
+        self, kernel: Callable[..., tuple], args: list, residual: np.ndarray, count: int,
+        law: tuple, inputs: tuple,
+    ) -> tuple:  # fmt: skip
+        """:meth:`_driven_ticks` with the controller's law compiled into ``kernel``
+        (:func:`.tick_loop.learning_ticks`, :func:`.tick_loop.hybrid_ticks`,
+        :func:`.tick_loop.adaptive_ticks`): the step's ticks in one call, as
+        :meth:`_planned_step`, the kernel's arguments after the env's, q, q̇ and the torque log
+        being ``inputs`` (the reference's arrays, then the law's); then the controller is told
+        which tick its law computed last. (ticks, status, code, q and q̇ after the last tick
+        run)."""
+        n, start = self.n_joints, self._tick
         q_log, dq_log, torques = np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
         args[_TORQUE], args[_TICK], args[_Q], args[_DQ] = residual, start, q_log, dq_log
-        ticks, status, code = learning_ticks(
-            *args, self._q, self._dq, torques, reference.q, reference.joint_impulse,
-            reference.joint_force, *law,
-        )  # fmt: skip
-        self._law_ran(law, start, ticks, status)
-        return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
-
-    def _adaptive_step(
-        self, args: list, residual: np.ndarray, count: int, law: AdaptiveTickArrays
-    ) -> tuple:
-        """:meth:`_driven_ticks` with the adaptive controller's law compiled in
-        (:func:`.tick_loop.adaptive_ticks`, Pinocchio's C++ functions called from the
-        kernel): the step's ticks in one call, as :meth:`_planned_step`. (ticks, status,
-        code, q and q̇ after the last tick run)."""
-        n, reference, start = self.n_joints, self.reference, self._tick
-        q_log, dq_log, torques = np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
-        args[_TORQUE], args[_TICK], args[_Q], args[_DQ] = residual, start, q_log, dq_log
-        ticks, status, code = adaptive_ticks(
-            *args, self._q, self._dq, torques, reference.q, reference.dq, reference.ddq,
-            reference.joint_impulse, reference.joint_force, *law,
-        )  # fmt: skip
+        ticks, status, code = kernel(*args, self._q, self._dq, torques, *inputs)
         self._law_ran(law, start, ticks, status)
         return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
 
@@ -861,18 +853,15 @@ class ContactEnv(gym.Env):
         from the kernel) or, when the model's C++ objects cannot be reached, one call per
         tick (:func:`.tick_loop.law_driven_tick`) after the model's terms from Pinocchio in
         Python. (ticks, status, code, q and q̇ after the last tick run)."""
-        n, reference, start = self.n_joints, self.reference, self._tick
-        q_log, dq_log, torques = np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
+        reference = self.reference
         fixed = (reference.q, reference.dq, reference.ddq, reference.joint_impulse,
                  reference.joint_force)  # fmt: skip
         constants = law[2:]
         if law.pinocchio is not None:
-            args[_TORQUE], args[_TICK], args[_Q], args[_DQ] = residual, start, q_log, dq_log
-            ticks, status, code = hybrid_ticks(
-                *args, self._q, self._dq, torques, *fixed, *law.pinocchio, *constants
-            )
-            self._law_ran(law, start, ticks, status)
-            return self._logged_ticks(ticks, status, code, torques, q_log, dq_log)
+            inputs = (*fixed, *law.pinocchio, *constants)
+            return self._one_call_step(hybrid_ticks, args, residual, count, law, inputs)
+        n, start = self.n_joints, self._tick
+        q_log, dq_log, torques = np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
         tick_terms = law.tick_terms
         q, dq = np.array(self._q), np.array(self._dq)  # writable, as the rows after
         ticks, status, code = 0, RAN, 0

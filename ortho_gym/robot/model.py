@@ -245,7 +245,7 @@ class RobotModel:
     def _set_model(self, model: pin.Model) -> None:
         self._model = model
         self._data = model.createData()
-        self._handles_cache: dict[tuple[int, int], tuple[pin.Data, Handles | None]] = {}
+        self._handles_cache: dict[bool, tuple[pin.Data, Handles | None]] = {}
 
     # ------------------------------------------------------------------ description
 
@@ -468,10 +468,9 @@ class RobotModel:
         :mod:`~ortho_gym.robot.pinocchio_capi` (internal); None when they cannot be used
         there (then the Python calls are made). Found and checked once per pair."""
         model, data = (self._free_model, self._free_data) if free else (self._model, self._data)
-        key = (id(model), id(data))
-        entry = self._handles_cache.get(key)
-        if entry is None or entry[0] is not data:  # (the data kept: its id is not reused)
-            entry = self._handles_cache[key] = (data, capi_handles(model, data, self._tip)[0])
+        entry = self._handles_cache.get(free)
+        if entry is None or entry[0] is not data:  # (a derived model gets its own data)
+            entry = self._handles_cache[free] = (data, capi_handles(model, data, self._tip)[0])
         return entry[1]
 
     def _tick_inertia_terms(
