@@ -88,15 +88,18 @@ class Controller(Protocol):
     :attr:`ControllerBase.zero_torque`) to tell the env that :meth:`compute` always returns
     zeros; the env then runs a policy step's ticks in one compiled call.
 
-    Two controllers offer their law to the env's compiled tick loop
+    Three controllers offer their law to the env's compiled tick loop
     (:mod:`ortho_gym.envs.tick_loop`) through ``tick_arrays()`` and
     ``ticks_computed(arrays, last_tick)``: ``hybrid``
-    (:meth:`~.hybrid.HybridController.tick_arrays`, one compiled call per tick after
-    Pinocchio's terms) and ``ilc`` (:meth:`~.ilc.LearningController.tick_arrays`, a
-    policy step in one call), on a spherical or plane tip surface; the env's results are
-    bit-identical to calling :meth:`compute` (tested). ``tick_arrays()`` returns None where
-    the law needs Python, and the env calls :meth:`compute`; so it does when ``compute`` is
-    replaced on the instance or overridden by a subclass.
+    (:meth:`~.hybrid.HybridController.tick_arrays`), ``adaptive``
+    (:meth:`~.adaptive.AdaptiveController.tick_arrays`), both with Pinocchio's C++ called
+    from the kernel, and ``ilc`` (:meth:`~.ilc.LearningController.tick_arrays`): a policy
+    step in one call, on a spherical or plane tip surface (``hybrid`` falls back to one call
+    per tick after Pinocchio's terms in Python when the model's C++ objects cannot be
+    reached); the env's results are bit-identical to calling :meth:`compute` (tested).
+    ``tick_arrays()`` returns None where the law needs Python, and the env calls
+    :meth:`compute`; so it does when ``compute`` is replaced on the instance or overridden
+    by a subclass.
     """
 
     name: str
