@@ -17,9 +17,11 @@ Prints, for the env ids asked for (default: ``OrthoGym/PolishSphere-v1``):
   would be mostly resets);
 * env steps per second at the default policy rate;
 * ``reset()``; ``gym.make`` with an empty reference cache and with a cached reference;
-* the throughput of 2 worker processes against one env: gymnasium's ``AsyncVectorEnv``
-  against one env in this process, and SB3's ``SubprocVecEnv`` as the residual training
-  builds it (``ortho_gym.rl.envs.make_training_vec_env``) against its one-env ``DummyVecEnv``.
+* the throughput of 2 worker processes against one worker (the scaling of the workers) and
+  against one env stepped in this process (what a user gains over no vector env at all), for
+  gymnasium's ``AsyncVectorEnv`` and for SB3's ``SubprocVecEnv`` as the residual training
+  builds it (``ortho_gym.rl.envs.make_training_vec_env``; its one-env case is a
+  ``DummyVecEnv`` in this process).
 
 Timings are medians over ``--repeats`` interleaved repetitions (floor, then each controller,
 round after round), so a slow moment of the machine hits every row alike; the last table
@@ -259,12 +261,12 @@ def _single_rate(env: gym.Env, steps: int) -> float:
 
 
 def _vector_rate(vector: gym.vector.VectorEnv, steps: int) -> float:
-    """Env steps per second (both workers counted) of a 2-env gymnasium vector env."""
+    """Env steps per second (all workers counted) of a gymnasium vector env."""
     actions = np.zeros(vector.action_space.shape, dtype=np.float32)
     start = time.perf_counter()
     for _ in range(steps):
         vector.step(actions)
-    return 2 * steps / (time.perf_counter() - start)
+    return vector.num_envs * steps / (time.perf_counter() - start)
 
 
 def _sb3_rate(vector: object, steps: int) -> float:
@@ -278,44 +280,65 @@ def _sb3_rate(vector: object, steps: int) -> float:
 
 
 def vector_throughput(env_id: str, steps: int, repeats: int = 3) -> dict[str, tuple[float, ...]]:
-    """Steps/s of one env and of two workers, and the median of the per-round ratios, over
-    ``repeats`` interleaved rounds, for gymnasium's ``AsyncVectorEnv`` (against one env in
-    this process) and for SB3's ``SubprocVecEnv`` as the training builds it (against its
-    one-env ``DummyVecEnv``): ``{"gymnasium": (one, two, ratio), "sb3": (...)}``."""
-    from ortho_gym.rl.envs import make_training_vec_env
+    """Steps/s of one env in this process, of one worker and of two workers, over ``repeats``
+    interleaved rounds, for gymnasium's ``AsyncVectorEnv`` and for SB3's ``SubprocVecEnv`` as
+    the training builds it (its one-env case, ``DummyVecEnv``, runs in this process):
+    ``{"gymnasium": (in_process, one_worker, two_workers, two/one, two/in_process), "sb3":
+    (...)}``, rates as medians and ratios as medians of the per-round ratios."""
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from ortho_gym.rl.envs import EnvFactory, make_training_vec_env
+
+    def async_vector(n: int) -> gym.vector.AsyncVectorEnv:
+        return gym.vector.AsyncVectorEnv(
+            [lambda: gym.make(f"ortho_gym:{env_id}")] * n, context="spawn"
+        )
 
     single = gym.make(env_id)
     single.reset(seed=0)
-    vector = gym.vector.AsyncVectorEnv(
-        [lambda: gym.make(f"ortho_gym:{env_id}")] * 2, context="spawn"
-    )
-    sb3_one = make_training_vec_env(env_id, "hybrid", {}, 1, seed=0)
-    sb3_two = make_training_vec_env(env_id, "hybrid", {}, 2, seed=0)
-    rates: dict[str, list[float]] = {k: [] for k in ("one", "two", "sb3_one", "sb3_two")}
+    vectors = {"one": async_vector(1), "two": async_vector(2)}
+    sb3 = {
+        "in_process": make_training_vec_env(env_id, "hybrid", {}, 1, seed=0),
+        "one": SubprocVecEnv(
+            [EnvFactory(env_id, "hybrid", {}, seeds=("train", 0, 0), end_with_parent=True)],
+            start_method="spawn",
+        ),
+        "two": make_training_vec_env(env_id, "hybrid", {}, 2, seed=0),
+    }
+    rates: dict[str, list[float]] = {}
     try:
-        vector.reset(seed=0)
-        sb3_one.reset()
-        sb3_two.reset()
-        _vector_rate(vector, 1)  # workers warm
-        _sb3_rate(sb3_two, 1)
+        for name, vector in vectors.items():
+            vector.reset(seed=0)
+            _vector_rate(vector, 1)  # workers warm
+            rates[name] = []
+        for name, vector in sb3.items():
+            vector.reset()
+            _sb3_rate(vector, 1)
+            rates[f"sb3_{name}"] = []
+        rates["in_process"] = []
         for _ in range(repeats):
-            rates["one"].append(_single_rate(single, steps))
-            rates["two"].append(_vector_rate(vector, steps))
-            rates["sb3_one"].append(_sb3_rate(sb3_one, steps))
-            rates["sb3_two"].append(_sb3_rate(sb3_two, steps))
+            rates["in_process"].append(_single_rate(single, steps))
+            for name, vector in vectors.items():
+                rates[name].append(_vector_rate(vector, steps))
+            for name, vector in sb3.items():
+                rates[f"sb3_{name}"].append(_sb3_rate(vector, steps))
     finally:
-        vector.close()
         single.close()
-        sb3_one.close()
-        sb3_two.close()
+        for vector in (*vectors.values(), *sb3.values()):
+            vector.close()
 
-    def figures(one: list[float], two: list[float]) -> tuple[float, float, float]:
-        ratios = [t / o for o, t in zip(one, two, strict=True)]
-        return statistics.median(one), statistics.median(two), statistics.median(ratios)
+    def figures(local: list[float], one: list[float], two: list[float]) -> tuple[float, ...]:
+        scaling = [t / o for o, t in zip(one, two, strict=True)]
+        net = [t / s for s, t in zip(local, two, strict=True)]
+        return (
+            *(statistics.median(r) for r in (local, one, two)),
+            statistics.median(scaling),
+            statistics.median(net),
+        )
 
     return {
-        "gymnasium": figures(rates["one"], rates["two"]),
-        "sb3": figures(rates["sb3_one"], rates["sb3_two"]),
+        "gymnasium": figures(rates["in_process"], rates["one"], rates["two"]),
+        "sb3": figures(rates["sb3_in_process"], rates["sb3_one"], rates["sb3_two"]),
     }
 
 
@@ -361,6 +384,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="fewer steps (a rough figure)")
     parser.add_argument("--no-vector", action="store_true", help="skip the vector-env figure")
     parser.add_argument(
+        "--vector-only", action="store_true", help="only the vector-env figure (first --env)"
+    )
+    parser.add_argument(
         "--compute-only",
         nargs="*",
         metavar="CONTROLLER",
@@ -383,23 +409,23 @@ def main(argv: Sequence[str] | None = None) -> None:
         for env_id in env_ids:
             compute_only(env_id, chosen, args.repeats, ticks)
         return
-    for env_id in env_ids:
+    for env_id in [] if args.vector_only else env_ids:
         report(env_id, args.repeats, steps, ticks, CONTROLLERS)
-    if not args.no_vector:
+    if args.vector_only or not args.no_vector:
         load = os.getloadavg()[0]
         figures = vector_throughput(env_ids[0], 4 * steps, args.repeats)
-        one, two, ratio = figures["gymnasium"]
         print(
-            f"\nvector env on {env_ids[0]} (median of {args.repeats} interleaved rounds; load "
-            f"{load:.2f} before, {os.getloadavg()[0]:.2f} after):\n"
-            f"  gymnasium: 1 env {one:.0f} steps/s, 2-worker AsyncVectorEnv {two:.0f} steps/s "
-            f"(ratio {ratio:.2f}×)"
+            f"\nvector env on {env_ids[0]}, hybrid (median of {args.repeats} interleaved "
+            f"rounds; load {load:.2f} before, {os.getloadavg()[0]:.2f} after), env steps/s:"
         )
-        one, two, ratio = figures["sb3"]
-        print(
-            f"  SB3 (the training's): DummyVecEnv of 1 {one:.0f} steps/s, 2-worker SubprocVecEnv "
-            f"{two:.0f} steps/s (ratio {ratio:.2f}×)"
-        )
+        names = {"gymnasium": "AsyncVectorEnv", "sb3": "SubprocVecEnv (the training's)"}
+        for key, name in names.items():
+            local, one, two, scaling, net = figures[key]
+            print(
+                f"  {name}: 1 env in this process {local:.0f}, 1 worker {one:.0f}, 2 workers "
+                f"{two:.0f}; 2 workers / 1 worker {scaling:.2f}×, / 1 env in this process "
+                f"{net:.2f}×"
+            )
     print(f"\nlegend: ratios against the floor measured in the same round; {Path(__file__).name}")
 
 
