@@ -6,9 +6,10 @@ Prints, for the env ids asked for (default: ``OrthoGym/PolishSphere-v1``):
   (``getJointStates``, ``getContactPoints``, ``setJointMotorControlArray(TORQUE_CONTROL)``,
   ``stepSimulation``, called on the ``pybullet`` module with ``physicsClientId``, their
   cheapest form; for a tangent-plane contact proxy also the proxy placement the world does
-  every tick), applying the torques recorded from a ``hybrid`` episode, so that the arm
-  presses and slides along the path as in the env rows (a constant torque, as in the first
-  version of this script, lets the arm drift off the surface);
+  every tick, compiled since ``ortho_gym.sim.proxy``), applying the torques recorded from
+  a ``hybrid`` episode, so that the arm presses and slides along the path as in the env
+  rows (a constant torque, as in the first version of this script, lets the arm drift off
+  the surface);
 * **controller**: the controller's ``compute`` alone, on states recorded from an episode;
 * **env tick**: ``env.step`` at the default policy rate divided by the ticks it ran, per
   controller. The ``none`` row is the env's own cost: controller ``none`` with its

@@ -21,7 +21,7 @@ from ortho_gym.sim.config import Perturbations
 from ortho_gym.sim.display import available_render_modes
 from ortho_gym.sim.render import Overlay, camera_named
 from ortho_gym.sim.sensor import SignalChain
-from ortho_gym.sim.world import World
+from ortho_gym.sim.world import TickDriver, World
 from ortho_gym.surfaces.base import Pose, Surface
 
 from .metrics import EpisodeAccumulator
@@ -49,9 +49,11 @@ from .tick_loop import (
 )
 from .variation import task_variant
 
-#: Where _driven_ticks' argument list of the tick kernels holds the torque(s), the tick and
-#: the q and q̇ outputs (after the 10 fields of TickDriver).
-_TORQUE, _TICK, _Q, _DQ = 10, 11, -3, -2
+#: Where _driven_ticks' argument list of the tick kernels holds the torque(s), the tick, the
+#: sensing state and the q and q̇ outputs (after the fields of TickDriver).
+_DRIVER = len(TickDriver._fields)
+_TORQUE, _TICK, _SENSE = _DRIVER, _DRIVER + 1, _DRIVER + 6
+_Q, _DQ = -3, -2
 
 
 #: The World methods of the Python tick loop that the compiled loop does not call.
@@ -882,7 +884,7 @@ class ContactEnv(gym.Env):
     def _controlled_ticks(self, args: list, residual: np.ndarray, count: int) -> tuple:
         """:meth:`_driven_ticks` with the controller: its ``compute``, then one call, per tick.
         (ticks, status, code, q and q̇ after the last tick run)."""
-        n, reference, sense = self.n_joints, self.reference, args[16]
+        n, reference, sense = self.n_joints, self.reference, args[_SENSE]
         place = self.world.place_proxy if self.world.places_proxy else None
         ticks, status, code = 0, RAN, 0
         last_q, last_dq = self._q, self._dq

@@ -45,8 +45,11 @@ from ortho_gym.robot.pinocchio_capi import tick_terms
 from ortho_gym.sim.bullet_capi import (
     read_contact_points,
     read_joint_states,
+    send_torques,
     send_torques_and_step,
+    step_simulation,
 )
+from ortho_gym.sim.proxy import place_proxy
 from ortho_gym.type_aliases import Array
 
 from .tick_account import account_tick
@@ -81,7 +84,7 @@ IMPULSE, MEASURED, TRUE_FORCE, IN_CONTACT, TANGENTIAL, OFFSET = range(6)
 @njit(**_JIT)
 def driven_tick(
     handle: int, robot: int, dofs: Array, joints: Array, scratch: Array, contact_body: int,
-    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array,
+    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array, proxy: Array,
     torque: Array, tick: int, last_row: int,
     desired: Array, normals: Array, desired_force: Array,
     sense: Array, bias: float, time_step: float, contact_threshold: float,
@@ -96,7 +99,9 @@ def driven_tick(
     contact force, the sensor, x(q), the bookkeeping.
 
     World: the fields of :class:`~ortho_gym.sim.world.TickDriver` (``torque_limit`` empty:
-    none; the clipped torque is written to ``applied``). Reference: ``desired`` (T, 3) m,
+    none; the clipped torque is written to ``applied``; ``proxy`` empty: no tangent-plane
+    proxy, else its surface's description, and the proxy is placed between the torques and
+    the step, :func:`~ortho_gym.sim.proxy.place_proxy`). Reference: ``desired`` (T, 3) m,
     ``normals`` (T, 3), ``desired_force`` (T,) N, row min(tick, last_row) for the env tick
     ``tick`` this tick reaches. Sensor: ``sense`` (see :data:`IMPULSE`) is updated as the
     env's ``_sense`` does, f_m = f + ``bias`` and F += ½(f_m,prev + f_m) Δt, in contact when
@@ -111,7 +116,14 @@ def driven_tick(
         if torque_limit.shape[0] > 0:  # np.clip(τ, −limit, limit)
             value = min(max(value, -torque_limit[i]), torque_limit[i])
         applied[i] = value
-    if not send_torques_and_step(handle, robot, dofs, applied):
+    if proxy.shape[0] == 0:
+        if not send_torques_and_step(handle, robot, dofs, applied):
+            return SERVER_ERROR, 0
+    elif not (  # World.step_owned's order: the torques, the proxy's pose, the step
+        send_torques(handle, robot, dofs, applied)
+        and place_proxy(handle, robot, tool, contact_body, proxy, scratch)
+        and step_simulation(handle)
+    ):
         return SERVER_ERROR, 0
     finite = read_joint_states(handle, robot, joints, scratch, q, dq)
     if finite < 0:
@@ -144,7 +156,7 @@ def driven_tick(
 @njit(**_JIT)
 def planned_ticks(
     handle: int, robot: int, dofs: Array, joints: Array, scratch: Array, contact_body: int,
-    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array,
+    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array, proxy: Array,
     torques: Array, tick: int, last_row: int,
     desired: Array, normals: Array, desired_force: Array,
     sense: Array, bias: float, time_step: float, contact_threshold: float,
@@ -160,7 +172,7 @@ def planned_ticks(
     for j in range(torques.shape[0]):
         status, code = driven_tick(
             handle, robot, dofs, joints, scratch, contact_body, tool, contact_info,
-            contact_rows, torque_limit, torques[j], tick + j + 1, last_row, desired, normals,
+            contact_rows, torque_limit, proxy, torques[j], tick + j + 1, last_row, desired, normals,
             desired_force, sense, bias, time_step, contact_threshold, rotations,
             translations, axes, tip, sums, settle_ticks, cost, weights, failure_state, limits,
             lower, upper, q_log[j], dq_log[j], applied,
@@ -193,7 +205,7 @@ def _learning_law(
 @njit(**_JIT)
 def learning_ticks(
     handle: int, robot: int, dofs: Array, joints: Array, scratch: Array, contact_body: int,
-    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array,
+    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array, proxy: Array,
     residual: Array, tick: int, last_row: int,
     desired: Array, normals: Array, desired_force: Array,
     sense: Array, bias: float, time_step: float, contact_threshold: float,
@@ -268,7 +280,7 @@ def learning_ticks(
             torque[i] = law[i] + residual[i]
         status, code = driven_tick(
             handle, robot, dofs, joints, scratch, contact_body, tool, contact_info,
-            contact_rows, torque_limit, torque, now + 1, last_row, desired, normals,
+            contact_rows, torque_limit, proxy, torque, now + 1, last_row, desired, normals,
             desired_force, sense, bias, time_step, contact_threshold, rotations,
             translations, axes, tip, sums, settle_ticks, cost, weights, failure_state, limits,
             lower, upper, q_log[j], dq_log[j], applied,
@@ -282,7 +294,7 @@ def learning_ticks(
 @njit(**_JIT)
 def law_driven_tick(
     handle: int, robot: int, dofs: Array, joints: Array, scratch: Array, contact_body: int,
-    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array,
+    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array, proxy: Array,
     torque: Array, tick: int, last_row: int,
     desired: Array, normals: Array, desired_force: Array,
     sense: Array, bias: float, time_step: float, contact_threshold: float,
@@ -317,7 +329,7 @@ def law_driven_tick(
         torque[i] = law[i] + residual[i]
     return driven_tick(
         handle, robot, dofs, joints, scratch, contact_body, tool, contact_info, contact_rows,
-        torque_limit, torque, tick, last_row, desired, normals, desired_force, sense, bias,
+        torque_limit, proxy, torque, tick, last_row, desired, normals, desired_force, sense, bias,
         time_step, contact_threshold, rotations, translations, axes, tip, sums, settle_ticks,
         cost, weights, failure_state, limits, lower, upper, q, dq, applied,
     )  # fmt: skip
@@ -326,7 +338,7 @@ def law_driven_tick(
 @njit(**_JIT)
 def hybrid_ticks(
     handle: int, robot: int, dofs: Array, joints: Array, scratch: Array, contact_body: int,
-    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array,
+    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array, proxy: Array,
     residual: Array, tick: int, last_row: int,
     desired: Array, normals: Array, desired_force: Array,
     sense: Array, bias: float, time_step: float, contact_threshold: float,
@@ -361,8 +373,8 @@ def hybrid_ticks(
         )  # fmt: skip
         status, code = law_driven_tick(
             handle, robot, dofs, joints, scratch, contact_body, tool, contact_info,
-            contact_rows, torque_limit, torque_log[j], tick + j + 1, last_row, desired, normals,
-            desired_force, sense, bias, time_step, contact_threshold, rotations,
+            contact_rows, torque_limit, proxy, torque_log[j], tick + j + 1, last_row, desired,
+            normals, desired_force, sense, bias, time_step, contact_threshold, rotations,
             translations, axes, tip, sums, settle_ticks, cost, weights, failure_state, limits,
             lower, upper, q_log[j], dq_log[j], applied, residual, q, dq, reference_q,
             reference_dq, reference_ddq, joint_impulse_d, joint_force_d, position, jacobian,
@@ -380,7 +392,7 @@ def hybrid_ticks(
 @njit(**_JIT)
 def adaptive_ticks(
     handle: int, robot: int, dofs: Array, joints: Array, scratch: Array, contact_body: int,
-    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array,
+    tool: int, contact_info: Array, contact_rows: Array, torque_limit: Array, proxy: Array,
     residual: Array, tick: int, last_row: int,
     desired: Array, normals: Array, desired_force: Array,
     sense: Array, bias: float, time_step: float, contact_threshold: float,
@@ -427,7 +439,7 @@ def adaptive_ticks(
             torque[i] = law[i] + residual[i]
         status, code = driven_tick(
             handle, robot, dofs, joints, scratch, contact_body, tool, contact_info,
-            contact_rows, torque_limit, torque, now + 1, last_row, desired, normals,
+            contact_rows, torque_limit, proxy, torque, now + 1, last_row, desired, normals,
             desired_force, sense, bias, time_step, contact_threshold, rotations,
             translations, axes, tip, sums, settle_ticks, cost, weights, failure_state, limits,
             lower, upper, q_log[j], dq_log[j], applied,

@@ -64,6 +64,11 @@ CONTACT_INT_FIELDS = 5
 #: Size of ``struct b3JointSensorState`` in float64: q, q̇, the 6 reaction wrench
 #: components, the applied motor torque.
 JOINT_STATE_DOUBLES = 9
+#: Size of ``struct b3LinkState`` in float64: the centre of mass's position and orientation,
+#: the local inertial frame's, the link frame's (position at :data:`LINK_FRAME_POSITION`), the
+#: linear and angular velocities, the bounding box.
+LINK_STATE_DOUBLES = 33
+LINK_FRAME_POSITION = 14
 
 _MAX_CLIENTS = 1024  # pybullet.c's MAX_PHYSICS_CLIENTS
 
@@ -160,6 +165,16 @@ _init_control = _external("b3JointControlCommandInit2", _ptr(_ptr, _i32, _i32))
 _set_torque = _external("b3JointControlSetDesiredForceTorque", _i32(_ptr, _i32, _f64))
 _init_state = _external("b3RequestActualStateCommandInit", _ptr(_ptr, _i32))
 _joint_state = _external("b3GetJointState", _i32(_ptr, _ptr, _i32, types.voidptr))
+_link_velocity = _external("b3RequestActualStateCommandComputeLinkVelocity", _i32(_ptr, _i32))
+_forward_kinematics = _external(
+    "b3RequestActualStateCommandComputeForwardKinematics", _i32(_ptr, _i32)
+)
+_link_state = _external("b3GetLinkState", _i32(_ptr, _ptr, _i32, types.voidptr))
+_init_pose = _external("b3CreatePoseCommandInit", _ptr(_ptr, _i32))
+_pose_position = _external("b3CreatePoseCommandSetBasePosition", _i32(_ptr, _f64, _f64, _f64))
+_pose_orientation = _external(
+    "b3CreatePoseCommandSetBaseOrientation", _i32(_ptr, _f64, _f64, _f64, _f64)
+)
 _init_contacts = _external("b3InitRequestContactPointInformation", _ptr(_ptr))
 _filter_body_a = _external("b3SetContactFilterBodyA", types.void(_ptr, _i32))
 _filter_body_b = _external("b3SetContactFilterBodyB", types.void(_ptr, _i32))
@@ -242,3 +257,35 @@ def read_contact_points(
     if kept > 0:
         _memcpy(out.ctypes, info[1], kept * CONTACT_POINT_BYTES)
     return count
+
+
+@njit(**_JIT)
+def read_link_frame_position(
+    handle: int, body: int, link: int, scratch: Array, position: Array
+) -> bool:
+    """``getLinkState(body, link, computeLinkVelocity=1, computeForwardKinematics=1)[4]``, the
+    world position (m) of the link's frame, into ``position``; ``scratch`` holds one
+    ``b3LinkState`` (:data:`LINK_STATE_DOUBLES` float64). The same command as pybullet's
+    (the forward kinematics is computed on the server as it is for the Python call). False if
+    the server did not answer."""
+    command = _init_state(handle, body)
+    _link_velocity(command, 1)
+    _forward_kinematics(command, 1)
+    status = _submit(handle, command)
+    if _status_type(status) != CMD_ACTUAL_STATE_UPDATE_COMPLETED:
+        return False
+    if _link_state(handle, status, link, scratch.ctypes) == 0:
+        return False
+    for i in range(3):
+        position[i] = scratch[LINK_FRAME_POSITION + i]
+    return True
+
+
+@njit(**_JIT)
+def reset_base_pose(handle: int, body: int, position: Array, quaternion: Array) -> bool:
+    """``resetBasePositionAndOrientation(body, position, quaternion)`` (m; x, y, z, w): the
+    commands pybullet sends. False if the server did not answer."""
+    command = _init_pose(handle, body)
+    _pose_position(command, position[0], position[1], position[2])
+    _pose_orientation(command, quaternion[0], quaternion[1], quaternion[2], quaternion[3])
+    return _submit(handle, command) != 0

@@ -62,16 +62,18 @@ from ortho_gym.sim import bullet_capi
 from ortho_gym.sim.collision import create_body
 from ortho_gym.sim.config import RENDER_MODES, Perturbations, WorldConfig
 from ortho_gym.sim.display import require_display
+from ortho_gym.sim.proxy import FAR_AWAY, place_proxy
 from ortho_gym.sim.render import Overlay, camera_named, draw_overlay
 from ortho_gym.sim.sensor import ForceSensor
 from ortho_gym.sim.stability import MAX_JOINT_VELOCITY
 from ortho_gym.surfaces.base import CollisionSpec, Pose, Surface
+from ortho_gym.surfaces.tangent_plane import proxy_description
 from ortho_gym.type_aliases import JointVector, Vec3
 
 _DEFAULT_CONFIG = WorldConfig()
 _NO_PERTURBATIONS = Perturbations()
 #: Distance (m) the contact body is moved away on reset to drop stale contact points.
-_FAR_AWAY = 1.0e3
+_FAR_AWAY = FAR_AWAY
 #: Body kinds whose PyBullet contact is exact; others use the tangent-plane proxy on "auto".
 _EXACT_KINDS = ("box", "sphere")
 #: Set to ``0`` to make every world use the ``pybullet`` calls instead of the C API kernels
@@ -112,9 +114,11 @@ def _quiet_stdout() -> Iterator[None]:
 
 class TickDriver(NamedTuple):
     """A world's ids and buffers for a compiled tick loop (:meth:`World.tick_driver`):
-    the C API handle, the robot, its joints' u-indices and indices (int32), the joint-state
-    scratch, the contact body and the tool link, the contact-information and contact-row
-    buffers, and the torque limits (N·m; empty: none)."""
+    the C API handle, the robot, its joints' u-indices and indices (int32), the scratch of
+    one joint or link state, the contact body and the tool link, the contact-information and
+    contact-row buffers, the torque limits (N·m; empty: none) and the tangent-plane proxy's
+    surface (:func:`~ortho_gym.surfaces.tangent_plane.proxy_description`; empty: no proxy,
+    the contact body is the surface's)."""
 
     handle: int
     robot: int
@@ -126,6 +130,7 @@ class TickDriver(NamedTuple):
     contact_info: NDArray[np.int64]
     contact_rows: NDArray[np.float64]
     limit: NDArray[np.float64]
+    proxy: NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -452,6 +457,7 @@ class World:
         self._p_place = c.resetBasePositionAndOrientation
         self._project = self._true_surface.project
         self._grad = self._true_surface.grad
+        self._describe_proxy()
         self._attach_capi(
             [int(c.getJointInfo(self._robot, j)[4]) for j in joints], int(c.getNumBodies())
         )
@@ -474,7 +480,10 @@ class World:
             self._handle, self._capi_reason = bullet_capi.client_handle(self._cid, num_bodies)
         self._dofs = np.array(dofs, dtype=np.int32)  # PyBullet's u-index of each joint
         self._joint_array = np.array(self._joints, dtype=np.int32)
-        self._state_scratch = np.zeros(bullet_capi.JOINT_STATE_DOUBLES)
+        # one b3JointSensorState or one b3LinkState (the proxy's placement)
+        self._state_scratch = np.zeros(
+            max(bullet_capi.JOINT_STATE_DOUBLES, bullet_capi.LINK_STATE_DOUBLES)
+        )
         self._contact_info = np.zeros(2, dtype=np.int64)
         self._contact_rows = np.zeros((_CONTACT_ROWS, bullet_capi.CONTACT_COLUMNS))
         self._n_points = 0
@@ -573,6 +582,7 @@ class World:
         self._true_surface = perturbations.true_surface(self._nominal_surface)
         self._project = self._true_surface.project
         self._grad = self._true_surface.grad
+        self._describe_proxy()
         pose = self._true_surface.pose.compose(self._body_in_surface)
         self._body_pose = pose
         if self._proxy:  # the visual body shows the true surface
@@ -584,8 +594,29 @@ class World:
         self._delay = perturbations.actuation_delay
         self._clear_cache()
 
+    def _describe_proxy(self) -> None:
+        """The true surface for the compiled placement of the proxy (:mod:`.proxy`): its
+        description, or an empty one for a world without a proxy or a surface the kernel
+        does not compute (its Python methods place the proxy then)."""
+        description = None
+        if self._proxy:
+            description = proxy_description(self._true_surface, self._proxy_depth)
+        self._proxy_description = np.zeros((0, 3)) if description is None else description
+
     def _place_proxy(self) -> None:
-        """Put the proxy box's top face on the tangent plane at the point closest to the tip."""
+        """Put the proxy box's top face on the tangent plane at the point closest to the tip.
+
+        Compiled (:func:`.proxy.place_proxy`: the same commands with the same values) when
+        the world has a C API handle, the surface a description, and the tip's link state of
+        this tick was not read yet (it would be read again); otherwise in Python."""
+        handle = self._handle
+        if handle is not None and self._proxy_description.shape[0] and self._link is None:
+            if not place_proxy(
+                handle, self._robot, self._tool, self._contact_body, self._proxy_description,
+                self._state_scratch,
+            ):  # fmt: skip
+                raise pybullet.error("the physics server did not take the proxy's pose")
+            return
         x = self.tip_position()
         try:
             p = np.asarray(self._project(x), dtype=float)
@@ -656,20 +687,24 @@ class World:
         """What a compiled loop needs to run this world's ticks itself (with the kernels of
         :mod:`.bullet_capi`), or None when its ticks must go through :meth:`step_owned`:
         no C API handle, viscous tip friction or an actuation delay. With a tangent-plane
-        proxy (:attr:`places_proxy`) the loop calls :meth:`place_proxy` before every tick.
-        After such a loop, call :meth:`ticks_driven`."""
+        proxy the driver's ``proxy`` describes the surface and the kernels place the proxy
+        themselves; for a surface they do not compute (:attr:`places_proxy`) the loop calls
+        :meth:`place_proxy` before every tick. After such a loop, call :meth:`ticks_driven`."""
         if self._handle is None or self._xi > 0.0 or self._delay:
             return None
         limit = np.empty(0) if self._limit is None else self._limit
         return TickDriver(
             self._handle, self._robot, self._dofs, self._joint_array, self._state_scratch,
             self._contact_body, self._tool, self._contact_info, self._contact_rows, limit,
+            self._proxy_description,
         )  # fmt: skip
 
     @property
     def places_proxy(self) -> bool:
-        """Whether the contact body is the tangent-plane proxy, placed before every tick."""
-        return self._proxy
+        """Whether a loop driving the ticks must call :meth:`place_proxy` before every tick:
+        the contact body is the tangent-plane proxy and the driver's kernels do not place it
+        (a surface without a compiled description)."""
+        return self._proxy and not self._proxy_description.shape[0]
 
     def place_proxy(self) -> None:
         """For a loop driving the ticks (:meth:`tick_driver`): put the proxy on the tangent

@@ -159,7 +159,7 @@ _CONTROLLED = {  # controller: (id, env kwargs, steps, action scale)
     "raibert_craig": ("OrthoGym/PolishPlane-v1", {"duration": 0.5}, 30, 0.05),
     "impedance": ("OrthoGym/PolishSphere-v1", {"duration": 0.5, "torque_limit": 40.0}, 30, 0.3),
     "feedforward": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
-    # the tangent-plane proxy, placed in Python before every tick
+    # the tangent-plane proxy, placed by the kernels before every tick
     "hybrid_panel": ("OrthoGym/PolishPanel-v1", {"duration": 0.5}, 30, 0.05),
     "ilc_cylinder": ("OrthoGym/GrindCylinder-v1", {"duration": 0.5}, 30, 0.05),
     "adaptive_panel": ("OrthoGym/PolishPanel-v1", {"duration": 0.5}, 30, 0.05),
@@ -182,6 +182,33 @@ def test_a_controllers_ticks_through_the_kernel_give_the_python_loops_episodes(
     assert used, "the kernel did not run"
     for i, (fast, slow) in enumerate(zip(compiled, python, strict=True)):
         assert fast == slow, f"step {i} differs"
+
+
+@pytest.mark.parametrize(
+    ("env_id", "controller"),
+    [("OrthoGym/GrindCylinder-v1", "none"), ("OrthoGym/PolishPanel-v1", "hybrid")],
+)
+def test_a_proxy_surface_without_a_compiled_placement_is_placed_in_python_between_calls(
+    env_id: str, controller: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A surface the placement kernel does not describe: the compiled ticks run one call a
+    tick, the proxy placed by the surface's Python methods before each, and the episodes
+    are the Python loop's, bit for bit."""
+    from ortho_gym.sim import world as world_module
+
+    kernel_placed = []
+    original = world_module.place_proxy
+    monkeypatch.setattr(world_module, "proxy_description", lambda surface, depth: None)
+    monkeypatch.setattr(
+        world_module, "place_proxy", lambda *a: kernel_placed.append(1) or original(*a)
+    )
+    replay = controller == "none"
+    kwargs = {"duration": 0.4}
+    compiled, used = _episodes(env_id, kwargs, True, 20, 0.05, replay, controller=controller)
+    python, _ = _episodes(env_id, kwargs, False, 20, 0.05, replay, controller=controller)
+    assert used
+    assert not kernel_placed
+    assert compiled == python
 
 
 @pytest.mark.parametrize(

@@ -575,3 +575,56 @@ def test_a_world_without_visual_shapes_runs_the_same_physics(robot: str) -> None
                 np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
             touching += mine.in_contact
     assert touching > 0, touching
+
+
+@pytest.mark.parametrize("surface_name", ["cylinder", "panel"])
+def test_the_compiled_proxy_placement_runs_the_python_placements_physics(
+    surface_name: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The proxy placed from compiled code (:func:`ortho_gym.sim.proxy.place_proxy`) gives
+    the ticks of the surfaces' Python methods placing it, bit for bit: joint states and
+    every contact field, the tip pressing and sliding (torques recorded from a third world),
+    on a surface whose true pose is perturbed."""
+    from ortho_gym.sim import world as world_module
+
+    base, _ = _CURVED[surface_name]
+    surface = _under_tip(base, 0.02, -0.01)
+    r = _spec("iiwa7").tool_radius
+    config = WorldConfig(contact_geometry="tangent_plane")
+    plant = Perturbations(surface_offset=0.0004, surface_tilt=(0.01, -0.02))
+    torques = []
+    with World(_spec("iiwa7"), surface, config, perturbations=plant) as recorder:
+        for i in range(250):
+            s = max(0.0, i * 1e-3 - 0.05) * 0.075
+            target = surface.chart(0.02 + s, -0.01 + 0.5 * s)
+            hold = target + r * surface.grad(target)
+            torques.append(_press_torque(recorder, surface, 10.0, hold))
+            recorder.step(torques[-1])
+    placed = []
+    compiled_place = world_module.place_proxy
+
+    def counting(*args):  # type: ignore[no-untyped-def]
+        placed.append(1)
+        return compiled_place(*args)
+
+    monkeypatch.setattr(world_module, "place_proxy", counting)
+    touching = 0
+    with World(_spec("iiwa7"), surface, config, perturbations=plant) as compiled, World(
+        _spec("iiwa7"), surface, config, perturbations=plant
+    ) as python:
+        assert compiled._proxy_description.shape == (6, 3)
+        python._proxy_description = np.zeros((0, 3))  # the surfaces' methods place it
+        python.reset(python.joint_state()[0])
+        compiled.reset(compiled.joint_state()[0])
+        for tau in torques:
+            compiled.step(tau)
+            python.step(tau)
+            for mine, theirs in zip(compiled.joint_state(), python.joint_state(), strict=True):
+                np.testing.assert_array_equal(mine, theirs)
+            mine, theirs = compiled.contact(), python.contact()
+            for field in dataclasses.fields(mine):
+                a, b = getattr(mine, field.name), getattr(theirs, field.name)
+                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+            touching += mine.in_contact
+    assert len(placed) >= len(torques), len(placed)
+    assert touching > 100, touching

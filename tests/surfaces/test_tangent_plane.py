@@ -1,0 +1,118 @@
+"""The compiled tangent-plane pose against the surfaces' Python methods, bit for bit."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from ortho_gym.sim.world import _tangent_quaternion
+from ortho_gym.surfaces import Cylinder, OffsetSurface, Panel, Plane, Pose, Sphere
+from ortho_gym.surfaces.tangent_plane import (
+    HYPOT_MATCHES,
+    closest_point_and_gradient,
+    proxy_description,
+    python_hypot,
+    tangent_plane_pose,
+)
+
+DEPTH = 0.05
+_SURFACES = {
+    "plane": lambda pose: Plane(pose),
+    "sphere": lambda pose: Sphere(pose, 0.3),
+    "cylinder": lambda pose: Cylinder(pose, 0.1, 0.5),
+    "panel": lambda pose: Panel(pose),
+    "steep_panel": lambda pose: Panel(pose, amplitude=0.06, wavelength=(0.12, 0.2)),
+}
+
+
+def _python_pose(surface, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """World._place_proxy's Python arithmetic: (centre, quaternion), or None (far away)."""
+    try:
+        p = np.asarray(surface.project(x), dtype=float)
+        n = np.asarray(surface.grad(x), dtype=float)
+    except (RuntimeError, ValueError, FloatingPointError):
+        p = n = np.zeros(3)
+    norm = float(np.linalg.norm(n))
+    if not (norm > 0.0 and np.isfinite(p).all()):
+        return None
+    n = n / norm
+    return p - DEPTH * n, np.array(_tangent_quaternion(n))
+
+
+def _random_pose(rng: np.random.Generator) -> Pose:
+    return Pose(tuple(rng.normal(size=3) * 0.5), tuple(rng.normal(size=4)))
+
+
+@pytest.mark.skipif(not HYPOT_MATCHES, reason="math.hypot of another CPython")
+def test_python_hypot_is_math_hypot_bit_for_bit() -> None:
+    rng = np.random.default_rng(0)
+    pairs = rng.normal(size=(100_000, 2)) * 10.0 ** rng.uniform(-9, 4, size=(100_000, 2))
+    mismatched = [(a, b) for a, b in pairs if python_hypot(a, b) != math.hypot(a, b)]
+    assert not mismatched, mismatched[:5]
+    specials = [(0.0, 0.0), (-3.0, 4.0), (5e-324, 1e-320), (1e308, 1e308), (0.0, -2.5),
+                (math.inf, math.nan), (math.nan, -math.inf), (math.nan, 1.0)]  # fmt: skip
+    for a, b in specials:
+        mine, theirs = python_hypot(a, b), math.hypot(a, b)
+        assert mine == theirs or (math.isnan(mine) and math.isnan(theirs)), (a, b, mine, theirs)
+
+
+@pytest.mark.parametrize("name", sorted(_SURFACES))
+def test_the_compiled_pose_is_the_python_placement_bit_for_bit(name: str) -> None:
+    """Random posed surfaces, points near and far (in the local frame, 1 cm to 3 m), one
+    point that is not finite each: the same centre and quaternion bits, or both far away."""
+    if name in ("cylinder", "panel", "steep_panel") and not HYPOT_MATCHES:
+        pytest.skip("math.hypot of another CPython: the surface keeps its Python placement")
+    rng = np.random.default_rng(sorted(_SURFACES).index(name))
+    placed = 0
+    for k in range(60):
+        surface = _SURFACES[name](_random_pose(rng) if k else Pose())
+        description = proxy_description(surface, DEPTH)
+        assert description is not None
+        for j in range(40):
+            local = rng.normal(size=3) * rng.choice([0.01, 0.1, 0.5, 3.0])
+            x = np.array([np.nan, 0.0, 0.0]) if j == 0 else surface.pose.to_world(local)
+            expected = _python_pose(surface, x)
+            position, quaternion = np.full(3, 7.0), np.full(4, 7.0)
+            found = tangent_plane_pose(description, x, position, quaternion)
+            if expected is None:
+                assert not found, (k, j, x)
+                continue
+            assert found, (k, j, x)
+            np.testing.assert_array_equal(position, expected[0])
+            np.testing.assert_array_equal(quaternion, expected[1])
+            placed += 1
+    assert placed >= 60 * 39 * 0.9, placed
+
+
+def test_a_panel_point_without_a_closest_point_has_no_tangent_plane() -> None:
+    """Where the panel's foot-point Newton raises (points 10⁷ m away: steps no longer reach
+    its tolerance), the kernel reports no closest point."""
+    panel = Panel(Pose(), amplitude=0.5, wavelength=(0.05, 0.05))
+    rng = np.random.default_rng(5)
+    description = proxy_description(panel, DEPTH)
+    raised = 0
+    for _ in range(100):
+        x = rng.normal(size=3) * 1e7
+        try:
+            panel.project(x)
+        except RuntimeError:
+            raised += 1
+            point, grad = np.empty(3), np.empty(3)
+            assert not closest_point_and_gradient(description, x, point, grad)
+            assert not tangent_plane_pose(description, x, np.empty(3), np.empty(4))
+    assert raised > 0, "no point where the Newton fails: pick another panel"
+
+
+def test_surfaces_the_kernel_does_not_know_have_no_description() -> None:
+    @dataclass(frozen=True)
+    class Bumpy(Plane):  # a subclass may override the methods
+        pass
+
+    assert proxy_description(Bumpy(Pose()), DEPTH) is None
+    assert proxy_description(OffsetSurface(Plane(Pose()), 0.01), DEPTH) is None
+    plane = proxy_description(Plane(Pose((0.1, 0.2, 0.3))), DEPTH)
+    assert plane is not None and plane.shape == (6, 3)
+    np.testing.assert_array_equal(plane[3], [0.1, 0.2, 0.3])
