@@ -127,7 +127,8 @@ from ortho_gym.constraint import MIN_NORMAL_NORM, Gains
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.robot.model import RobotModel
 from ortho_gym.robot.pinocchio_capi import workspace as capi_workspace
-from ortho_gym.surfaces.primitives import _DEGENERATE, law_surface
+from ortho_gym.surfaces.description import law_surface
+from ortho_gym.surfaces.primitives import _DEGENERATE
 from ortho_gym.type_aliases import Array, JointVector
 
 from . import adaptive_kernels as kernels
@@ -149,9 +150,7 @@ class AdaptiveTickArrays(NamedTuple):
     frame: int
     words: np.ndarray
     scratch: np.ndarray
-    use_sphere: bool
-    sphere_rotation: np.ndarray
-    sphere_origin: np.ndarray
+    surface: np.ndarray
     grad: np.ndarray
     hess: np.ndarray
     parameters: np.ndarray
@@ -603,8 +602,8 @@ class AdaptiveController:
         The arithmetic after the decomposition and the regressors is one compiled call
         (:func:`~ortho_gym.baselines.adaptive_kernels.adaptive_tick`, bit-identical to the
         numpy it replaces), which also makes the last tick's update of Θ̂ first. In an env
-        on a sphere or a plane the whole of this method runs compiled instead, a policy step
-        in one call (:meth:`tick_arrays`,
+        on a plane, a sphere, a cylinder or a panel the whole of this method runs compiled
+        instead, a policy step in one call (:meth:`tick_arrays`,
         :func:`~ortho_gym.baselines.adaptive_kernels.adaptive_law`), with the same values.
         """
         tick = state.tick
@@ -710,9 +709,10 @@ class AdaptiveController:
         model's objects for compiled code, the tip surface, the law's parameters, its state
         (what ``compute`` keeps between ticks) and buffers, and the controller's own arrays
         (workspace, Θ̂ buffers, pending update, filter vectors), which the loop updates in
-        place. None when the tip surface is neither a sphere nor a plane, the model is not
-        a ``RobotModel`` whose C++ objects can be reached, or ``compute`` is overridden.
-        After the loop, call :meth:`ticks_computed` with the same arrays."""
+        place. None when the tip surface is not one of the package's plane, sphere, cylinder
+        or panel, the model is not a ``RobotModel`` whose C++ objects can be reached, or
+        ``compute`` is overridden. After the loop, call :meth:`ticks_computed` with the same
+        arrays."""
         if (
             self._law_surface is None
             or not self._fast_regressors
@@ -730,7 +730,7 @@ class AdaptiveController:
                 *capi_workspace(n),
             )  # fmt: skip
             self._law_work = (
-                np.empty((7, n)), np.empty((n, n)), np.empty((8, n)), np.empty((4, n)),
+                np.empty((6, n)), np.empty((n, n)), np.empty((8, n)), np.empty((4, n)),
                 np.empty((6, n, 10 * n)), np.zeros(n),
             )  # fmt: skip
             self._law_q = np.zeros(n)

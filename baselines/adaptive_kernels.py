@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ortho_gym.kernels import integrated_tick, sphere_grad_hess
+from ortho_gym.kernels import integrated_tick, surface_grad_hess
 from ortho_gym.robot.pinocchio_capi import inertia_terms, torque_regressor
 from ortho_gym.robot.regressor_kernels import assemble_regressors, regressor_inputs
 from ortho_gym.type_aliases import Array
@@ -367,23 +367,23 @@ ADAPTIVE_DONE, ADAPTIVE_LEFT = 0, 1
 def adaptive_law(
     model: int, data: int, free_model: int, free_data: int, frame: int, words: Array,
     scratch: Array, q: Array, dq: Array, q_d: Array, dq_d: Array, ddq_d: Array,
-    impulse_d: float, force_d: float, force: float, tick: int, use_sphere: bool,
-    sphere_rotation: Array, sphere_origin: Array, grad: Array, hess: Array, params: Array,
-    state: Array, terms: Array, mass: Array, rows: Array, inputs: Array, blocks: Array,
-    zeros: Array, work: Array, parameters: Array, gains: Array, thetas: Array,
-    pending: Array, filter_vectors: Array, last_q: Array, torque: Array,
+    impulse_d: float, force_d: float, force: float, tick: int, surface: Array, grad: Array,
+    hess: Array, params: Array, state: Array, terms: Array, mass: Array, rows: Array,
+    inputs: Array, blocks: Array, zeros: Array, work: Array, parameters: Array, gains: Array,
+    thetas: Array, pending: Array, filter_vectors: Array, last_q: Array, torque: Array,
 ) -> int:  # fmt: skip
     """:meth:`AdaptiveController.compute <ortho_gym.baselines.adaptive.AdaptiveController
-    .compute>` at the env tick ``tick`` in one call, on a spherical tip surface
-    (``use_sphere``) or one of constant ∇φ, ∇²φ (a plane): u (N·m) into ``torque``, the
-    status (:data:`ADAPTIVE_DONE`, or :data:`ADAPTIVE_LEFT` with nothing but the impulse
-    integrator changed, as the Python law before it raises).
+    .compute>` at the env tick ``tick`` in one call, on a tip surface described for
+    :func:`~ortho_gym.surfaces.compiled.surface_grad_hess` (``surface``: a sphere, a cylinder,
+    a panel) or one of constant ∇φ, ∇²φ (``surface`` empty: a plane): u (N·m) into
+    ``torque``, the status (:data:`ADAPTIVE_DONE`, or :data:`ADAPTIVE_LEFT` with nothing but
+    the impulse integrator changed, as the Python law before it raises).
 
     The Python law's steps in its order, each bit-identical to it: x, J_x, J̇_x and H₀ of
     the nominal model (:func:`~ortho_gym.robot.pinocchio_capi.inertia_terms` on ``model``,
-    ``data``; into the rows of ``terms`` (7, n): x in row 0's first three entries, J_x rows
-    1–3, J̇_x rows 4–6), ∇φ, ∇²φ, the decomposition with the trapezoidal F_φ
-    (:func:`~ortho_gym.kernels.integrated_tick`, rows into ``rows``), the inputs of the
+    ``data``; J_x into rows 0–2 of ``terms`` (6, n), J̇_x into rows 3–5), ∇φ, ∇²φ, the
+    decomposition with the trapezoidal F_φ (:func:`~ortho_gym.kernels.integrated_tick`, rows
+    into ``rows``), the inputs of the
     regressors (:func:`~ortho_gym.robot.regressor_kernels.regressor_inputs`, into
     ``inputs``), Pinocchio's six regressor blocks (two without the composite term; the
     model without gravity is ``free_model``, ``free_data``; into ``blocks`` (6, n, 10 n)),
@@ -394,13 +394,13 @@ def adaptive_law(
     diagnostics; a tick left does not).
     """
     n = q.shape[0]
-    position = terms[0, :3]
-    jacobian = terms[1:4]
-    jacobian_dot = terms[4:7]
+    position = np.empty(3)  # (not a row of terms: n may be below 3)
+    jacobian = terms[:3]
+    jacobian_dot = terms[3:6]
     inertia_terms(model, data, frame, q, dq, words, scratch, position, jacobian, jacobian_dot, mass)
-    if use_sphere:
-        grad, hess, rho = sphere_grad_hess(sphere_rotation, sphere_origin, position)
-        if rho < params[LAW_DEGENERATE]:
+    if surface.shape[0] > 0:
+        found, grad, hess = surface_grad_hess(surface, position, params[LAW_DEGENERATE])
+        if not found:
             return ADAPTIVE_LEFT
     dt = params[LAW_TIME_STEP]
     out = np.empty(rows.shape)  # (into rows when the tick is computed)

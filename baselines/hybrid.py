@@ -45,7 +45,8 @@ from ortho_gym.kernels import (
 )
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.robot.pinocchio_capi import workspace as capi_workspace
-from ortho_gym.surfaces.primitives import _DEGENERATE, law_surface
+from ortho_gym.surfaces.description import law_surface
+from ortho_gym.surfaces.primitives import _DEGENERATE
 from ortho_gym.type_aliases import JointVector
 
 from .base import ControllerBase, ControllerContext, ControlState, check_finite_gain
@@ -57,14 +58,13 @@ class HybridTickArrays(NamedTuple):
     J̇_x, H, C, g), ``RobotModel._tick_terms_now``), the model's Pinocchio objects for
     compiled code (the addresses of :mod:`~ortho_gym.robot.pinocchio_capi`, with its
     ``words``, ``scratch``; None: the terms come from ``tick_terms`` in Python), the tip
-    surface (a sphere's R, p, or a plane's constant ∇φ, ∇²φ), then the arrays of
+    surface (the description of a sphere, a cylinder or a panel, or a plane's constant ∇φ,
+    ∇²φ: :func:`~ortho_gym.surfaces.description.law_surface`), then the arrays of
     :func:`~ortho_gym.kernels.hybrid_law`: parameters, B₀, state, rows."""
 
     tick_terms: Callable[[JointVector, JointVector], tuple]
     pinocchio: tuple[int, int, int, np.ndarray, np.ndarray] | None
-    use_sphere: bool
-    sphere_rotation: np.ndarray
-    sphere_origin: np.ndarray
+    surface: np.ndarray
     grad: np.ndarray
     hess: np.ndarray
     parameters: np.ndarray
@@ -166,9 +166,9 @@ class HybridController(ControllerBase):
         without checks and copies; :func:`ortho_gym.envs.tick_loop.law_driven_tick` a
         tick), the tip surface and the arrays of :func:`~ortho_gym.kernels.hybrid_law` (the
         state holds this controller's impulse integrator). None when the tip surface is
-        neither a sphere nor a plane (∇φ, ∇²φ from the surface every tick) or the model is
-        not a ``RobotModel``. After the loop, call :meth:`ticks_computed` with the same
-        arrays."""
+        not one of the package's plane, sphere, cylinder or panel (∇φ, ∇²φ from the surface
+        every tick) or the model is not a ``RobotModel``. After the loop, call
+        :meth:`ticks_computed` with the same arrays."""
         # the model's per-tick terms as a tuple (x, J_x, J̇_x, H, C, g): RobotModel's lean call
         tick_terms = getattr(self._model, "_tick_terms_now", None)
         if (

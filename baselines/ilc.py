@@ -121,7 +121,8 @@ from scipy.signal import butter, sosfiltfilt
 from ortho_gym.constraint import MIN_NORMAL_NORM, check_normal_norm
 from ortho_gym.reference.task import ReferencePoint
 from ortho_gym.surfaces.base import grad_hess
-from ortho_gym.surfaces.primitives import _DEGENERATE, law_surface, sphere_of
+from ortho_gym.surfaces.description import law_surface
+from ortho_gym.surfaces.primitives import _DEGENERATE, sphere_of
 from ortho_gym.type_aliases import Array, JointMatrix, JointVector, Vec3
 
 from .base import (
@@ -293,7 +294,9 @@ def _check_int(name: str, value: object, low: int, high: int | None) -> None:
 class LearningTickArrays(NamedTuple):
     """:meth:`LearningController.tick_arrays`: the model's kinematic chain (the fields of
     :class:`~ortho_gym.robot.model.KinematicChain`), the tip surface (a sphere's R, p, or a
-    plane's constant ∇φ), then the arrays of :func:`~.ilc_kernels.ilc_tick` in its order."""
+    plane's constant ∇φ, or for a cylinder or a panel its description, empty otherwise:
+    the loop computes ∇φ with :func:`~ortho_gym.surfaces.compiled.surface_grad_hess`), then
+    the arrays of :func:`~.ilc_kernels.ilc_tick` in its order."""
 
     rotations: Array
     translations: Array
@@ -303,6 +306,7 @@ class LearningTickArrays(NamedTuple):
     sphere_rotation: Array
     sphere_origin: Array
     gradient: Array
+    surface: Array
     parameters: Array
     state: Array
     torque_memory: Array
@@ -389,6 +393,7 @@ class LearningController(MemoryPersistence):
         self._chain = chain_of() if chain_of is not None else None
         self._no_sphere = (np.eye(3), np.zeros(3))
         self._no_gradient = np.zeros(3)
+        self._no_surface = np.zeros((0, 3))
         self._no_jacobian = np.zeros((3, self._n))
         self._lapack, self._lapack_int = lstsq_workspace(3, self._n)
         self._desired_direction = cfg.force_direction == "desired"
@@ -514,8 +519,9 @@ class LearningController(MemoryPersistence):
         tip surface (:func:`~ortho_gym.surfaces.primitives.law_surface`), and the arrays
         :meth:`compute` passes to :func:`~.ilc_kernels.ilc_tick` (the loop updates them in
         place, as ``compute`` does).
-        None when ``compute`` needs Python every tick: a tip surface that is not a sphere
-        nor a plane (∇φ from the surface) or a model without a chain. Valid until the next
+        None when ``compute`` needs Python every tick: a tip surface that is not one of the
+        package's plane, sphere, cylinder or panel (∇φ from the surface) or a model without
+        a chain. Valid until the next
         :meth:`reset` (which makes new records); after the loop, call :meth:`ticks_computed`.
         """
         if (
@@ -525,12 +531,15 @@ class LearningController(MemoryPersistence):
             or type(self).compute is not LearningController.compute
         ):
             return None  # (a subclass's compute is its own)
-        use_sphere, rotation, origin, gradient, _ = self._law_surface
+        description, gradient, _ = self._law_surface
+        use_sphere = self._sphere is not None  # (ilc_tick's own ∇φ of a sphere)
+        rotation, origin = self._sphere if use_sphere else self._no_sphere
+        surface = self._no_surface if use_sphere else description
         return LearningTickArrays(
-            *self._chain, use_sphere, rotation, origin, gradient, self._parameters, self._state,
-            self._u, self._sigma, self.stiffness, self.damping, self._desired_postures,
-            self._desired_normals, self._rec_e, self._rec_normal, self._rec_f, self._seen,
-            self._lapack, self._lapack_int,
+            *self._chain, use_sphere, rotation, origin, gradient, surface, self._parameters,
+            self._state, self._u, self._sigma, self.stiffness, self.damping,
+            self._desired_postures, self._desired_normals, self._rec_e, self._rec_normal,
+            self._rec_f, self._seen, self._lapack, self._lapack_int,
         )  # fmt: skip
 
     def ticks_computed(self, arrays: LearningTickArrays, last_tick: int | None) -> None:

@@ -11,10 +11,12 @@ instead of ~20 Python ticks. Every operation is the Python loop's, in its order:
 is bit-identical to it (tested against the Python loop on every kind of ending).
 
 With a controller, :func:`driven_tick` is one tick after the controller's ``compute`` in
-Python; three controllers' laws are compiled in too (``tick_arrays`` of the controller, on a
-sphere or a plane): :func:`learning_ticks` runs the iterative learning controller's law
-(:func:`~ortho_gym.baselines.ilc_kernels.ilc_tick` on this module's x(q), J_x(q), which are
-Pinocchio's bit for bit) and a whole policy step in one call; :func:`hybrid_ticks` and
+Python; three controllers' laws are compiled in too (``tick_arrays`` of the controller, on
+the package's plane, sphere, cylinder and panel, ∇φ and ∇²φ from
+:func:`~ortho_gym.surfaces.compiled.surface_grad_hess`): :func:`learning_ticks` runs the
+iterative learning controller's law (:func:`~ortho_gym.baselines.ilc_kernels.ilc_tick` on
+this module's x(q), J_x(q), which are Pinocchio's bit for bit) and a whole policy step in one
+call; :func:`hybrid_ticks` and
 :func:`adaptive_ticks` run the hybrid and the adaptive controllers' laws
 (:func:`~ortho_gym.kernels.hybrid_law`,
 :func:`~ortho_gym.baselines.adaptive_kernels.adaptive_law`) the same way, the model's terms
@@ -34,7 +36,14 @@ import numpy as np
 from numba import njit
 
 from ortho_gym.baselines.adaptive_kernels import ADAPTIVE_DONE, adaptive_law
-from ortho_gym.baselines.ilc_kernels import DESIRED, DONE, MISSED, NEEDS_DESIRED, ilc_tick
+from ortho_gym.baselines.ilc_kernels import (
+    DEGENERATE,
+    DESIRED,
+    DONE,
+    MISSED,
+    NEEDS_DESIRED,
+    ilc_tick,
+)
 from ortho_gym.kernels import LAW_DONE, hybrid_law
 from ortho_gym.robot.chain_kernels import (
     chain_tip_jacobian,
@@ -50,6 +59,7 @@ from ortho_gym.sim.bullet_capi import (
     step_simulation,
 )
 from ortho_gym.sim.proxy import place_proxy
+from ortho_gym.surfaces.compiled import surface_grad_hess
 from ortho_gym.type_aliases import Array
 
 from .tick_account import account_tick
@@ -217,14 +227,15 @@ def learning_ticks(
     joint_impulse_d: Array, joint_force_d: Array,
     law_rotations: Array, law_translations: Array, law_axes: Array, law_tip: Array,
     use_sphere: bool, sphere_rotation: Array, sphere_origin: Array, gradient: Array,
-    params: Array, state: Array,
+    surface: Array, params: Array, state: Array,
     torque_memory: Array, force_memory: Array, stiffness: Array, damping: Array,
     desired_postures: Array, desired_normals: Array, rec_e: Array, rec_normal: Array,
     rec_f: Array, seen: Array, lapack: Array, lapack_int: Array,
 ) -> tuple:  # fmt: skip
-    """Up to ``len(torque_log)`` ticks of the iterative learning controller (on a sphere, or a
-    plane's constant ∇φ ``gradient``) with the residual
-    ``residual`` (N·m): (ticks run, status, failure code), as :func:`planned_ticks`.
+    """Up to ``len(torque_log)`` ticks of the iterative learning controller (on a sphere, a
+    plane's constant ∇φ ``gradient``, or the cylinder or panel ``surface`` describes, whose
+    ∇φ(x) each tick is :func:`~ortho_gym.surfaces.compiled.surface_grad_hess`'s) with the
+    residual ``residual`` (N·m): (ticks run, status, failure code), as :func:`planned_ticks`.
 
     Each tick is :meth:`LearningController.compute` at the env tick ``tick + j`` (its
     :func:`~ortho_gym.baselines.ilc_kernels.ilc_tick` on x(q), J_x(q) of the controller's
@@ -239,6 +250,7 @@ def learning_ticks(
     q, dq = q0.copy(), dq0.copy()  # (read-only inputs: the type of the rows below)
     law = np.empty(n)
     no_jacobian = np.zeros((3, n))
+    gradient = gradient.copy()  # ∇φ(x) of each tick on a described surface
     arrays = (
         use_sphere, sphere_rotation, sphere_origin, gradient, params, state,
         torque_memory, force_memory, stiffness, damping, desired_postures,
@@ -257,6 +269,11 @@ def learning_ticks(
         x, jacobian = chain_tip_position_jacobian(
             law_rotations, law_translations, law_axes, law_tip, q
         )
+        if surface.shape[0] > 0:  # compute's ∇φ of grad_hess(surface, x)
+            found, grad, _ = surface_grad_hess(surface, x, params[DEGENERATE])
+            if not found:
+                return j, LEFT, 0
+            gradient[:] = grad
         status = -1
         for _ in range(2):
             try:  # (a call of at most 30 arguments: Python 3.11 builds a longer one's tuple)
@@ -305,8 +322,8 @@ def law_driven_tick(
     residual: Array, q_now: Array, dq_now: Array, reference_q: Array, reference_dq: Array,
     reference_ddq: Array, joint_impulse_d: Array, joint_force_d: Array,
     position: Array, jacobian: Array, jacobian_dot: Array, mass: Array, coriolis: Array,
-    gravity: Array, use_sphere: bool, sphere_rotation: Array, sphere_origin: Array,
-    grad: Array, hess: Array, params: Array, damping: Array, state: Array, rows: Array,
+    gravity: Array, surface: Array, grad: Array, hess: Array, params: Array, damping: Array,
+    state: Array, rows: Array,
 ) -> tuple:  # fmt: skip
     """The hybrid controller's tick with the model's terms at (``q_now``, ``dq_now``) given
     (x, J_x, J̇_x, H, C, g from Pinocchio): its law
@@ -320,8 +337,8 @@ def law_driven_tick(
     status = hybrid_law(
         position, jacobian, jacobian_dot, mass, coriolis, gravity, q_now, dq_now,
         reference_q[k], reference_dq[k], reference_ddq[k], joint_impulse_d[k],
-        joint_force_d[k], sense[MEASURED], now, use_sphere, sphere_rotation, sphere_origin,
-        grad, hess, params, damping, state, rows, law,
+        joint_force_d[k], sense[MEASURED], now, surface, grad, hess, params, damping, state,
+        rows, law,
     )  # fmt: skip
     if status != LAW_DONE:
         return LEFT, 0
@@ -349,8 +366,8 @@ def hybrid_ticks(
     q0: Array, dq0: Array, torque_log: Array, reference_q: Array, reference_dq: Array,
     reference_ddq: Array, joint_impulse_d: Array, joint_force_d: Array,
     model: int, data: int, frame: int, words: Array, work: Array,
-    use_sphere: bool, sphere_rotation: Array, sphere_origin: Array,
-    grad: Array, hess: Array, params: Array, damping: Array, state: Array, rows: Array,
+    surface: Array, grad: Array, hess: Array, params: Array, damping: Array, state: Array,
+    rows: Array,
 ) -> tuple:  # fmt: skip
     """Up to ``len(torque_log)`` ticks of the hybrid controller with the residual
     ``residual`` (N·m): (ticks run, status, failure code), as :func:`learning_ticks`.
@@ -378,8 +395,8 @@ def hybrid_ticks(
             translations, axes, tip, sums, settle_ticks, cost, weights, failure_state, limits,
             lower, upper, q_log[j], dq_log[j], applied, residual, q, dq, reference_q,
             reference_dq, reference_ddq, joint_impulse_d, joint_force_d, position, jacobian,
-            jacobian_dot, mass, coriolis, gravity, use_sphere, sphere_rotation, sphere_origin,
-            grad, hess, params, damping, state, rows,
+            jacobian_dot, mass, coriolis, gravity, surface, grad, hess, params, damping, state,
+            rows,
         )  # fmt: skip
         if status == LEFT:
             return j, LEFT, 0
@@ -403,7 +420,7 @@ def adaptive_ticks(
     q0: Array, dq0: Array, torque_log: Array, reference_q: Array, reference_dq: Array,
     reference_ddq: Array, joint_impulse_d: Array, joint_force_d: Array,
     model: int, data: int, free_model: int, free_data: int, frame: int, words: Array,
-    work_scratch: Array, use_sphere: bool, sphere_rotation: Array, sphere_origin: Array,
+    work_scratch: Array, surface: Array,
     grad: Array, hess: Array, params: Array, state: Array, terms: Array, mass: Array,
     rows: Array, inputs: Array, blocks: Array, zeros: Array, work: Array,
     parameter_table: Array, gains: Array, thetas: Array, pending: Array,
@@ -428,9 +445,9 @@ def adaptive_ticks(
         status = adaptive_law(
             model, data, free_model, free_data, frame, words, work_scratch, q, dq,
             reference_q[k], reference_dq[k], reference_ddq[k], joint_impulse_d[k],
-            joint_force_d[k], sense[MEASURED], now, use_sphere, sphere_rotation,
-            sphere_origin, grad, hess, params, state, terms, mass, rows, inputs, blocks,
-            zeros, work, parameter_table, gains, thetas, pending, filter_vectors, last_q, law,
+            joint_force_d[k], sense[MEASURED], now, surface, grad, hess, params, state, terms,
+            mass, rows, inputs, blocks, zeros, work, parameter_table, gains, thetas, pending,
+            filter_vectors, last_q, law,
         )  # fmt: skip
         if status != ADAPTIVE_DONE:
             return j, LEFT, 0

@@ -24,6 +24,12 @@ import math
 import numpy as np
 from numba import njit
 
+from ortho_gym.surfaces.compiled import (  # noqa: F401  (sphere_grad_hess: re-exported)
+    cylinder_grad_hess,
+    panel_hess_local,
+    sphere_grad_hess,
+    surface_grad_hess,
+)
 from ortho_gym.type_aliases import Array
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -175,60 +181,6 @@ def oblique_projection(w: Array, normal: Array, delta: Array) -> Array:
     return np.dot(projector, delta)
 
 
-@njit(**_JIT)
-def sphere_grad_hess(rotation: Array, origin: Array, x: Array) -> tuple:
-    """(∇φ, ∇²φ, ρ) of the sphere at world point x: x_l = Rᵀ(x − p), ρ = ‖x_l‖, n = x_l/ρ,
-    ∇φ = R n, ∇²φ = R (I − nnᵀ)/ρ Rᵀ — the operations of
-    :class:`~ortho_gym.surfaces.primitives.Sphere` in its order (bit-identical). The caller
-    checks ρ (the centre is degenerate)."""
-    local = np.dot(rotation.T, x - origin)
-    rho = math.sqrt(np.dot(local, local))
-    normal = local / rho
-    hess = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            hess[i, j] = ((1.0 if i == j else 0.0) - normal[i] * normal[j]) / rho
-    return np.dot(rotation, normal), np.dot(np.dot(rotation, hess), rotation.T), rho
-
-
-@njit(**_JIT)
-def cylinder_grad_hess(rotation: Array, local: Array, rho: float) -> tuple:
-    """(∇φ, ∇²φ) of the cylinder about local z at local point x_l with ρ = hypot(x_l, y_l)
-    (> 0, computed by the caller with Python's ``math.hypot``, which rounds differently
-    from the C library's): n = (x_l, y_l, 0)/ρ, ∇²φ = R (diag(1, 1, 0) − nnᵀ)/ρ Rᵀ, as
-    :class:`~ortho_gym.surfaces.primitives.Cylinder` computes them (bit-identical)."""
-    normal = np.array([local[0] / rho, local[1] / rho, 0.0])
-    hess = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            hess[i, j] = ((1.0 if i == j and i < 2 else 0.0) - normal[i] * normal[j]) / rho
-    return np.dot(rotation, normal), np.dot(np.dot(rotation, hess), rotation.T)
-
-
-@njit(**_JIT)
-def panel_hess_local(
-    hx: float, hy: float, hxx: float, hxy: float, hyy: float, distance: float
-) -> Array:
-    """∇²φ_l = (I + d W)⁻¹ W of the height-field panel at a local point a distance d above
-    its foot, with the Weingarten map W = −T G⁻¹ (∇²h / w) G⁻¹ Tᵀ of the foot's height
-    derivatives (T = [e_x + h_x e_z, e_y + h_y e_z], G = I + ∇h∇hᵀ, w = √(1 + |∇h|²)),
-    both symmetrised — :class:`~ortho_gym.surfaces.panel.Panel`'s operations in its order
-    (its ``np.linalg.inv`` is LAPACK's solve against I, as here: bit-identical)."""
-    w = math.sqrt(1.0 + hx * hx + hy * hy)
-    t = np.array([[1.0, 0.0], [0.0, 1.0], [hx, hy]])
-    g = np.eye(2)
-    g[0, 0] += hx * hx
-    g[0, 1] += hx * hy
-    g[1, 0] += hy * hx
-    g[1, 1] += hy * hy
-    g_inv = np.linalg.solve(g, np.eye(2))
-    hess_h = np.array([[hxx, hxy], [hxy, hyy]]) / w
-    weingarten = np.dot(np.dot(np.dot(np.dot(-t, g_inv), hess_h), g_inv), t.T)
-    weingarten = 0.5 * (weingarten + weingarten.T)
-    hess = np.linalg.solve(np.eye(3) + distance * weingarten, weingarten)
-    return 0.5 * (hess + hess.T)
-
-
 #: Layout of :func:`hybrid_law`'s parameters: α (1/s), β, γ (1/s), λ (1/s), ξ (N·s/m),
 #: Δt (s), the sphere's degenerate distance (m), the minimum ‖J_xᵀ∇φ‖ (m/rad).
 (HYBRID_ALPHA, HYBRID_BETA, HYBRID_GAMMA, HYBRID_SHAPING, HYBRID_FRICTION, HYBRID_TIME_STEP,
@@ -272,25 +224,26 @@ def integrated_tick(
 def hybrid_law(
     position: Array, jacobian: Array, jacobian_dot: Array, mass: Array, coriolis: Array,
     gravity: Array, q: Array, dq: Array, q_d: Array, dq_d: Array, ddq_d: Array,
-    impulse_d: float, force_d: float, force: float, tick: int, use_sphere: bool,
-    sphere_rotation: Array, sphere_origin: Array, grad: Array, hess: Array, params: Array,
-    damping: Array, state: Array, rows: Array, torque: Array,
+    impulse_d: float, force_d: float, force: float, tick: int, surface: Array, grad: Array,
+    hess: Array, params: Array, damping: Array, state: Array, rows: Array, torque: Array,
 ) -> int:  # fmt: skip
     """:meth:`HybridController.compute <ortho_gym.baselines.hybrid.HybridController.compute>`
-    in one call, on a spherical tip surface (``use_sphere``) or one of constant ∇φ, ∇²φ
-    (``grad``, ``hess``: a plane): u (N·m) into ``torque``, the status.
+    in one call, on a tip surface described for :func:`surface_grad_hess` (``surface``: a
+    sphere, a cylinder, a panel) or one of constant ∇φ, ∇²φ (``surface`` empty, ``grad``,
+    ``hess``: a plane): u (N·m) into ``torque``, the status.
 
     The model's terms at (q, q̇) (x, J_x, J̇_x, H, C, g of ``tick_terms``), then ∇φ, ∇²φ of the
-    sphere (:func:`sphere_grad_hess`), the decomposition with the trapezoidal F_φ
+    surface at x (:func:`surface_grad_hess`), the decomposition with the trapezoidal F_φ
     (:func:`orthogonal_tick`, ``integrate``), and u of :func:`hybrid_torque` with the force
     term f_φ,d − γΔF_φ: the Python law's calls in its order, so u is bit-identical to it.
     ``force`` is the measured tip force f (N); ``params`` and ``state`` as laid out above.
-    :data:`LAW_LEFT` at the sphere's centre (nothing changed) or when ‖J_xᵀ∇φ‖ is not above
-    the minimum (the integrator has advanced, as the Python law's before it raises).
+    :data:`LAW_LEFT` where the surface's ``grad_hess`` raises (the sphere's centre, the
+    cylinder's axis, a non-finite x; nothing changed) or when ‖J_xᵀ∇φ‖ is not above the
+    minimum (the integrator has advanced, as the Python law's before it raises).
     """
-    if use_sphere:
-        grad, hess, rho = sphere_grad_hess(sphere_rotation, sphere_origin, position)
-        if rho < params[HYBRID_DEGENERATE]:
+    if surface.shape[0] > 0:
+        found, grad, hess = surface_grad_hess(surface, position, params[HYBRID_DEGENERATE])
+        if not found:
             return LAW_LEFT
     out = np.empty(rows.shape)
     norm, joint_force, joint_impulse = integrated_tick(

@@ -6,7 +6,7 @@ the point closest to the tool tip (:class:`~ortho_gym.sim.world.World`, ``contac
 kinematics), computes the box's pose from the surface and moves the box
 (``resetBasePositionAndOrientation``). :func:`place_proxy` sends the same two commands
 through PyBullet's C API (:mod:`.bullet_capi`) with the pose of
-:func:`~ortho_gym.surfaces.tangent_plane.tangent_plane_pose`, which is the surfaces' Python
+:func:`~ortho_gym.surfaces.compiled.tangent_plane_pose`, which is the surfaces' Python
 arithmetic bit for bit, so the server receives the same values as from the Python placement.
 """
 
@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from ortho_gym.sim.bullet_capi import read_link_frame_position, reset_base_pose
-from ortho_gym.surfaces.tangent_plane import tangent_plane_pose
+from ortho_gym.surfaces.compiled import tangent_plane_pose
 from ortho_gym.type_aliases import Array
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -30,7 +30,7 @@ def place_proxy(
     handle: int, robot: int, tool: int, box: int, description: Array, scratch: Array
 ) -> bool:
     """Put the proxy ``box`` on the tangent plane (the surface ``description`` of
-    :func:`~ortho_gym.surfaces.tangent_plane.proxy_description`) at the point closest to the
+    :func:`~ortho_gym.surfaces.compiled.proxy_description`) at the point closest to the
     frame of link ``tool`` of ``robot``, or :data:`FAR_AWAY` when there is none; ``scratch``
     holds one ``b3LinkState``. False if the server did not answer."""
     tip, position, quaternion = np.empty(3), np.empty(3), np.empty(4)

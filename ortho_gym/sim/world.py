@@ -67,7 +67,7 @@ from ortho_gym.sim.render import Overlay, camera_named, draw_overlay
 from ortho_gym.sim.sensor import ForceSensor
 from ortho_gym.sim.stability import MAX_JOINT_VELOCITY
 from ortho_gym.surfaces.base import CollisionSpec, Pose, Surface
-from ortho_gym.surfaces.tangent_plane import proxy_description
+from ortho_gym.surfaces.description import proxy_description
 from ortho_gym.type_aliases import JointVector, Vec3
 
 _DEFAULT_CONFIG = WorldConfig()
@@ -117,7 +117,7 @@ class TickDriver(NamedTuple):
     the C API handle, the robot, its joints' u-indices and indices (int32), the scratch of
     one joint or link state, the contact body and the tool link, the contact-information and
     contact-row buffers, the torque limits (N·m; empty: none) and the tangent-plane proxy's
-    surface (:func:`~ortho_gym.surfaces.tangent_plane.proxy_description`; empty: no proxy,
+    surface (:func:`~ortho_gym.surfaces.description.proxy_description`; empty: no proxy,
     the contact body is the surface's)."""
 
     handle: int

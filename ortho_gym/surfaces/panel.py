@@ -24,7 +24,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ortho_gym.kernels import panel_hess_local
 from ortho_gym.surfaces.base import (
     CollisionSpec,
     LocalFrameSurface,
@@ -34,18 +33,15 @@ from ortho_gym.surfaces.base import (
     check_pose,
     check_positive,
 )
+from ortho_gym.surfaces.compiled import (
+    NEWTON_MAX_ITER,
+    NEWTON_STALL,
+    NEWTON_TOL,
+    panel_hess_local,
+)
 from ortho_gym.surfaces.offset import OffsetSurface
 from ortho_gym.type_aliases import Array, Mat3, Vec3
 
-#: Newton stops once the step is below this (m); the error left is then O(step²·κ).
-NEWTON_TOL = 1e-13
-#: A Newton step that stops shrinking while below this (m) is rounding noise: near some points
-#: the iterate cycles in its last bits with steps of ~1e-13 m that never reach NEWTON_TOL
-#: (seen on an AMD EPYC at the chart corner (0.2, 0.2) m, 8.6 mm off the panel: 1.28e-13 m
-#: for ever), and the solve stops there as converged.
-NEWTON_STALL = 1e-10
-#: Iteration cap of the closest-point Newton solve.
-NEWTON_MAX_ITER = 60
 #: Largest collision mesh accepted (vertices).
 MAX_MESH_VERTICES = 4_000_000
 

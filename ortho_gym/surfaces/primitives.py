@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ortho_gym.kernels import cylinder_grad_hess, sphere_grad_hess
 from ortho_gym.surfaces.base import (
     CollisionSpec,
     LocalFrameSurface,
@@ -27,11 +26,9 @@ from ortho_gym.surfaces.base import (
     check_pose,
     check_positive,
 )
+from ortho_gym.surfaces.compiled import _DEGENERATE, cylinder_grad_hess, sphere_grad_hess
 from ortho_gym.surfaces.offset import OffsetSurface
 from ortho_gym.type_aliases import Mat3, Vec3
-
-#: Below this distance (m) from a sphere's centre or a cylinder's axis the normal is undefined.
-_DEGENERATE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -327,17 +324,3 @@ def constant_grad_hess(surface: object) -> tuple[Vec3, Mat3] | None:
         return None
     grad, hess = base.grad_hess(np.asarray(base.pose.position, dtype=float))
     return np.array(grad, dtype=float), np.array(hess, dtype=float)
-
-
-def law_surface(surface: object) -> tuple[bool, np.ndarray, Vec3, Vec3, Mat3] | None:
-    """(use_sphere, R, p, ∇φ, ∇²φ) for a compiled control law: a sphere's pose (its ∇φ, ∇²φ
-    are formed by :func:`ortho_gym.kernels.sphere_grad_hess` at every x; placeholders here),
-    or a plane's constant ∇φ, ∇²φ (:func:`constant_grad_hess`; the identity pose); None for
-    any other surface (its ∇φ, ∇²φ come from the surface every tick)."""
-    sphere = sphere_of(surface)
-    if sphere is not None:
-        return (True, *sphere, np.zeros(3), np.zeros((3, 3)))
-    constant = constant_grad_hess(surface)
-    if constant is not None:
-        return (False, np.eye(3), np.zeros(3), *constant)
-    return None

@@ -433,3 +433,29 @@ def test_without_pinocchios_compiled_calls_the_episodes_are_the_same(
     python, law = run()
     assert law is None or law.pinocchio is None  # adaptive: no compiled law; hybrid: per tick
     assert compiled == python
+
+
+@pytest.mark.parametrize(
+    "env_id", ["OrthoGym/GrindCylinder-v1", "OrthoGym/PolishPanel-v1", "OrthoGym/PlanarCircle-v1"]
+)
+@pytest.mark.parametrize(
+    ("controller", "kernel"),
+    [("hybrid", "hybrid_ticks"), ("adaptive", "adaptive_ticks"), ("ilc", "learning_ticks")],
+)
+def test_the_laws_run_compiled_on_the_cylinder_and_the_panel(
+    env_id: str, controller: str, kernel: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The proxy ids (a cylinder, a panel, the planar arm's cylinder): each step of the three
+    controllers is one call of their compiled law, ∇φ, ∇²φ from the surface kernels."""
+    from ortho_gym.envs import contact_env
+
+    calls = []
+    original = getattr(contact_env, kernel)
+    monkeypatch.setattr(contact_env, kernel, lambda *a: calls.append(1) or original(*a))
+    env = gym.make(env_id, controller=controller, duration=0.2)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    for _ in range(3):
+        env.step(zero)
+    env.close()
+    assert len(calls) == 3, calls

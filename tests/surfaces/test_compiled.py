@@ -1,4 +1,5 @@
-"""The compiled tangent-plane pose against the surfaces' Python methods, bit for bit."""
+"""The compiled surfaces (tangent-plane pose, ∇φ and ∇²φ) against their Python methods, bit
+for bit."""
 
 from __future__ import annotations
 
@@ -10,13 +11,16 @@ import pytest
 
 from ortho_gym.sim.world import _tangent_quaternion
 from ortho_gym.surfaces import Cylinder, OffsetSurface, Panel, Plane, Pose, Sphere
-from ortho_gym.surfaces.tangent_plane import (
+from ortho_gym.surfaces.base import grad_hess
+from ortho_gym.surfaces.compiled import (
+    DEGENERATE,
     HYPOT_MATCHES,
     closest_point_and_gradient,
-    proxy_description,
     python_hypot,
+    surface_grad_hess,
     tangent_plane_pose,
 )
+from ortho_gym.surfaces.description import law_surface, proxy_description
 
 DEPTH = 0.05
 _SURFACES = {
@@ -116,3 +120,47 @@ def test_surfaces_the_kernel_does_not_know_have_no_description() -> None:
     plane = proxy_description(Plane(Pose((0.1, 0.2, 0.3))), DEPTH)
     assert plane is not None and plane.shape == (6, 3)
     np.testing.assert_array_equal(plane[3], [0.1, 0.2, 0.3])
+
+
+@pytest.mark.parametrize("name", sorted(_SURFACES))
+def test_the_compiled_grad_hess_is_the_surfaces_grad_hess_bit_for_bit(name: str) -> None:
+    """(∇φ, ∇²φ) of :func:`surface_grad_hess` against ``grad_hess`` (what the Python laws
+    call) on random posed surfaces and their offsets (the tip surface of a controller):
+    the same bits, or both fail (the Python one raising)."""
+    if name in ("cylinder", "panel", "steep_panel") and not HYPOT_MATCHES:
+        pytest.skip("math.hypot of another CPython")
+    rng = np.random.default_rng(10 + sorted(_SURFACES).index(name))
+    computed = 0
+    for k in range(60):
+        base = _SURFACES[name](_random_pose(rng) if k else Pose())
+        tip_surface = OffsetSurface(base, 0.005)
+        found_law = law_surface(tip_surface)
+        assert found_law is not None
+        description = found_law[0] if name != "plane" else proxy_description(base, 0.0)
+        for j in range(40):
+            local = rng.normal(size=3) * rng.choice([0.01, 0.1, 0.5, 3.0])
+            x = np.array([0.0, np.inf, 0.0]) if j == 0 else base.pose.to_world(local)
+            try:
+                expected = grad_hess(tip_surface, x)
+            except (ValueError, RuntimeError):
+                expected = None
+            found, grad, hess = surface_grad_hess(description, x, DEGENERATE)
+            if expected is None:
+                assert not found, (k, j, x)
+                continue
+            assert found, (k, j, x)
+            np.testing.assert_array_equal(grad, expected[0])
+            np.testing.assert_array_equal(hess, expected[1])
+            computed += 1
+    assert computed >= 60 * 39 * 0.9, computed
+
+
+def test_degenerate_points_have_no_grad_hess() -> None:
+    """The sphere's centre and the cylinder's axis, where ``grad_hess`` raises."""
+    sphere = Sphere(Pose((0.1, 0.2, 0.3)), 0.2)
+    cylinder = Cylinder(Pose((0.1, 0.2, 0.3)), 0.1, 0.5)
+    for surface, x in ((sphere, [0.1, 0.2, 0.3]), (cylinder, [0.1, 0.2, 0.7])):
+        with pytest.raises(ValueError):
+            surface.grad_hess(np.array(x))
+        found, _, _ = surface_grad_hess(proxy_description(surface, 0.0), np.array(x), DEGENERATE)
+        assert not found
