@@ -17,11 +17,11 @@ panel) in the operations and the order of their Python methods — the local fra
 x_l = Rᵀ(x − o) and the world R p_l + o as BLAS ``np.dot`` calls (numpy's ``@`` makes the same
 calls), norms as √(v·v) (``np.linalg.norm``'s), ``math.hypot`` as CPython 3.11 computes it
 (:func:`python_hypot`, not the C library's, which differs in the last bit for about one
-argument pair in 150), the panel's foot-point Newton of ``Panel._closest_xy_scalar`` and its
-Hessian kernel — so the values are the Python ones bit for bit (tested on random points of
-posed surfaces). The world places the proxy with them (:func:`ortho_gym.sim.proxy.place_proxy`,
-inside the tick kernels too), and the hybrid, adaptive and learning laws run compiled on a
-cylinder or a panel as on a sphere.
+argument pair in 150), the panel's foot-point Newton (:func:`panel_foot_xy`, which the
+panel itself calls) and its Hessian kernel — so the values are the Python ones bit for bit
+(tested on random points of posed surfaces). The world places the proxy with them
+(:func:`ortho_gym.sim.proxy.place_proxy`, inside the tick kernels too), and the hybrid,
+adaptive and learning laws run compiled on a cylinder or a panel as on a sphere.
 
 :func:`~ortho_gym.surfaces.description.proxy_description` packs a surface for the kernels,
 or returns ``None`` for a surface they do not know (any other
@@ -179,8 +179,11 @@ def python_hypot(a: float, b: float) -> float:
 
 
 @njit(**_JIT)
-def _panel_foot_xy(amplitude: float, kx: float, ky: float, local: Array) -> tuple:
-    """``Panel._closest_xy_scalar`` at the local point: (converged, x, y)."""
+def panel_foot_xy(amplitude: float, kx: float, ky: float, local: Array) -> tuple:
+    """The panel's closest point to the local point (q_x, q_y, q_z): (converged, x, y) of
+    the Newton solve of ``Panel.closest_xy_local`` (its documentation gives the algorithm)
+    for one point, on the height h = a sin(kₓx) cos(k_y y); the panel's own
+    ``_closest_xy_scalar`` calls it."""
     qx, qy, qz = local[0], local[1], local[2]
     a = amplitude
     x, y = qx, qy
@@ -243,7 +246,7 @@ def closest_point_and_gradient(description: Array, x: Array, point: Array, grad:
         foot[0], foot[1], foot[2] = size * normal[0], size * normal[1], local[2]
     else:  # PANEL: Panel._foot
         kx, ky = description[WAVENUMBERS, 0], description[WAVENUMBERS, 1]
-        converged, fx, fy = _panel_foot_xy(size, kx, ky, local)
+        converged, fx, fy = panel_foot_xy(size, kx, ky, local)
         if not converged:
             return False
         sx, cx = math.sin(kx * fx), math.cos(kx * fx)
@@ -310,7 +313,7 @@ def surface_grad_hess(description: Array, x: Array, degenerate: float) -> tuple:
         hess_local = np.zeros((3, 3))
     else:  # PANEL: Panel._grad_hess_local
         kx, ky = description[WAVENUMBERS, 0], description[WAVENUMBERS, 1]
-        converged, fx, fy = _panel_foot_xy(size, kx, ky, local)
+        converged, fx, fy = panel_foot_xy(size, kx, ky, local)
         if not converged:
             return False, zero, np.zeros((3, 3))
         a = size

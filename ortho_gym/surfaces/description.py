@@ -36,7 +36,7 @@ def proxy_description(surface: Surface, depth: float) -> Array | None:
     kind = type(surface)
     if kind not in (Plane, Sphere, Cylinder, Panel):
         return None
-    if kind in (Cylinder, Panel) and not HYPOT_MATCHES:
+    if kind is Cylinder and not HYPOT_MATCHES:  # (the panel's Newton is the kernel's own)
         return None
     out = np.zeros((6, 3))
     out[:3] = surface._rotation  # type: ignore[attr-defined]  # the matrix its methods use

@@ -37,6 +37,7 @@ from ortho_gym.surfaces.compiled import (
     NEWTON_MAX_ITER,
     NEWTON_STALL,
     NEWTON_TOL,
+    panel_foot_xy,
     panel_hess_local,
 )
 from ortho_gym.surfaces.offset import OffsetSurface
@@ -226,40 +227,16 @@ class Panel(LocalFrameSurface):
         )
 
     def _closest_xy_scalar(self, qx: float, qy: float, qz: float) -> tuple[float, float]:
-        """The algorithm of :meth:`closest_xy_local` for one point, in plain floats (fast)."""
+        """The algorithm of :meth:`closest_xy_local` for one point, compiled
+        (:func:`~ortho_gym.surfaces.compiled.panel_foot_xy`, which the tick kernels call too)."""
         kx, ky = self.wavenumbers
-        a = self.amplitude
-        x, y = qx, qy
-        step = math.inf
-        for _ in range(NEWTON_MAX_ITER):
-            sx, cx, sy, cy = math.sin(kx * x), math.cos(kx * x), math.sin(ky * y), math.cos(ky * y)
-            h = a * sx * cy
-            hx, hy = a * kx * cx * cy, -a * ky * sx * sy
-            hxx, hxy, hyy = -kx * kx * h, -a * kx * ky * cx * sy, -ky * ky * h
-            e = h - qz
-            g1, g2 = x - qx + e * hx, y - qy + e * hy
-            a11, a12, a22 = 1.0 + hx * hx + e * hxx, hx * hy + e * hxy, 1.0 + hy * hy + e * hyy
-            lam_min = 0.5 * (a11 + a22) - math.sqrt(0.25 * (a11 - a22) ** 2 + a12 * a12)
-            shift = max(0.0, 0.1 - lam_min)
-            a11, a22 = a11 + shift, a22 + shift
-            det = a11 * a22 - a12 * a12
-            dx, dy = -(a22 * g1 - a12 * g2) / det, -(a11 * g2 - a12 * g1) / det
-            previous, step = step, math.hypot(dx, dy)
-            if step <= NEWTON_TOL or NEWTON_STALL >= step >= previous:
-                return x + dx, y + dy
-            f0 = 0.5 * ((x - qx) ** 2 + (y - qy) ** 2 + e * e)
-            t = 1.0
-            for _ in range(40):
-                xn, yn = x + t * dx, y + t * dy
-                en = a * math.sin(kx * xn) * math.cos(ky * yn) - qz
-                if 0.5 * ((xn - qx) ** 2 + (yn - qy) ** 2 + en * en) <= f0 * (1.0 + 1e-12) + 1e-300:
-                    break
-                t *= 0.5
-            x, y = x + t * dx, y + t * dy
-        raise RuntimeError(
-            f"Panel closest-point Newton did not converge in {NEWTON_MAX_ITER} iterations "
-            f"(last step {step:.3g} m) for local point {(qx, qy, qz)}; too far from the panel?"
-        )
+        converged, x, y = panel_foot_xy(self.amplitude, kx, ky, np.array([qx, qy, qz]))
+        if not converged:
+            raise RuntimeError(
+                f"Panel closest-point Newton did not converge in {NEWTON_MAX_ITER} iterations "
+                f"for local point {(qx, qy, qz)}; too far from the panel?"
+            )
+        return x, y
 
     def _foot(self, xl: Vec3) -> tuple[Vec3, Vec3]:
         """Closest point p (3,) and unit normal n(p) (3,) for one local point.

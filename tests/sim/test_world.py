@@ -553,6 +553,20 @@ def test_render_returns_an_rgb_image() -> None:
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 10
 
 
+def _step_both_alike(one: World, other: World, tau: np.ndarray) -> bool:
+    """Step both worlds with ``tau``; their joint states and every field of their contact
+    readings must be equal, bit for bit. Whether the tip is in contact."""
+    one.step(tau)
+    other.step(tau)
+    for mine, theirs in zip(one.joint_state(), other.joint_state(), strict=True):
+        np.testing.assert_array_equal(mine, theirs)
+    mine, theirs = one.contact(), other.contact()
+    for field in dataclasses.fields(mine):
+        a, b = getattr(mine, field.name), getattr(theirs, field.name)
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    return mine.in_contact
+
+
 @pytest.mark.parametrize("robot", ["iiwa7", "panda"])
 def test_a_world_without_visual_shapes_runs_the_same_physics(robot: str) -> None:
     """render_mode=None loads no visual shapes; the ticks are those of a rendering world,
@@ -564,16 +578,7 @@ def test_a_world_without_visual_shapes_runs_the_same_physics(robot: str) -> None
         _spec(robot), surface, render_mode="rgb_array"
     ) as rendering:
         for _ in range(300):
-            tau = rng.normal(scale=2.0, size=bare.n_joints)
-            bare.step(tau)
-            rendering.step(tau)
-            for mine, theirs in zip(bare.joint_state(), rendering.joint_state(), strict=True):
-                np.testing.assert_array_equal(mine, theirs)
-            mine, theirs = bare.contact(), rendering.contact()
-            for field in dataclasses.fields(mine):
-                a, b = getattr(mine, field.name), getattr(theirs, field.name)
-                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-            touching += mine.in_contact
+            touching += _step_both_alike(bare, rendering, rng.normal(scale=2.0, size=bare.n_joints))
     assert touching > 0, touching
 
 
@@ -617,14 +622,6 @@ def test_the_compiled_proxy_placement_runs_the_python_placements_physics(
         python.reset(python.joint_state()[0])
         compiled.reset(compiled.joint_state()[0])
         for tau in torques:
-            compiled.step(tau)
-            python.step(tau)
-            for mine, theirs in zip(compiled.joint_state(), python.joint_state(), strict=True):
-                np.testing.assert_array_equal(mine, theirs)
-            mine, theirs = compiled.contact(), python.contact()
-            for field in dataclasses.fields(mine):
-                a, b = getattr(mine, field.name), getattr(theirs, field.name)
-                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-            touching += mine.in_contact
+            touching += _step_both_alike(compiled, python, tau)
     assert len(placed) >= len(torques), len(placed)
     assert touching > 100, touching

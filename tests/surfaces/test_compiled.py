@@ -4,6 +4,7 @@ for bit."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +16,11 @@ from ortho_gym.surfaces.base import grad_hess
 from ortho_gym.surfaces.compiled import (
     DEGENERATE,
     HYPOT_MATCHES,
+    NEWTON_MAX_ITER,
+    NEWTON_STALL,
+    NEWTON_TOL,
     closest_point_and_gradient,
+    panel_foot_xy,
     python_hypot,
     surface_grad_hess,
     tangent_plane_pose,
@@ -50,6 +55,20 @@ def _random_pose(rng: np.random.Generator) -> Pose:
     return Pose(tuple(rng.normal(size=3) * 0.5), tuple(rng.normal(size=4)))
 
 
+def _random_points(name: str, seed: int, bad: list[float]) -> Iterator[tuple]:
+    """(surface, x) pairs: 60 surfaces ``name`` (the identity pose, then random poses), 40
+    points each (the non-finite ``bad`` first, then random points 1 cm to 3 m from the
+    origin in the surface's frame)."""
+    if name == "cylinder" and not HYPOT_MATCHES:
+        pytest.skip("math.hypot of another CPython: the cylinder keeps its Python methods")
+    rng = np.random.default_rng(seed)
+    for k in range(60):
+        surface = _SURFACES[name](_random_pose(rng) if k else Pose())
+        for j in range(40):
+            local = rng.normal(size=3) * rng.choice([0.01, 0.1, 0.5, 3.0])
+            yield surface, (np.array(bad) if j == 0 else surface.pose.to_world(local))
+
+
 @pytest.mark.skipif(not HYPOT_MATCHES, reason="math.hypot of another CPython")
 def test_python_hypot_is_math_hypot_bit_for_bit() -> None:
     rng = np.random.default_rng(0)
@@ -67,27 +86,18 @@ def test_python_hypot_is_math_hypot_bit_for_bit() -> None:
 def test_the_compiled_pose_is_the_python_placement_bit_for_bit(name: str) -> None:
     """Random posed surfaces, points near and far (in the local frame, 1 cm to 3 m), one
     point that is not finite each: the same centre and quaternion bits, or both far away."""
-    if name in ("cylinder", "panel", "steep_panel") and not HYPOT_MATCHES:
-        pytest.skip("math.hypot of another CPython: the surface keeps its Python placement")
-    rng = np.random.default_rng(sorted(_SURFACES).index(name))
     placed = 0
-    for k in range(60):
-        surface = _SURFACES[name](_random_pose(rng) if k else Pose())
-        description = proxy_description(surface, DEPTH)
-        assert description is not None
-        for j in range(40):
-            local = rng.normal(size=3) * rng.choice([0.01, 0.1, 0.5, 3.0])
-            x = np.array([np.nan, 0.0, 0.0]) if j == 0 else surface.pose.to_world(local)
-            expected = _python_pose(surface, x)
-            position, quaternion = np.full(3, 7.0), np.full(4, 7.0)
-            found = tangent_plane_pose(description, x, position, quaternion)
-            if expected is None:
-                assert not found, (k, j, x)
-                continue
-            assert found, (k, j, x)
-            np.testing.assert_array_equal(position, expected[0])
-            np.testing.assert_array_equal(quaternion, expected[1])
-            placed += 1
+    for surface, x in _random_points(name, sorted(_SURFACES).index(name), [np.nan, 0.0, 0.0]):
+        expected = _python_pose(surface, x)
+        position, quaternion = np.full(3, 7.0), np.full(4, 7.0)
+        found = tangent_plane_pose(proxy_description(surface, DEPTH), x, position, quaternion)
+        if expected is None:
+            assert not found, (surface, x)
+            continue
+        assert found, (surface, x)
+        np.testing.assert_array_equal(position, expected[0])
+        np.testing.assert_array_equal(quaternion, expected[1])
+        placed += 1
     assert placed >= 60 * 39 * 0.9, placed
 
 
@@ -127,31 +137,25 @@ def test_the_compiled_grad_hess_is_the_surfaces_grad_hess_bit_for_bit(name: str)
     """(∇φ, ∇²φ) of :func:`surface_grad_hess` against ``grad_hess`` (what the Python laws
     call) on random posed surfaces and their offsets (the tip surface of a controller):
     the same bits, or both fail (the Python one raising)."""
-    if name in ("cylinder", "panel", "steep_panel") and not HYPOT_MATCHES:
-        pytest.skip("math.hypot of another CPython")
-    rng = np.random.default_rng(10 + sorted(_SURFACES).index(name))
     computed = 0
-    for k in range(60):
-        base = _SURFACES[name](_random_pose(rng) if k else Pose())
+    points = _random_points(name, 10 + sorted(_SURFACES).index(name), [0.0, np.inf, 0.0])
+    for base, x in points:
         tip_surface = OffsetSurface(base, 0.005)
         found_law = law_surface(tip_surface)
         assert found_law is not None
         description = found_law[0] if name != "plane" else proxy_description(base, 0.0)
-        for j in range(40):
-            local = rng.normal(size=3) * rng.choice([0.01, 0.1, 0.5, 3.0])
-            x = np.array([0.0, np.inf, 0.0]) if j == 0 else base.pose.to_world(local)
-            try:
-                expected = grad_hess(tip_surface, x)
-            except (ValueError, RuntimeError):
-                expected = None
-            found, grad, hess = surface_grad_hess(description, x, DEGENERATE)
-            if expected is None:
-                assert not found, (k, j, x)
-                continue
-            assert found, (k, j, x)
-            np.testing.assert_array_equal(grad, expected[0])
-            np.testing.assert_array_equal(hess, expected[1])
-            computed += 1
+        try:
+            expected = grad_hess(tip_surface, x)
+        except (ValueError, RuntimeError):
+            expected = None
+        found, grad, hess = surface_grad_hess(description, x, DEGENERATE)
+        if expected is None:
+            assert not found, (base, x)
+            continue
+        assert found, (base, x)
+        np.testing.assert_array_equal(grad, expected[0])
+        np.testing.assert_array_equal(hess, expected[1])
+        computed += 1
     assert computed >= 60 * 39 * 0.9, computed
 
 
@@ -164,3 +168,59 @@ def test_degenerate_points_have_no_grad_hess() -> None:
             surface.grad_hess(np.array(x))
         found, _, _ = surface_grad_hess(proxy_description(surface, 0.0), np.array(x), DEGENERATE)
         assert not found
+
+
+def _reference_closest_xy(a: float, kx: float, ky: float, q: np.ndarray) -> tuple | None:
+    """The panel's closest-point Newton as the package wrote it in Python before it was
+    compiled (plain floats, ``math.hypot``): the reference of :func:`panel_foot_xy`."""
+    qx, qy, qz = (float(v) for v in q)
+    x, y = qx, qy
+    step = math.inf
+    for _ in range(NEWTON_MAX_ITER):
+        sx, cx, sy, cy = math.sin(kx * x), math.cos(kx * x), math.sin(ky * y), math.cos(ky * y)
+        h = a * sx * cy
+        hx, hy = a * kx * cx * cy, -a * ky * sx * sy
+        hxx, hxy, hyy = -kx * kx * h, -a * kx * ky * cx * sy, -ky * ky * h
+        e = h - qz
+        g1, g2 = x - qx + e * hx, y - qy + e * hy
+        a11, a12, a22 = 1.0 + hx * hx + e * hxx, hx * hy + e * hxy, 1.0 + hy * hy + e * hyy
+        lam_min = 0.5 * (a11 + a22) - math.sqrt(0.25 * (a11 - a22) ** 2 + a12 * a12)
+        shift = max(0.0, 0.1 - lam_min)
+        a11, a22 = a11 + shift, a22 + shift
+        det = a11 * a22 - a12 * a12
+        dx, dy = -(a22 * g1 - a12 * g2) / det, -(a11 * g2 - a12 * g1) / det
+        previous, step = step, math.hypot(dx, dy)
+        if step <= NEWTON_TOL or NEWTON_STALL >= step >= previous:
+            return x + dx, y + dy
+        f0 = 0.5 * ((x - qx) ** 2 + (y - qy) ** 2 + e * e)
+        t = 1.0
+        for _ in range(40):
+            xn, yn = x + t * dx, y + t * dy
+            en = a * math.sin(kx * xn) * math.cos(ky * yn) - qz
+            if 0.5 * ((xn - qx) ** 2 + (yn - qy) ** 2 + en * en) <= f0 * (1.0 + 1e-12) + 1e-300:
+                break
+            t *= 0.5
+        x, y = x + t * dx, y + t * dy
+    return None
+
+
+@pytest.mark.skipif(not HYPOT_MATCHES, reason="math.hypot of another CPython")
+@pytest.mark.parametrize("name", ["panel", "steep_panel"])
+def test_the_compiled_panel_newton_is_the_python_one_bit_for_bit(name: str) -> None:
+    """:func:`panel_foot_xy` against the Python Newton it replaced, on points 1 mm to 30 cm
+    from the panel and 10⁷ m away (where neither converges)."""
+    panel = _SURFACES[name](Pose())
+    kx, ky = panel.wavenumbers
+    rng = np.random.default_rng(21)
+    failed = 0
+    for scale in (0.001, 0.01, 0.1, 0.3, 1e7):
+        for _ in range(400):
+            q = rng.normal(size=3) * scale
+            expected = _reference_closest_xy(panel.amplitude, kx, ky, q)
+            converged, x, y = panel_foot_xy(panel.amplitude, kx, ky, q)
+            assert converged == (expected is not None), q
+            if expected is None:
+                failed += 1
+            else:
+                assert (x, y) == expected, q
+    assert failed > 0
