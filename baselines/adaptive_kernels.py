@@ -22,9 +22,10 @@ import math
 import numpy as np
 from numba import njit
 
-from ortho_gym.kernels import integrated_tick, surface_grad_hess
+from ortho_gym.kernels import integrated_tick
 from ortho_gym.robot.pinocchio_capi import inertia_terms, torque_regressor
 from ortho_gym.robot.regressor_kernels import assemble_regressors, regressor_inputs
+from ortho_gym.surfaces.linked import linked_surface_grad_hess
 from ortho_gym.type_aliases import Array
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -399,7 +400,7 @@ def adaptive_law(
     jacobian_dot = terms[3:6]
     inertia_terms(model, data, frame, q, dq, words, scratch, position, jacobian, jacobian_dot, mass)
     if surface.shape[0] > 0:
-        found, grad, hess = surface_grad_hess(surface, position, params[LAW_DEGENERATE])
+        found, grad, hess = linked_surface_grad_hess(surface, position, params[LAW_DEGENERATE])
         if not found:
             return ADAPTIVE_LEFT
     dt = params[LAW_TIME_STEP]

@@ -59,7 +59,7 @@ from ortho_gym.sim.bullet_capi import (
     step_simulation,
 )
 from ortho_gym.sim.proxy import place_proxy
-from ortho_gym.surfaces.compiled import surface_grad_hess
+from ortho_gym.surfaces.linked import linked_surface_grad_hess
 from ortho_gym.type_aliases import Array
 
 from .tick_account import account_tick
@@ -270,7 +270,7 @@ def learning_ticks(
             law_rotations, law_translations, law_axes, law_tip, q
         )
         if surface.shape[0] > 0:  # compute's ∇φ of grad_hess(surface, x)
-            found, grad, _ = surface_grad_hess(surface, x, params[DEGENERATE])
+            found, grad, _ = linked_surface_grad_hess(surface, x, params[DEGENERATE])
             if not found:
                 return j, LEFT, 0
             gradient[:] = grad

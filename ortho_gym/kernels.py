@@ -24,12 +24,12 @@ import math
 import numpy as np
 from numba import njit
 
-from ortho_gym.surfaces.compiled import (  # noqa: F401  (sphere_grad_hess: re-exported)
+from ortho_gym.surfaces.compiled import (  # noqa: F401  (re-exported)
     cylinder_grad_hess,
     panel_hess_local,
     sphere_grad_hess,
-    surface_grad_hess,
 )
+from ortho_gym.surfaces.linked import linked_surface_grad_hess
 from ortho_gym.type_aliases import Array
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -228,21 +228,23 @@ def hybrid_law(
     hess: Array, params: Array, damping: Array, state: Array, rows: Array, torque: Array,
 ) -> int:  # fmt: skip
     """:meth:`HybridController.compute <ortho_gym.baselines.hybrid.HybridController.compute>`
-    in one call, on a tip surface described for :func:`surface_grad_hess` (``surface``: a
-    sphere, a cylinder, a panel) or one of constant ∇φ, ∇²φ (``surface`` empty, ``grad``,
-    ``hess``: a plane): u (N·m) into ``torque``, the status.
+    in one call, on a tip surface described for
+    :func:`~ortho_gym.surfaces.compiled.surface_grad_hess` (``surface``: a sphere, a cylinder,
+    a panel) or one of constant ∇φ, ∇²φ (``surface`` empty, ``grad``, ``hess``: a plane): u
+    (N·m) into ``torque``, the status.
 
     The model's terms at (q, q̇) (x, J_x, J̇_x, H, C, g of ``tick_terms``), then ∇φ, ∇²φ of the
-    surface at x (:func:`surface_grad_hess`), the decomposition with the trapezoidal F_φ
-    (:func:`orthogonal_tick`, ``integrate``), and u of :func:`hybrid_torque` with the force
-    term f_φ,d − γΔF_φ: the Python law's calls in its order, so u is bit-identical to it.
+    surface at x (:func:`~ortho_gym.surfaces.linked.linked_surface_grad_hess`), the
+    decomposition with the trapezoidal F_φ (:func:`orthogonal_tick`, ``integrate``), and u of
+    :func:`hybrid_torque` with the force term f_φ,d − γΔF_φ: the Python law's calls in its
+    order, so u is bit-identical to it.
     ``force`` is the measured tip force f (N); ``params`` and ``state`` as laid out above.
     :data:`LAW_LEFT` where the surface's ``grad_hess`` raises (the sphere's centre, the
     cylinder's axis, a non-finite x; nothing changed) or when ‖J_xᵀ∇φ‖ is not above the
     minimum (the integrator has advanced, as the Python law's before it raises).
     """
     if surface.shape[0] > 0:
-        found, grad, hess = surface_grad_hess(surface, position, params[HYBRID_DEGENERATE])
+        found, grad, hess = linked_surface_grad_hess(surface, position, params[HYBRID_DEGENERATE])
         if not found:
             return LAW_LEFT
     out = np.empty(rows.shape)

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from ortho_gym.sim.bullet_capi import read_link_frame_position, reset_base_pose
-from ortho_gym.surfaces.compiled import tangent_plane_pose
+from ortho_gym.surfaces.linked import linked_tangent_plane_pose
 from ortho_gym.type_aliases import Array
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -36,7 +36,7 @@ def place_proxy(
     tip, position, quaternion = np.empty(3), np.empty(3), np.empty(4)
     if not read_link_frame_position(handle, robot, tool, scratch, tip):
         return False
-    if not tangent_plane_pose(description, tip, position, quaternion):
+    if not linked_tangent_plane_pose(description, tip, position, quaternion):
         position[0], position[1], position[2] = 0.0, 0.0, -FAR_AWAY
         quaternion[0], quaternion[1], quaternion[2], quaternion[3] = 0.0, 0.0, 0.0, 1.0
     return reset_base_pose(handle, box, position, quaternion)
