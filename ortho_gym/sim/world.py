@@ -49,7 +49,7 @@ import os
 import sys
 from collections import deque
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -74,6 +74,8 @@ _DEFAULT_CONFIG = WorldConfig()
 _NO_PERTURBATIONS = Perturbations()
 #: Distance (m) the contact body is moved away on reset to drop stale contact points.
 _FAR_AWAY = FAR_AWAY
+#: What stands for a proxy world's surface body when nothing renders it (a 1 mm sphere).
+_MARKER = CollisionSpec("sphere", Pose(), radius=1e-3)
 #: Body kinds whose PyBullet contact is exact; others use the tangent-plane proxy on "auto".
 _EXACT_KINDS = ("box", "sphere")
 #: Set to ``0`` to make every world use the ``pybullet`` calls instead of the C API kernels
@@ -415,7 +417,12 @@ class World:
         self._contact_geometry = geometry
         self._proxy = geometry == "tangent_plane"
         if self._proxy:
-            self._surface = create_body(c, body_spec, collision=False)
+            # the true surface, to be seen; without a render mode nobody sees it: a 1 mm marker
+            # at its pose instead of its mesh (the panel's took 40 ms of gym.make)
+            seen = body_spec
+            if self._render_mode is None:
+                seen = replace(_MARKER, pose=body_spec.pose)
+            self._surface = create_body(c, seen, collision=False)
             size = max(0.05, 5.0 * self._robot_spec.tool_radius)
             self._proxy_depth = 0.5 * size
             proxy = CollisionSpec(
@@ -1078,7 +1085,9 @@ class World:
 
     @property
     def surface_id(self) -> int:
-        """PyBullet body id of the true surface (visual only in tangent-plane mode)."""
+        """PyBullet body id of the true surface: visual only in tangent-plane mode, and then,
+        in a world without a render mode, a 1 mm sphere at the surface's pose (its mesh is
+        not loaded: nothing would show it)."""
         return self._surface
 
     @property

@@ -625,3 +625,28 @@ def test_the_compiled_proxy_placement_runs_the_python_placements_physics(
             touching += _step_both_alike(compiled, python, tau)
     assert len(placed) >= len(torques), len(placed)
     assert touching > 100, touching
+
+
+@pytest.mark.parametrize("surface_name", ["cylinder", "panel"])
+def test_a_proxy_world_without_a_render_mode_runs_the_same_physics(surface_name: str) -> None:
+    """Without a render mode the proxy world's surface body is a 1 mm marker at the surface's
+    pose, not its mesh: the ticks are a rendering world's, bit for bit."""
+    base, _ = _CURVED[surface_name]
+    surface = _under_tip(base, 0.02, -0.01)
+    config = WorldConfig(contact_geometry="tangent_plane")
+    rng = np.random.default_rng(4)
+    touching = 0
+    with World(_spec("iiwa7"), surface, config) as bare, World(
+        _spec("iiwa7"), surface, config, render_mode="rgb_array"
+    ) as rendering:
+        marker = bare.client.getVisualShapeData(bare.surface_id)
+        assert marker[0][3][0] == pytest.approx(1e-3)  # the marker sphere's radius
+        position, _ = bare.client.getBasePositionAndOrientation(bare.surface_id)
+        expected, _ = rendering.client.getBasePositionAndOrientation(rendering.surface_id)
+        np.testing.assert_array_equal(position, expected)
+        hold = bare.tip_position().copy()
+        for _ in range(300):
+            tau = _press_torque(bare, surface, 8.0, hold) + rng.normal(scale=0.5, size=7)
+            rendering.tip_position()  # (both worlds read the tip's link state alike)
+            touching += _step_both_alike(bare, rendering, tau)
+    assert touching > 100, touching
