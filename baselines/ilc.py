@@ -516,7 +516,7 @@ class LearningController(MemoryPersistence):
     def tick_arrays(self) -> LearningTickArrays | None:
         """What a compiled tick loop needs to run :meth:`compute` itself
         (:func:`ortho_gym.envs.tick_loop.learning_ticks`): the model's kinematic chain, the
-        tip surface (:func:`~ortho_gym.surfaces.primitives.law_surface`), and the arrays
+        tip surface (:func:`~ortho_gym.surfaces.description.law_surface`), and the arrays
         :meth:`compute` passes to :func:`~.ilc_kernels.ilc_tick` (the loop updates them in
         place, as ``compute`` does).
         None when ``compute`` needs Python every tick: a tip surface that is not one of the

@@ -23,7 +23,7 @@ are bit-identical to it (the golden trajectories run two trials of the ILC):
 * the oblique tangent error is :func:`ortho_gym.kernels.oblique_tangent_error`'s, with its
   least-squares solve the very LAPACK call numba's ``np.linalg.lstsq`` makes, without the
   workspace query and the allocations (:func:`tip_tangent_error`); the sphere's ∇φ is
-  :func:`ortho_gym.kernels.sphere_grad_hess`'s (without its ∇²φ).
+  :func:`ortho_gym.surfaces.compiled.sphere_grad_hess`'s (without its ∇²φ).
 
 Compiled once and cached on disk (``cache=True``), as :mod:`ortho_gym.kernels`.
 """
@@ -234,8 +234,8 @@ def ilc_tick(
     Inputs: q, q̇, q_d (rad, rad/s), n_d (``tip_normal``), x (m), ``jacobian`` J_x (its first
     three rows are read, any layout), ∇φ(x) in ``grad`` unless ``use_sphere`` (then ∇φ of
     the sphere of ``sphere_rotation``, ``sphere_origin`` at x, as
-    :func:`ortho_gym.kernels.sphere_grad_hess` computes it), ``force`` f (N), ``impulse_d``
-    F_φ,d (N·m·s), ``force_d`` f_φ,d (N·m), ``params`` (:func:`ilc_parameters`),
+    :func:`ortho_gym.surfaces.compiled.sphere_grad_hess` computes it), ``force`` f (N),
+    ``impulse_d`` F_φ,d (N·m·s), ``force_d`` f_φ,d (N·m), ``params`` (:func:`ilc_parameters`),
     ``lapack``, ``lapack_int`` (:func:`lstsq_workspace` for J_x).
 
     σ's direction J_φ(q_d) is cached per tick: when row k of ``desired_postures`` is not q_d

@@ -24,11 +24,6 @@ import math
 import numpy as np
 from numba import njit
 
-from ortho_gym.surfaces.compiled import (  # noqa: F401  (re-exported)
-    cylinder_grad_hess,
-    panel_hess_local,
-    sphere_grad_hess,
-)
 from ortho_gym.surfaces.linked import linked_surface_grad_hess
 from ortho_gym.type_aliases import Array
 

@@ -30,7 +30,7 @@ def place_proxy(
     handle: int, robot: int, tool: int, box: int, description: Array, scratch: Array
 ) -> bool:
     """Put the proxy ``box`` on the tangent plane (the surface ``description`` of
-    :func:`~ortho_gym.surfaces.compiled.proxy_description`) at the point closest to the
+    :func:`~ortho_gym.surfaces.description.proxy_description`) at the point closest to the
     frame of link ``tool`` of ``robot``, or :data:`FAR_AWAY` when there is none; ``scratch``
     holds one ``b3LinkState``. False if the server did not answer."""
     tip, position, quaternion = np.empty(3), np.empty(3), np.empty(4)

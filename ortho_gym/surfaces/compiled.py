@@ -42,7 +42,6 @@ _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 
 #: Below this distance (m) from a sphere's centre or a cylinder's axis the normal is undefined.
 DEGENERATE = 1e-12
-_DEGENERATE = DEGENERATE
 #: The panel's closest-point Newton stops once the step is below this (m); the error left is
 #: then O(step²·κ).
 NEWTON_TOL = 1e-13
@@ -217,6 +216,27 @@ def panel_foot_xy(amplitude: float, kx: float, ky: float, local: Array) -> tuple
 
 
 @njit(**_JIT)
+def panel_foot(amplitude: float, kx: float, ky: float, local: Array) -> tuple:
+    """``Panel._foot`` and the height's derivatives there, for the local point: (converged,
+    the foot p_l (3,), its unit normal n_l = (−h_x, −h_y, 1)/w (3,), (h_x, h_y, h_xx, h_xy,
+    h_yy)) in the panel's operations (:func:`panel_foot_xy`, then ``Panel._derivatives``);
+    the arrays are unspecified when the Newton did not converge."""
+    foot, normal = np.zeros(3), np.zeros(3)
+    converged, fx, fy = panel_foot_xy(amplitude, kx, ky, local)
+    if not converged:
+        return False, foot, normal, (0.0, 0.0, 0.0, 0.0, 0.0)
+    a = amplitude
+    sx, cx = math.sin(kx * fx), math.cos(kx * fx)
+    sy, cy = math.sin(ky * fy), math.cos(ky * fy)
+    h = a * sx * cy
+    hx, hy = a * kx * cx * cy, -a * ky * sx * sy
+    hxx, hxy, hyy = -kx * kx * h, -a * kx * ky * cx * sy, -ky * ky * h
+    foot[0], foot[1], foot[2] = fx, fy, h
+    normal[0], normal[1], normal[2] = -hx, -hy, 1.0
+    return True, foot, normal / math.sqrt(np.dot(normal, normal)), (hx, hy, hxx, hxy, hyy)
+
+
+@njit(**_JIT)
 def closest_point_and_gradient(description: Array, x: Array, point: Array, grad: Array) -> bool:
     """``surface.project(x)`` into ``point`` and ``surface.grad(x)`` into ``grad`` (world
     frame), or False where those raise (``x`` not finite, the panel's Newton not
@@ -232,28 +252,23 @@ def closest_point_and_gradient(description: Array, x: Array, point: Array, grad:
         normal[0], normal[1], normal[2] = 0.0, 0.0, 1.0
     elif kind == SPHERE:
         rho = math.sqrt(np.dot(local, local))
-        if rho < _DEGENERATE:
+        if rho < DEGENERATE:
             normal[0], normal[1], normal[2] = 0.0, 0.0, 1.0
         else:
             normal[:] = local / rho
         foot[:] = size * normal
     elif kind == CYLINDER:
         rho = python_hypot(local[0], local[1])
-        if rho < _DEGENERATE:
+        if rho < DEGENERATE:
             normal[0], normal[1], normal[2] = 1.0, 0.0, 0.0
         else:
             normal[0], normal[1], normal[2] = local[0] / rho, local[1] / rho, 0.0
         foot[0], foot[1], foot[2] = size * normal[0], size * normal[1], local[2]
     else:  # PANEL: Panel._foot
         kx, ky = description[WAVENUMBERS, 0], description[WAVENUMBERS, 1]
-        converged, fx, fy = panel_foot_xy(size, kx, ky, local)
+        converged, foot, normal, _ = panel_foot(size, kx, ky, local)
         if not converged:
             return False
-        sx, cx = math.sin(kx * fx), math.cos(kx * fx)
-        sy, cy = math.sin(ky * fy), math.cos(ky * fy)
-        foot[0], foot[1], foot[2] = fx, fy, size * sx * cy
-        normal[0], normal[1], normal[2] = -(size * kx * cx * cy), -(-size * ky * sx * sy), 1.0
-        normal[:] = normal / math.sqrt(np.dot(normal, normal))
     point[:] = np.dot(rotation, foot) + origin
     grad[:] = np.dot(rotation, normal)
     return True
@@ -303,7 +318,7 @@ def surface_grad_hess(description: Array, x: Array, degenerate: float) -> tuple:
     local = np.dot(rotation.T, x - origin)
     if kind == CYLINDER:
         rho = python_hypot(local[0], local[1])
-        if rho < _DEGENERATE:
+        if rho < DEGENERATE:
             return False, zero, np.zeros((3, 3))
         grad, hess = cylinder_grad_hess(rotation, local, rho)
         return True, grad, hess
@@ -313,20 +328,9 @@ def surface_grad_hess(description: Array, x: Array, degenerate: float) -> tuple:
         hess_local = np.zeros((3, 3))
     else:  # PANEL: Panel._grad_hess_local
         kx, ky = description[WAVENUMBERS, 0], description[WAVENUMBERS, 1]
-        converged, fx, fy = panel_foot_xy(size, kx, ky, local)
+        converged, foot, normal, (hx, hy, hxx, hxy, hyy) = panel_foot(size, kx, ky, local)
         if not converged:
             return False, zero, np.zeros((3, 3))
-        a = size
-        sx, cx = math.sin(kx * fx), math.cos(kx * fx)
-        sy, cy = math.sin(ky * fy), math.cos(ky * fy)
-        h = a * sx * cy
-        hx, hy = a * kx * cx * cy, -a * ky * sx * sy
-        hxx, hxy, hyy = -kx * kx * h, -a * kx * ky * cx * sy, -ky * ky * h
-        foot = np.empty(3)
-        foot[0], foot[1], foot[2] = fx, fy, h
-        normal = np.empty(3)
-        normal[0], normal[1], normal[2] = -hx, -hy, 1.0
-        normal = normal / math.sqrt(np.dot(normal, normal))
         distance = np.dot(local - foot, normal)
         hess_local = panel_hess_local(hx, hy, hxx, hxy, hyy, distance)
     return True, np.dot(rotation, normal), np.dot(np.dot(rotation, hess_local), rotation.T)

@@ -26,7 +26,8 @@ from ortho_gym.surfaces.base import (
     check_pose,
     check_positive,
 )
-from ortho_gym.surfaces.compiled import _DEGENERATE, cylinder_grad_hess, sphere_grad_hess
+from ortho_gym.surfaces.compiled import DEGENERATE as _DEGENERATE
+from ortho_gym.surfaces.compiled import cylinder_grad_hess, sphere_grad_hess
 from ortho_gym.surfaces.offset import OffsetSurface
 from ortho_gym.type_aliases import Mat3, Vec3
 
@@ -301,7 +302,7 @@ def sphere_of(surface: object) -> tuple[np.ndarray, Vec3] | None:
     """(R, p) of the sphere whose (offset) surface ``surface`` is, else None.
 
     ∇φ of an offset surface is its base's: a compiled law computes a sphere's ∇φ, ∇²φ with
-    :func:`ortho_gym.kernels.sphere_grad_hess` (the sphere's own arithmetic) from these.
+    :func:`ortho_gym.surfaces.compiled.sphere_grad_hess` (the sphere's own arithmetic) from these.
     """
     base = surface
     while type(base) is OffsetSurface:

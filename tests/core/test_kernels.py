@@ -142,7 +142,7 @@ def test_a_compiled_kernel_is_cached_on_disk_for_the_next_process(tmp_path: Path
     """cache=True: the first process compiles and writes the cache, the next one loads it."""
     script = (
         "import numpy as np\n"
-        "from ortho_gym.kernels import sphere_grad_hess\n"
+        "from ortho_gym.surfaces.compiled import sphere_grad_hess\n"
         "g, h, rho = sphere_grad_hess(np.eye(3), np.zeros(3), np.array([0.0, 0.0, 2.0]))\n"
         "assert rho == 2.0 and g[2] == 1.0\n"
         "print(sum(sphere_grad_hess.stats.cache_hits.values()))\n"
