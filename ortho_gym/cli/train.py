@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ortho_gym.files import directory_lock
+from ortho_gym.rl.envs import VEC_ENV_KINDS
 
 from .common import (
     EXIT_INTERRUPTED,
@@ -51,7 +52,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="training envs, SubprocVecEnv above 1 (default: the hyperparameters', 1)",
+        help="training envs (default: the hyperparameters', 1)",
+    )
+    parser.add_argument(
+        "--vec-env",
+        default="auto",
+        choices=VEC_ENV_KINDS,
+        help="more than one training env steps on threads of this process or in worker "
+        "processes; auto: threads up to 4 envs (default: auto; the same episodes either way)",
     )
     parser.add_argument(
         "--out",
@@ -171,6 +179,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         timesteps=args.timesteps,
         seed=args.seed,
         n_envs=args.n_envs,
+        vec_env=args.vec_env,
         env_kwargs=env_kwargs_from_args(args.env_kwargs, args.overrides),
         train_env_kwargs=json_object(args.train_env_kwargs, "--train-env-kwargs"),
         hyperparams_file=args.hyperparams,

@@ -10,7 +10,9 @@ are never ones it was trained on:
 * test (``ortho-gym compare``): ``TEST_SEED_START + i`` by default.
 
 Vector envs are built from a picklable :class:`EnvFactory`, so ``SubprocVecEnv`` workers build
-their own environments (a live env is never sent to a worker).
+their own environments (a live env is never sent to a worker). The training envs step on
+threads of the training process (:class:`~ortho_gym.rl.vec_env.ThreadedVecEnv`) or in worker
+processes (``SubprocVecEnv``), the same episodes either way (:func:`make_training_vec_env`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ TEST_SEED_START = 2_000_000
 RESERVED_ENV_KWARGS: frozenset[str] = frozenset({"controller", "controller_params", "render_mode"})
 #: ``cost_cap`` of a training env with :class:`ShapedReward` (no cap: its cost terms are raw).
 UNCAPPED = 1e12
+#: How the training envs run (:func:`make_training_vec_env`).
+VEC_ENV_KINDS: tuple[str, ...] = ("auto", "thread", "process")
 
 
 @dataclass(frozen=True)
@@ -217,6 +221,13 @@ def check_env_kwargs(env_id: str, controller: str, env_kwargs: Mapping[str, Any]
     env.close()
 
 
+def check_vec_env(kind: str) -> str:
+    """``kind`` if it is one of :data:`VEC_ENV_KINDS`, else ``ValueError`` naming them."""
+    if kind not in VEC_ENV_KINDS:
+        raise ValueError(f"unknown vec env {kind!r}; valid: {', '.join(VEC_ENV_KINDS)}")
+    return kind
+
+
 def make_training_vec_env(
     env_id: str,
     controller: str,
@@ -224,13 +235,25 @@ def make_training_vec_env(
     n_envs: int,
     seed: int,
     shaped_reward: ShapedRewardConfig | None = None,
+    vec_env: str = "auto",
 ) -> Any:
-    """``n_envs`` training envs: ``DummyVecEnv`` for one, ``SubprocVecEnv`` above one.
+    """``n_envs`` training envs: ``DummyVecEnv`` for one; above one, ``vec_env``:
 
-    The ``SubprocVecEnv`` workers end when the training process does, however it ends.
+    * ``"thread"``: :class:`~ortho_gym.rl.vec_env.ThreadedVecEnv`, the envs stepped at the
+      same time on threads of this process (their compiled tick loops release the GIL);
+    * ``"process"``: SB3's ``SubprocVecEnv``, one worker process per env, which end when
+      the training process does, however it ends;
+    * ``"auto"``: threads for up to :data:`~ortho_gym.rl.vec_env.THREADED_MAX_ENVS` envs,
+      processes above (a step's Python part does not run in parallel on threads).
+
+    Every kind gives the same observations, rewards and infos for the same arguments (the
+    envs and their seeds are the same); only the wall time differs.
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    from .vec_env import THREADED_MAX_ENVS, ThreadedVecEnv
+
+    check_vec_env(vec_env)
     factories = [
         EnvFactory(
             env_id,
@@ -243,6 +266,8 @@ def make_training_vec_env(
     ]
     if n_envs == 1:
         return DummyVecEnv(factories)
+    if vec_env == "thread" or (vec_env == "auto" and n_envs <= THREADED_MAX_ENVS):
+        return ThreadedVecEnv(factories)
     # Workers end with the trainer, even when it is killed (timeout, a batch scheduler).
     workers = [replace(factory, end_with_parent=True) for factory in factories]
     return SubprocVecEnv(workers, start_method="spawn")

@@ -42,6 +42,7 @@ from .envs import (
     VALIDATION_SEED_START,
     ShapedRewardConfig,
     check_env_kwargs,
+    check_vec_env,
     validation_seeds,
 )
 from .hyperparams import OFF_POLICY, Hyperparams, check_algo, load_hyperparams
@@ -91,7 +92,10 @@ class TrainConfig:
     seed
         Seed of the algorithm and of the training-seed streams.
     n_envs
-        Training envs (``SubprocVecEnv`` above 1); None = the hyperparameters' ``n_envs``.
+        Training envs; None = the hyperparameters' ``n_envs``.
+    vec_env
+        How more than one training env runs: ``"thread"``, ``"process"`` or ``"auto"``
+        (:func:`~ortho_gym.rl.envs.make_training_vec_env`; the same episodes either way).
     env_kwargs
         ``gymnasium.make`` arguments of the task (training and validation).
     train_env_kwargs
@@ -130,6 +134,7 @@ class TrainConfig:
     timesteps: int | None = None
     seed: int = 0
     n_envs: int | None = None
+    vec_env: str = "auto"
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     train_env_kwargs: Mapping[str, Any] = field(default_factory=dict)
     hyperparams_file: Path | None = None
@@ -162,6 +167,7 @@ class TrainConfig:
             raise ValueError(f"timesteps must be ≥ 1, got {self.timesteps!r}")
         if self.n_envs is not None and self.n_envs < 1:
             raise ValueError(f"n_envs must be ≥ 1, got {self.n_envs!r}")
+        check_vec_env(self.vec_env)
         if not 0 <= self.seed < 2**31:
             raise ValueError(f"seed must be in [0, 2**31), got {self.seed!r}")
         if self.initial_std is not None and not self.initial_std > 0:
@@ -395,6 +401,7 @@ def train(config: TrainConfig, resume: bool = False, overwrite: bool = False) ->
         n_envs,
         config.seed + segment,
         config.shaped_reward,
+        config.vec_env,
     )
     eval_env = make_validation_vec_env(
         config.env_id, config.controller, config.env_kwargs, config.eval_episodes

@@ -249,10 +249,20 @@ def test_env_factory_builds_in_a_fresh_process() -> None:
     env.close()
 
 
+def test_threaded_training_envs(tmp_path: Path, tiny_hyperparams: Path) -> None:
+    out = tmp_path / "run"
+    args = train_args(out, tiny_hyperparams, "--n-envs", "2", "--timesteps", "200")
+    assert main(args) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["n_envs"] == 2 and config["timesteps_done"] == 200
+
+
 @pytest.mark.slow
 def test_subprocess_training_envs(tmp_path: Path, tiny_hyperparams: Path) -> None:
     out = tmp_path / "run"
-    args = train_args(out, tiny_hyperparams, "--n-envs", "2", "--timesteps", "200")
+    args = train_args(
+        out, tiny_hyperparams, "--n-envs", "2", "--vec-env", "process", "--timesteps", "200"
+    )
     assert main(args) == 0
     config = json.loads((out / "config.json").read_text())
     assert config["n_envs"] == 2 and config["timesteps_done"] == 200
@@ -345,7 +355,7 @@ def test_subprocess_training_workers_end_when_the_trainer_is_killed() -> None:
     script = (
         "from ortho_gym.rl.envs import make_training_vec_env\n"
         "make_training_vec_env('OrthoGym/PolishSphere-v1', 'hybrid', "
-        "{'duration': 120.0, 'use_cache': False}, 2, 0)\n"
+        "{'duration': 120.0, 'use_cache': False}, 2, 0, vec_env='process')\n"
     )
     trainer = subprocess.Popen([sys.executable, "-c", script])
     workers: list[int] = []

@@ -1,0 +1,199 @@
+"""A vector env whose envs step at the same time on threads of the training process.
+
+An ortho-gym step spends most of its time in compiled tick loops (``envs/tick_loop.py``)
+that call PyBullet's and Pinocchio's C functions and release the GIL (numba ``nogil``), so
+envs stepped on threads run their physics in parallel while their Python parts (observation,
+reward, info) take turns on the GIL. Each env has its own PyBullet ``DIRECT`` client, robot
+model and controller buffers: nothing of one env's tick is shared with another's (PyBullet's
+``DIRECT`` clients are independent and may run one per thread).
+
+Against SB3's ``SubprocVecEnv`` it saves, per step and per env, pickling the action and the
+step's result, two pipe messages and the wake-ups of sleeping processes; a virtual machine's
+CPUs pay a wake-up dearly (0.2–0.5 ms each, measured on the 2-core KVM of the README's
+performance table, where one env step is about 2 ms). A thread woken through a lock pays it
+too (0.22 ms to start the other env's step, as much again to hand its end back), so the
+threads here hand work over through counters they poll for up to ``spin`` seconds
+(``time.sleep(0)`` between polls, which gives up the GIL and the CPU to whoever needs them)
+before they block on an ``Event``: between the steps of a rollout nobody sleeps, and a
+runner waiting longer (the learner's gradient steps) costs nothing after ``spin``.
+
+What it cannot parallelise is the Python part of a step (about 15 % of it), so on many
+cores with many envs processes scale further: :func:`ortho_gym.rl.envs.make_training_vec_env`
+takes threads for up to :data:`THREADED_MAX_ENVS` envs.
+
+The envs are the ``DummyVecEnv``'s (SB3's in-process vector env), stepped in the same order
+of operations each, so every observation, reward and info is the one ``SubprocVecEnv`` (the
+training's vector env before this one) gives for the same env factories: only the wall time
+differs. The rewards are float64 as ``SubprocVecEnv``'s (it stacks the envs' Python floats),
+where ``DummyVecEnv`` stores them in a float32 buffer: the same once stored in SB3's rollout
+or replay buffers (float32), but not to ``VecNormalize``'s running return.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from copy import deepcopy
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+
+#: ``make_training_vec_env`` steps up to this many envs on threads, more in processes.
+THREADED_MAX_ENVS = 4
+#: Seconds a thread polls for its next step (or the caller for a step's end) before it blocks.
+DEFAULT_SPIN_S = 0.002
+#: The ``go`` counter's value that ends a runner thread.
+_STOP = -1
+
+
+def _poll(read: Callable[[], int], value: int, spin: float) -> bool:
+    """Poll ``read()`` for up to ``spin`` seconds until it equals ``value``, yielding the GIL
+    and the CPU in between; whether it did."""
+    if read() == value:
+        return True
+    end = time.perf_counter() + spin
+    while time.perf_counter() < end:
+        time.sleep(0)
+        if read() == value:
+            return True
+    return False
+
+
+class _Runner:
+    """A thread that runs ``work()`` each time :meth:`submit` is called.
+
+    ``go`` counts the submitted runs and ``done`` the finished ones (ints, assigned under the
+    GIL); the events wake a thread that stopped polling. One run is outstanding at a time.
+    """
+
+    def __init__(self, work: Callable[[], None], spin: float, name: str) -> None:
+        self._work = work
+        self._spin = spin
+        self._go = 0
+        self._done = 0
+        self._go_event = threading.Event()
+        self._done_event = threading.Event()
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        seen = 0
+        while True:
+            # The caller submits run seen + 1, or _STOP.
+            if not (_poll(self._read_go, seen + 1, self._spin) or self._go == _STOP):
+                while self._go == seen:
+                    self._go_event.wait()
+                    self._go_event.clear()
+            seen = self._go
+            if seen == _STOP:
+                return
+            try:
+                self._work()
+            except BaseException as exc:  # handed to the caller by wait()
+                self.error = exc
+            self._done = seen
+            self._done_event.set()
+
+    def _read_go(self) -> int:
+        return self._go
+
+    def _read_done(self) -> int:
+        return self._done
+
+    def submit(self) -> None:
+        """Start one run of ``work`` (the previous one must have been waited for)."""
+        self.error = None
+        self._done_event.clear()
+        self._go += 1
+        self._go_event.set()
+
+    def wait(self) -> BaseException | None:
+        """Wait for the submitted run to finish; the exception it raised, if any."""
+        target = self._go
+        if not _poll(self._read_done, target, self._spin):
+            while self._done != target:
+                self._done_event.wait()
+        return self.error
+
+    def stop(self) -> None:
+        """End the thread (after the run under way, if any)."""
+        self._go = _STOP
+        self._go_event.set()
+        self._thread.join()
+
+
+class ThreadedVecEnv(DummyVecEnv):
+    """SB3's ``DummyVecEnv`` with its envs' steps run concurrently: env 0 on the calling
+    thread, every other env on a runner thread of its own.
+
+    Parameters
+    ----------
+    env_fns
+        Functions that build the envs, as for ``DummyVecEnv``.
+    spin
+        Seconds a thread polls before it blocks (:data:`DEFAULT_SPIN_S`; 0 = block at
+        once, as a thread pool does).
+
+    ``step_wait`` returns when every env has stepped (and reset, where its episode ended);
+    an exception raised by an env's step is raised there once every env has finished its
+    step (the first env's in index order). ``reset``, ``get_attr``, ``env_method`` and the
+    rest are ``DummyVecEnv``'s, run on the calling thread while the runners wait.
+    """
+
+    def __init__(
+        self, env_fns: list[Callable[[], gym.Env[Any, Any]]], spin: float = DEFAULT_SPIN_S
+    ) -> None:
+        if not spin >= 0:
+            raise ValueError(f"spin must be ≥ 0 seconds, got {spin!r}")
+        super().__init__(env_fns)
+        self.buf_rews = np.zeros((self.num_envs,), dtype=np.float64)  # as SubprocVecEnv's
+        self._runners = [
+            _Runner(self._stepper(i), spin, f"ortho-gym-env-{i}") for i in range(1, self.num_envs)
+        ]
+
+    def _stepper(self, env_idx: int) -> Callable[[], None]:
+        return lambda: self._step_env(env_idx)
+
+    def _step_env(self, env_idx: int) -> None:
+        """``DummyVecEnv.step_wait``'s body for one env: step, reset at an episode's end,
+        store into the buffers at ``env_idx`` (each env writes only its own entries)."""
+        obs, reward, terminated, truncated, info = self.envs[env_idx].step(self.actions[env_idx])
+        self.buf_rews[env_idx] = reward
+        self.buf_infos[env_idx] = info
+        self.buf_dones[env_idx] = terminated or truncated
+        info["TimeLimit.truncated"] = truncated and not terminated
+        if self.buf_dones[env_idx]:
+            info["terminal_observation"] = obs
+            obs, self.reset_infos[env_idx] = self.envs[env_idx].reset()
+        self._save_obs(env_idx, obs)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        for runner in self._runners:
+            runner.submit()
+        errors: list[BaseException | None] = []
+        try:
+            self._step_env(0)
+            errors.append(None)
+        except BaseException as exc:  # raised once every env has stepped
+            errors.append(exc)
+        errors.extend(runner.wait() for runner in self._runners)
+        for error in errors:
+            if error is not None:
+                raise error
+        return (
+            self._obs_from_buf(),
+            np.copy(self.buf_rews),
+            np.copy(self.buf_dones),
+            deepcopy(self.buf_infos),
+        )
+
+    def close(self) -> None:
+        for runner in self._runners:
+            runner.stop()
+        self._runners = []
+        super().close()
