@@ -15,8 +15,9 @@ and prints env steps per second and the split for each variant:
 * ``baseline``: one env, 1 torch thread, one gradient step every 2 env steps (the default);
 * ``threads=2``: the same with 2 torch threads;
 * ``train_freq=4``: one gradient step every 4 env steps (half the updates per transition);
-* ``n_envs=2``: two envs in ``SubprocVecEnv`` workers, one gradient step every 2 vec steps
-  (4 transitions).
+* ``n_envs=2``: two envs on two threads (``ThreadedVecEnv``, the training's default for a
+  few envs), one gradient step every 2 vec steps (4 transitions);
+* ``n_envs=2 processes``: the same in two ``SubprocVecEnv`` workers (``--vec-env process``).
 
 Validation and checkpoints are left out (they are the same in every variant). Figures, never
 assertions; the variants run one after another, so run it on a quiet machine and read the
@@ -40,12 +41,14 @@ HYPERPARAMS = Path(__file__).resolve().parents[1] / "hyperparams" / "ortho_gym.y
 
 @dataclass(frozen=True)
 class Variant:
-    """One training set-up: its label, envs, torch threads, env steps per gradient step."""
+    """One training set-up: its label, envs and how they run, torch threads, env steps per
+    gradient step."""
 
     name: str
     n_envs: int = 1
     threads: int = 1
     train_freq: int = 2
+    vec_env: str = "auto"
 
 
 VARIANTS: tuple[Variant, ...] = (
@@ -53,6 +56,7 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("threads=2", threads=2),
     Variant("train_freq=4", train_freq=4),
     Variant("n_envs=2", n_envs=2),
+    Variant("n_envs=2 processes", n_envs=2, vec_env="process"),
 )
 
 
@@ -106,6 +110,7 @@ def run_variant(variant: Variant, steps: int, env_id: str = ENV_ID) -> Split:
             variant.n_envs,
             0,
             ShapedRewardConfig(scale=0.01, failure_penalty=100.0),
+            variant.vec_env,
         )
     )
     try:

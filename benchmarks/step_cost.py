@@ -18,11 +18,12 @@ Prints, for the env ids asked for (default: ``OrthoGym/PolishSphere-v1``):
   would be mostly resets);
 * env steps per second at the default policy rate;
 * ``reset()``; ``gym.make`` with an empty reference cache and with a cached reference;
-* the throughput of 2 worker processes against one worker (the scaling of the workers) and
-  against one env stepped in this process (what a user gains over no vector env at all), for
-  gymnasium's ``AsyncVectorEnv`` and for SB3's ``SubprocVecEnv`` as the residual training
-  builds it (``ortho_gym.rl.envs.make_training_vec_env``; its one-env case is a
-  ``DummyVecEnv`` in this process).
+* the throughput of 2 workers against one worker (the scaling of the workers) and against
+  one env stepped in this process (what a user gains over no vector env at all), for
+  gymnasium's ``AsyncVectorEnv`` and SB3's ``SubprocVecEnv`` (worker processes) and for the
+  residual training's ``ThreadedVecEnv`` (two envs on two threads of this process; its one
+  worker is the one env in this process, ``make_training_vec_env``'s ``DummyVecEnv``, so
+  both its ratios are the same).
 
 Timings are medians over ``--repeats`` interleaved repetitions (floor, then each controller,
 round after round), so a slow moment of the machine hits every row alike; the last table
@@ -282,10 +283,11 @@ def _sb3_rate(vector: object, steps: int) -> float:
 
 def vector_throughput(env_id: str, steps: int, repeats: int = 3) -> dict[str, tuple[float, ...]]:
     """Steps/s of one env in this process, of one worker and of two workers, over ``repeats``
-    interleaved rounds, for gymnasium's ``AsyncVectorEnv`` and for SB3's ``SubprocVecEnv`` as
-    the training builds it (its one-env case, ``DummyVecEnv``, runs in this process):
-    ``{"gymnasium": (in_process, one_worker, two_workers, two/one, two/in_process), "sb3":
-    (...)}``, rates as medians and ratios as medians of the per-round ratios."""
+    interleaved rounds, for gymnasium's ``AsyncVectorEnv``, SB3's ``SubprocVecEnv`` and the
+    training's ``ThreadedVecEnv`` (whose one worker is the one env in this process, as
+    ``make_training_vec_env`` builds one env: ``DummyVecEnv``): ``{"gymnasium":
+    (in_process, one_worker, two_workers, two/one, two/in_process), "sb3": (...),
+    "threads": (...)}``, rates as medians and ratios as medians of the per-round ratios."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     from ortho_gym.rl.envs import EnvFactory, make_training_vec_env
@@ -295,16 +297,20 @@ def vector_throughput(env_id: str, steps: int, repeats: int = 3) -> dict[str, tu
             [lambda: gym.make(f"ortho_gym:{env_id}")] * n, context="spawn"
         )
 
+    def training(n: int, kind: str) -> object:
+        return make_training_vec_env(env_id, "hybrid", {}, n, seed=0, vec_env=kind)
+
     single = gym.make(env_id)
     single.reset(seed=0)
     vectors = {"one": async_vector(1), "two": async_vector(2)}
     sb3 = {
-        "in_process": make_training_vec_env(env_id, "hybrid", {}, 1, seed=0),
+        "in_process": training(1, "process"),
         "one": SubprocVecEnv(
             [EnvFactory(env_id, "hybrid", {}, seeds=("train", 0, 0), end_with_parent=True)],
             start_method="spawn",
         ),
-        "two": make_training_vec_env(env_id, "hybrid", {}, 2, seed=0),
+        "two": training(2, "process"),
+        "threads_two": training(2, "thread"),
     }
     rates: dict[str, list[float]] = {}
     try:
@@ -313,7 +319,7 @@ def vector_throughput(env_id: str, steps: int, repeats: int = 3) -> dict[str, tu
             _vector_rate(vector, 1)  # workers warm
             rates[name] = []
         for name, vector in sb3.items():
-            vector.reset()
+            vector.reset()  # type: ignore[attr-defined]
             _sb3_rate(vector, 1)
             rates[f"sb3_{name}"] = []
         rates["in_process"] = []
@@ -326,7 +332,7 @@ def vector_throughput(env_id: str, steps: int, repeats: int = 3) -> dict[str, tu
     finally:
         single.close()
         for vector in (*vectors.values(), *sb3.values()):
-            vector.close()
+            vector.close()  # type: ignore[attr-defined]
 
     def figures(local: list[float], one: list[float], two: list[float]) -> tuple[float, ...]:
         scaling = [t / o for o, t in zip(one, two, strict=True)]
@@ -337,9 +343,11 @@ def vector_throughput(env_id: str, steps: int, repeats: int = 3) -> dict[str, tu
             statistics.median(net),
         )
 
+    in_process = rates["sb3_in_process"]
     return {
         "gymnasium": figures(rates["in_process"], rates["one"], rates["two"]),
-        "sb3": figures(rates["sb3_in_process"], rates["sb3_one"], rates["sb3_two"]),
+        "sb3": figures(in_process, rates["sb3_one"], rates["sb3_two"]),
+        "threads": figures(in_process, in_process, rates["sb3_threads_two"]),
     }
 
 
@@ -414,12 +422,18 @@ def main(argv: Sequence[str] | None = None) -> None:
         report(env_id, args.repeats, steps, ticks, CONTROLLERS)
     if args.vector_only or not args.no_vector:
         load = os.getloadavg()[0]
-        figures = vector_throughput(env_ids[0], 4 * steps, args.repeats)
+        # Many short rounds: this VM's speed drifts by tens of % within seconds.
+        rounds = 4 * args.repeats
+        figures = vector_throughput(env_ids[0], steps, rounds)
         print(
-            f"\nvector env on {env_ids[0]}, hybrid (median of {args.repeats} interleaved "
+            f"\nvector env on {env_ids[0]}, hybrid (median of {rounds} interleaved "
             f"rounds; load {load:.2f} before, {os.getloadavg()[0]:.2f} after), env steps/s:"
         )
-        names = {"gymnasium": "AsyncVectorEnv", "sb3": "SubprocVecEnv (the training's)"}
+        names = {
+            "gymnasium": "AsyncVectorEnv",
+            "sb3": "SubprocVecEnv (vec_env='process')",
+            "threads": "ThreadedVecEnv (the training's, vec_env='thread')",
+        }
         for key, name in names.items():
             local, one, two, scaling, net = figures[key]
             print(
