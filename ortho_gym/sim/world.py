@@ -66,6 +66,7 @@ from ortho_gym.sim.proxy import FAR_AWAY, place_proxy
 from ortho_gym.sim.render import Overlay, camera_named, draw_overlay
 from ortho_gym.sim.sensor import ForceSensor
 from ortho_gym.sim.stability import MAX_JOINT_VELOCITY
+from ortho_gym.sim.wrench import wrench_from_rows
 from ortho_gym.surfaces.base import CollisionSpec, Pose, Surface
 from ortho_gym.surfaces.description import proxy_description
 from ortho_gym.type_aliases import JointVector, Vec3
@@ -181,6 +182,10 @@ class ContactWrench:
         """[F_x, F_y, F_z, M_x, M_y, M_z]."""
         return np.concatenate([self.force, self.torque])
 
+
+#: The tip centre of a tick without contact points (the wrench's moment arm is not used).
+_ORIGIN = np.zeros(3)
+_ORIGIN.setflags(write=False)
 
 _NO_CONTACT = ContactReading(
     force=0.0, in_contact=False, normal=np.zeros(3), point=np.zeros(3), distance=math.inf
@@ -887,8 +892,33 @@ class World:
         Summed over PyBullet's contact points of the last tick: each contributes its normal
         force along ``contactNormalOnB`` (surface to tip) and its two lateral friction forces
         along their directions (fields 9–13 of ``getContactPoints``); the moment arm runs
-        from the tip centre to the point on the tool (field 5).
+        from the tip centre to the point on the tool (field 5). Through the C API the sums
+        are compiled (:func:`ortho_gym.sim.wrench.wrench_from_rows`, the same arithmetic).
         """
+        if self._handle is None:
+            return self._contact_wrench_of_tuples()
+        if self._force is None:
+            self._require_open()
+            self._read_contact_rows()
+        out = np.empty((3, 3))
+        centre = self._tip_centre() if self._n_points else _ORIGIN
+        wrench_from_rows(self._contact_rows, self._n_points, centre, out)
+        return ContactWrench(force=out[0], torque=out[1], friction=out[2])
+
+    def _tip_centre(self) -> NDArray[np.float64]:
+        """The tip centre (the tool link's frame origin, m) as ``_link_state()[4]`` gives it,
+        read through the C API (the same command) unless this tick's link state was read."""
+        if self._link is not None:
+            return np.array(self._link[4])
+        centre = np.empty(3)
+        if not bullet_capi.read_link_frame_position(
+            self._handle, self._robot, self._tool, self._state_scratch, centre
+        ):
+            raise pybullet.error("getLinkState failed")
+        return centre
+
+    def _contact_wrench_of_tuples(self) -> ContactWrench:
+        """:meth:`contact_wrench` from ``getContactPoints``'s tuples, in Python floats."""
         points = self._contact_points()
         force, torque, friction = [0.0] * 3, [0.0] * 3, [0.0] * 3
         if points:
