@@ -17,7 +17,7 @@ threads here hand work over through counters they poll for up to ``spin`` second
 before they block on an ``Event``: between the steps of a rollout nobody sleeps, and a
 runner waiting longer (the learner's gradient steps) costs nothing after ``spin``.
 
-What it cannot parallelise is the Python part of a step (about 15 % of it), so on many
+What it cannot parallelise is the Python part of a step (20–28 % of it), so on many
 cores with many envs processes scale further: :func:`ortho_gym.rl.envs.make_training_vec_env`
 takes threads for up to :data:`THREADED_MAX_ENVS` envs.
 
@@ -33,7 +33,8 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+import weakref
+from collections.abc import Callable, Sequence
 from copy import deepcopy
 from typing import Any
 
@@ -118,13 +119,21 @@ class _Runner:
         if not _poll(self._read_done, target, self._spin):
             while self._done != target:
                 self._done_event.wait()
+                self._done_event.clear()  # (a set left over from the previous run)
         return self.error
 
     def stop(self) -> None:
-        """End the thread (after the run under way, if any)."""
+        """End the thread (after the run under way, if any), and wait for it unless called
+        on it (a garbage collection there)."""
         self._go = _STOP
         self._go_event.set()
-        self._thread.join()
+        if threading.current_thread() is not self._thread:
+            self._thread.join()
+
+
+def _stop_runners(runners: Sequence[_Runner]) -> None:
+    for runner in runners:
+        runner.stop()
 
 
 class ThreadedVecEnv(DummyVecEnv):
@@ -155,9 +164,20 @@ class ThreadedVecEnv(DummyVecEnv):
         self._runners = [
             _Runner(self._stepper(i), spin, f"ortho-gym-env-{i}") for i in range(1, self.num_envs)
         ]
+        # The runners hold the vector env weakly: one dropped without close() is collected,
+        # and its runners end with it (its envs then close as a DummyVecEnv's do).
+        self._stop = weakref.finalize(self, _stop_runners, self._runners)
 
     def _stepper(self, env_idx: int) -> Callable[[], None]:
-        return lambda: self._step_env(env_idx)
+        """``_step_env(env_idx)`` of this vector env, without a reference to it."""
+        vec = weakref.ref(self)
+
+        def step() -> None:
+            alive = vec()
+            if alive is not None:
+                alive._step_env(env_idx)
+
+        return step
 
     def _step_env(self, env_idx: int) -> None:
         """``DummyVecEnv.step_wait``'s body for one env: step, reset at an episode's end,
@@ -193,7 +213,6 @@ class ThreadedVecEnv(DummyVecEnv):
         )
 
     def close(self) -> None:
-        for runner in self._runners:
-            runner.stop()
+        self._stop()  # once: a second close() finds the runners ended
         self._runners = []
         super().close()

@@ -132,15 +132,36 @@ def test_an_env_error_is_raised_after_every_env_stepped(spin: float) -> None:
     vec.close()
 
 
-def test_close_ends_the_runner_threads() -> None:
-    def runners() -> int:
-        return sum(t.name.startswith("ortho-gym-env-") for t in threading.enumerate())
+def _runner_threads() -> int:
+    return sum(t.name.startswith("ortho-gym-env-") for t in threading.enumerate())
 
-    before = runners()
+
+def test_close_ends_the_runner_threads() -> None:
+    before = _runner_threads()
     vec = ThreadedVecEnv(list(factories("OrthoGym/PlanarCircle-v1", "hybrid", 3)))
-    assert runners() == before + 2  # env 0 steps on the calling thread
+    assert _runner_threads() == before + 2  # env 0 steps on the calling thread
+    vec.reset()
+    vec.step(np.zeros((3, *vec.action_space.shape), dtype=np.float32))
     vec.close()
-    assert runners() == before
+    assert _runner_threads() == before
+    vec.close()  # a second close does nothing more
+
+
+def test_a_dropped_vector_env_is_collected_with_its_threads() -> None:
+    """Without close(): the runners do not keep the vector env (and its PyBullet clients)
+    alive; they end when it is collected."""
+    import gc
+    import weakref
+
+    before = _runner_threads()
+    vec = ThreadedVecEnv(list(factories("OrthoGym/PlanarCircle-v1", "hybrid", 2)), spin=0.0)
+    vec.reset()
+    vec.step(np.zeros((2, *vec.action_space.shape), dtype=np.float32))
+    world = weakref.ref(vec.envs[1].unwrapped.world)
+    del vec
+    gc.collect()
+    assert _runner_threads() == before
+    assert world() is None
 
 
 def test_bad_spin_is_refused() -> None:
