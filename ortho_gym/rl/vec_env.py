@@ -43,7 +43,12 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-#: ``make_training_vec_env`` steps up to this many envs on threads, more in processes.
+#: ``make_training_vec_env`` steps up to this many envs on threads, more in processes. With
+#: a step of P = 0.35 ms of Python and K = 1.25 ms of compiled ticks (PolishSphere here), k
+#: threads take about k·P + K a vector step, k worker processes (0.7× the env in the main
+#: process each, plus ~0.1 ms of the main's per worker) about (P + K)/0.7 + 0.1 k: threads
+#: are ahead up to 3 envs and the two break even near 4, given as many cores as envs
+#: (measured on 2 cores: 4 envs on threads 1.31–1.39× one env, in processes 1.13–1.17×).
 THREADED_MAX_ENVS = 4
 #: Seconds a thread polls for its next step (or the caller for a step's end) before it blocks.
 DEFAULT_SPIN_S = 0.002
