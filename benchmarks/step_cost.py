@@ -304,7 +304,7 @@ def vector_throughput(env_id: str, steps: int, repeats: int = 3) -> dict[str, tu
     single.reset(seed=0)
     vectors = {"one": async_vector(1), "two": async_vector(2)}
     sb3 = {
-        "in_process": training(1, "process"),
+        "in_process": training(1, "auto"),  # one env: DummyVecEnv, whatever the kind
         "one": SubprocVecEnv(
             [EnvFactory(env_id, "hybrid", {}, seeds=("train", 0, 0), end_with_parent=True)],
             start_method="spawn",

@@ -811,15 +811,20 @@ class World:
                 self._contact = _read_contact(points)
         return self._contact
 
-    def _contact_points(self) -> tuple:
-        """PyBullet's tip–surface contact points of the last tick (read once per tick), as
-        ``getContactPoints`` gives them."""
+    def _read_contacts(self) -> None:
+        """Read the last tick's tip–surface contact points, once per tick: into the row
+        buffer through the C API, else as ``getContactPoints``'s tuples."""
         if self._force is None:
             self._require_open()
             if self._handle is not None:
                 self._read_contact_rows()
             else:
                 self._read_contact_tuples()
+
+    def _contact_points(self) -> tuple:
+        """PyBullet's tip–surface contact points of the last tick (read once per tick), as
+        ``getContactPoints`` gives them."""
+        self._read_contacts()
         if self._points is None:  # C API path: the tuples when first asked for
             self._points = self._point_tuples()
         return self._points
@@ -897,9 +902,7 @@ class World:
         """
         if self._handle is None:
             return self._contact_wrench_of_tuples()
-        if self._force is None:
-            self._require_open()
-            self._read_contact_rows()
+        self._read_contacts()
         out = np.empty((3, 3))
         centre = self._tip_centre() if self._n_points else _ORIGIN
         wrench_from_rows(self._contact_rows, self._n_points, centre, out)

@@ -31,16 +31,19 @@ def wrench_from_rows(rows: Array, count: int, centre: Array, out: Array) -> None
     cx, cy, cz = centre[0], centre[1], centre[2]
     for k in range(count):
         normal_force, first, second = rows[k, 13], rows[k, 14], rows[k, 15]
-        f0 = normal_force * rows[k, 9] + (first * rows[k, 16] + second * rows[k, 19])
-        f1 = normal_force * rows[k, 10] + (first * rows[k, 17] + second * rows[k, 20])
-        f2 = normal_force * rows[k, 11] + (first * rows[k, 18] + second * rows[k, 21])
+        l0 = first * rows[k, 16] + second * rows[k, 19]
+        l1 = first * rows[k, 17] + second * rows[k, 20]
+        l2 = first * rows[k, 18] + second * rows[k, 21]
+        f0 = normal_force * rows[k, 9] + l0
+        f1 = normal_force * rows[k, 10] + l1
+        f2 = normal_force * rows[k, 11] + l2
         rx, ry, rz = rows[k, 3] - cx, rows[k, 4] - cy, rows[k, 5] - cz
         out[0, 0] += f0
         out[0, 1] += f1
         out[0, 2] += f2
-        out[2, 0] += first * rows[k, 16] + second * rows[k, 19]
-        out[2, 1] += first * rows[k, 17] + second * rows[k, 20]
-        out[2, 2] += first * rows[k, 18] + second * rows[k, 21]
         out[1, 0] += ry * f2 - rz * f1
         out[1, 1] += rz * f0 - rx * f2
         out[1, 2] += rx * f1 - ry * f0
+        out[2, 0] += l0
+        out[2, 1] += l1
+        out[2, 2] += l2
