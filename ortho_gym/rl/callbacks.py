@@ -104,8 +104,9 @@ class ValidationCallback(EvalCallback):
         import warnings
 
         with warnings.catch_warnings():
-            # A SubprocVecEnv for training and a DummyVecEnv for validation is intended; the
-            # normalisation statistics are synchronised by EvalCallback either way.
+            # A threaded or subprocess vector env for training and a DummyVecEnv for validation
+            # is intended; the normalisation statistics are synchronised by EvalCallback
+            # either way.
             warnings.filterwarnings("ignore", message="Training and eval env are not of the same")
             super()._init_callback()
 
