@@ -55,5 +55,7 @@ nav:
   - Validation: validation.md
   - The paper's laws: paper_laws.md
   - Notation: notation.md
+  - Performance: performance.md
   - Simulator pitfalls: simulator_pitfalls.md
+  - Development: development.md
   - API reference: api.md

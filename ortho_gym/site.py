@@ -54,6 +54,43 @@ def picture(env: gym.Env, width: int = 480, height: int = 360) -> bytes:
     return buffer.getvalue()
 
 
+def env_grid(path: Path, steps: int = 25, columns: int = 4) -> Path:
+    """Write a PNG grid of every registered env (``docs/figures/envs.png``, the README's picture).
+
+    Each tile is the env's ``scene`` camera after ``steps`` policy steps of its default
+    controller from ``reset(seed=0)``, so the tool presses on the surface and the first part of
+    the path is drawn; the tile's title is the id's name.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ids = list(ortho_gym.ENV_IDS)
+    rows = -(-len(ids) // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 2.55 * rows))
+    for axis in axes.flat:
+        axis.set_axis_off()
+    for axis, env_id in zip(axes.flat, ids, strict=False):
+        env = gym.make(env_id, render_mode="rgb_array")
+        try:
+            env.reset(seed=0)
+            for _ in range(steps):
+                _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
+                if terminated or truncated:
+                    break
+            axis.imshow(contact_env(env).world.render(480, 360, camera="scene"))
+        finally:
+            env.close()
+        axis.set_title(slug(env_id), fontsize=10)
+    figure.tight_layout(pad=0.8)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=90)
+    plt.close(figure)
+    write_bytes_atomic(path, buffer.getvalue())
+    return Path(path)
+
+
 def env_page(env_id: str, image: str | None) -> str:
     """The Markdown page of ``env_id``."""
     kwargs = SUITE.get(env_id, {})
@@ -201,7 +238,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ortho_gym.site", description=__doc__)
     parser.add_argument("docs", type=Path, nargs="?", default=Path("docs"))
     parser.add_argument("--no-pictures", action="store_true", help="skip the rendered images")
+    parser.add_argument(
+        "--grid", type=Path, default=None, help="only write the grid of every env to this PNG"
+    )
     args = parser.parse_args(argv)
+    if args.grid is not None:
+        print(env_grid(args.grid))
+        return 0
     for path in write_site_pages(args.docs, pictures=not args.no_pictures):
         print(path)
     root = Path(args.docs).resolve().parent
