@@ -17,7 +17,7 @@ from ortho_gym.reference.force import ConstantForce, PenForce
 from ortho_gym.reference.paths import LissajousPath, PolylinePath, RasterPath, SpiralPath
 from ortho_gym.reference.text import TextPath
 
-from .tasks import Placement
+from .placement import Placement
 
 ENTRY_POINT = "ortho_gym.envs.contact_env:ContactEnv"
 

@@ -8,8 +8,6 @@ posture, with the surface normal there along ``normal`` and the chart's u direct
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -21,6 +19,8 @@ from ortho_gym.robot.spec import RobotSpec, make_robot_spec
 from ortho_gym.surfaces.base import Pose, Surface
 from ortho_gym.surfaces.registry import make_surface
 
+from .placement import Placement
+
 #: What a task argument may be: a registered name, an object, or (force) a number of newtons.
 TaskChoice = str | float | RobotSpec | Surface | Path2D | ForceProfile
 
@@ -28,20 +28,6 @@ TaskChoice = str | float | RobotSpec | Surface | Path2D | ForceProfile
 DEFAULT_DURATION = 8.0
 #: Speed ramp at the start and end of every default time scaling (s).
 DEFAULT_RAMP = 1.0
-
-
-@dataclass(frozen=True)
-class Placement:
-    """Where a named surface goes relative to the robot's home tool-tip position.
-
-    normal: world direction of the surface normal at the chart origin.
-    u_direction: world direction of the chart's u axis there (made orthogonal to ``normal``).
-    shift: world offset (m) of the chart origin from the contact point under the home tip.
-    """
-
-    normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    u_direction: tuple[float, float, float] = (1.0, 0.0, 0.0)
-    shift: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 def _unit(v: np.ndarray, name: str) -> np.ndarray:

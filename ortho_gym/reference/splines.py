@@ -15,15 +15,19 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.integrate import cumulative_simpson
-from scipy.interpolate import BSpline, make_interp_spline
-from scipy.ndimage import gaussian_filter1d
 
 from ortho_gym.reference.timing import smoothstep
 from ortho_gym.type_aliases import Array
+
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline
+
+# scipy is imported where it is used, not at import time: `import ortho_gym` registers the ids
+# without it (scipy.interpolate, .integrate and .ndimage together cost about a second).
 
 #: Spacing (m) of the arc-length table used to build spline-backed analytic paths.
 TABLE_SPACING = 5e-4
@@ -129,6 +133,8 @@ class ArcSpline:
         if closed:
             points[-1] = points[0]
         keep = np.concatenate([[True], np.diff(sigma) > 1e-12])
+        from scipy.interpolate import make_interp_spline
+
         self.spline: BSpline = make_interp_spline(
             sigma[keep], points[keep], k=5, bc_type="periodic" if closed else None
         )
@@ -142,6 +148,8 @@ class ArcSpline:
         c ↦ scale·c + offset gives the transformed curve exactly.
         """
         out = object.__new__(ArcSpline)
+        from scipy.interpolate import BSpline
+
         out.spline = BSpline(self.spline.t * scale, self.spline.c * scale + offset, self.spline.k)
         out.length = self.length * scale
         pen = self.pen
@@ -185,6 +193,8 @@ def analytic_spline(
     n = int(np.clip(math.ceil(estimate / TABLE_SPACING), MIN_SAMPLES, MAX_SAMPLES))
     tau = np.linspace(0.0, tau_end, 2 * (n // 2) + 1)
     speed = np.linalg.norm(velocity(tau), axis=1)
+    from scipy.integrate import cumulative_simpson
+
     sigma = cumulative_simpson(speed, x=tau, initial=0.0)
     return ArcSpline(position(tau), sigma, closed)
 
@@ -216,6 +226,8 @@ def gaussian_smooth(samples: Array, width: float, closed: bool) -> Array:
     point reflection about their end points (2·p₀ − p_k), which keeps the end points and any
     straight end segment unchanged.
     """
+    from scipy.ndimage import gaussian_filter1d
+
     if closed:
         smooth = gaussian_filter1d(samples[:-1], width, axis=0, mode="wrap")
         return np.vstack([smooth, smooth[:1]])

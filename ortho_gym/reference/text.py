@@ -24,7 +24,6 @@ from functools import cache, cached_property
 
 import numpy as np
 from HersheyFonts import HersheyFonts
-from scipy.interpolate import CubicHermiteSpline
 
 from ortho_gym.reference.checks import check_finite, check_point, check_positive, coerce_floats
 from ortho_gym.reference.splines import ArcSpline, SplineBacked, smooth_polyline
@@ -102,6 +101,8 @@ def connecting_move(
     d0 = chord / length if d_start is None else d_start
     d1 = chord / length if d_end is None else d_end
     tangent = min(length, max_tangent)
+    from scipy.interpolate import CubicHermiteSpline  # at use: keeps `import ortho_gym` light
+
     curve = CubicHermiteSpline([0.0, 1.0], np.vstack([start, end]), tangent * np.vstack([d0, d1]))
     return curve(np.linspace(0.0, 1.0, _CONNECT_POINTS + 2)[1:-1])
 
@@ -197,7 +198,10 @@ class TextPath(SplineBacked):
         turn = check_finite("max_turn", self.max_turn)
         if not 0.0 < turn < math.pi:
             raise ValueError(f"max_turn={turn!r} must be in (0, π) rad")
-        self._polyline  # noqa: B018  (validate the characters now)
+        # Validate the characters and the drawing's height now; the strokes are chained (and
+        # scipy imported) only when the path is first evaluated.
+        if float(np.ptp(np.vstack(text_strokes(self.text, self.font))[:, 1])) <= 0.0:
+            raise ValueError(f"text {self.text!r} has zero height in font {self.font!r}")
 
     @property
     def closed(self) -> bool:
