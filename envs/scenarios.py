@@ -19,8 +19,11 @@ class Scenario:
 
     lateral_friction: Coulomb μ between tip and surface (the paper models viscous friction
         only). payload_mass: unknown mass at the tool (kg). inertia_scale: factor on every
-        link's mass and inertia. surface_offset (m) and surface_tilt (rad about the surface's
-        local x and y): the true surface against the one the controllers know.
+        link's mass and inertia. surface_offset (m, out along the surface normal at the
+        task's contact point) and surface_tilt (rad about the surface frame's local x, then y):
+        the true surface against the one the controllers know (the env manual defines both:
+        :class:`~ortho_gym.envs.contact_env.ContactEnv`, and
+        :meth:`~ortho_gym.sim.config.Perturbations.anchored`).
     force_noise_std, force_bias: force-sensor noise and bias (N). actuation_delay: ticks
         between a torque command and its application. torque_limit_fraction: joint torques
         clipped at this fraction of each joint's effort limit.

@@ -263,7 +263,7 @@ def resolve_setup(
         sensor_cutoff=None if sensor_cutoff is None else float(sensor_cutoff),
         sensor_delay=int(sensor_delay),
         sensor_rate=None if sensor_rate is None else float(sensor_rate),
-    )
+    ).anchored(task.surface, contact_point(reference, model))
     ranges: dict[str, tuple[float, float]] = {}
     family = FAMILIES.get(scenario)
     if family is not None:
@@ -316,6 +316,12 @@ def resolve_setup(
         observe_wrench=bool(observe_wrench),
         plant_ranges=ranges,
     )
+
+
+def contact_point(reference: Reference, model: RobotModel) -> np.ndarray:
+    """The task's contact point p₀ (m, world): where the reference starts, on the surface,
+    x_d(0) − r n_d(0) with r the tool-tip radius (the surface pose error's anchor)."""
+    return reference.position[0] - model.tool_radius * reference.normal[0]
 
 
 def check_render_mode(render_mode: object) -> None:

@@ -7,11 +7,13 @@ Both classes are frozen dataclasses validated on construction; a bad value raise
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ortho_gym.surfaces.base import Pose, Surface
+from ortho_gym.type_aliases import Vec3
 
 from .sensor import SensorConfig
 
@@ -121,6 +123,41 @@ class WorldConfig:
             )
 
 
+#: Smallest cosine between the nominal frame's z and the surface normal at the task's contact
+#: point for which the offset moves the surface along that z (:meth:`Perturbations.anchored`).
+FRAME_Z_MIN_COSINE = math.cos(math.radians(45.0))
+#: The probe turn (rad) and the tolerance (m, and on the unit normal) of the test whether a
+#: turn about the frame origin leaves the surface at a point in place.
+_PROBE_TURN = 0.01
+_SYMMETRY_TOLERANCE = 1e-9
+
+
+def _check_anchor(
+    direction: tuple[float, float, float] | None, pivot: tuple[float, float, float] | None
+) -> None:
+    """``ValueError`` unless ``direction`` is a unit 3-vector and ``pivot`` 3 finite numbers."""
+    if direction is not None:
+        u = np.asarray(direction, dtype=float)
+        if u.shape != (3,) or not np.all(np.isfinite(u)) or abs(float(u @ u) - 1.0) > 1e-9:
+            raise ValueError(f"offset_direction={direction!r} must be a unit vector (3,) or None")
+    if pivot is not None:
+        c = np.asarray(pivot, dtype=float)
+        if c.shape != (3,) or not np.all(np.isfinite(c)):
+            raise ValueError(f"tilt_pivot={pivot!r} must be a point (3 finite numbers, m) or None")
+
+
+def _turn_is_symmetry(nominal: Surface, point: NDArray[np.float64], normal: Vec3) -> bool:
+    """Whether a turn about the nominal frame's x or y axis through its origin leaves the
+    surface at ``point`` in place: φ there still 0 and the normal still ``normal``."""
+    for tilt in ((_PROBE_TURN, 0.0), (0.0, _PROBE_TURN)):
+        turned = nominal.with_pose(Perturbations(surface_tilt=tilt).true_pose(nominal.pose))
+        height = float(turned.phi(point))
+        moved = float(np.linalg.norm(np.asarray(turned.grad(point), dtype=float) - normal))
+        if abs(height) <= _SYMMETRY_TOLERANCE and moved <= _SYMMETRY_TOLERANCE:
+            return True
+    return False
+
+
 def _quat_mul(
     a: tuple[float, float, float, float], b: tuple[float, float, float, float]
 ) -> tuple[float, float, float, float]:
@@ -150,11 +187,19 @@ class Perturbations:
     inertia_scale : float
         Factor (> 0) on every link's mass and rotational inertia in the plant.
     surface_offset : float
-        Shift of the true surface along the local z axis of the nominal surface frame, m
-        (the surface normal at the pose origin for planes and panels).
+        Shift d of the true surface, m, along ``offset_direction`` (by default the local z
+        axis of the nominal surface frame: the normal of a plane, the pole of a sphere).
     surface_tilt : tuple of 2 float
         Rotation of the true surface about the nominal frame's local x then local y axis,
-        rad, about the (shifted) frame origin.
+        rad, through ``tilt_pivot`` (by default the frame origin).
+    offset_direction : tuple of 3 float or None
+        World unit vector u the offset moves the surface along; None: the nominal frame's
+        local z. :meth:`anchored` sets it where a shift along the frame's z would not move
+        the surface along its normal (a cylinder's axis).
+    tilt_pivot : tuple of 3 float or None
+        World point the tilt turns the surface about; None: the nominal frame's origin.
+        :meth:`anchored` sets it where a turn about the origin is a symmetry (a sphere's
+        centre).
     viscous_tip_friction : float
         ξ, N·s/m: a force −ξẋ at the tip centre (ẋ its world velocity) while the tip is in
         contact, the paper's friction model (the model term ξJ_xᵀJ_x q̇).
@@ -186,9 +231,12 @@ class Perturbations:
     sensor_cutoff: float | None = None
     sensor_delay: int = 0
     sensor_rate: float | None = None
+    offset_direction: tuple[float, float, float] | None = None
+    tilt_pivot: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         self.sensor()  # validates the sensor fields (ValueError naming the bad one)
+        _check_anchor(self.offset_direction, self.tilt_pivot)
         _non_negative("payload_mass", self.payload_mass)
         _positive("inertia_scale", self.inertia_scale)
         _finite("surface_offset", self.surface_offset)
@@ -229,7 +277,13 @@ class Perturbations:
         return self.surface_offset != 0.0 or any(a != 0.0 for a in self.surface_tilt)
 
     def true_pose(self, nominal: Pose) -> Pose:
-        """The true surface pose: ``nominal`` ∘ translation(0, 0, offset) ∘ Rx ∘ Ry.
+        """The true surface pose: ``nominal`` turned by Rx(θ_x)·Ry(θ_y) about the pivot c and
+        shifted by d·u.
+
+        With R the nominal rotation and W = R Rx Ry Rᵀ the tilt as a world rotation, the
+        position is c + W (p − c) + d u and the rotation R Rx Ry. With neither anchor
+        (:attr:`offset_direction`, :attr:`tilt_pivot`) this is ``nominal`` ∘
+        translation(0, 0, d) ∘ Rx ∘ Ry.
 
         Parameters
         ----------
@@ -241,14 +295,48 @@ class Perturbations:
         Pose
             The pose of the simulated surface body.
         """
-        p = np.asarray(nominal.position, dtype=float) + nominal.rotation @ np.array(
-            [0.0, 0.0, self.surface_offset]
-        )
+        if self.offset_direction is None:
+            shift = nominal.rotation @ np.array([0.0, 0.0, self.surface_offset])
+        else:
+            shift = self.surface_offset * np.asarray(self.offset_direction, dtype=float)
+        p = np.asarray(nominal.position, dtype=float) + shift
         tx, ty = self.surface_tilt
         qx = (math.sin(tx / 2), 0.0, 0.0, math.cos(tx / 2))
         qy = (0.0, math.sin(ty / 2), 0.0, math.cos(ty / 2))
         orientation = _quat_mul(_quat_mul(nominal.orientation, qx), qy)
+        if self.tilt_pivot is not None and (tx != 0.0 or ty != 0.0):
+            pivot = np.asarray(self.tilt_pivot, dtype=float)
+            turn = Pose(orientation=orientation).rotation @ nominal.rotation.T
+            p = pivot + turn @ (np.asarray(nominal.position, dtype=float) - pivot) + shift
         return Pose(position=(float(p[0]), float(p[1]), float(p[2])), orientation=orientation)
+
+    def anchored(self, nominal: Surface, point: Vec3) -> Perturbations:
+        """These perturbations with the surface pose error anchored at ``point`` (m, world), a
+        point of ``nominal`` (the task's contact point), so that the offset and the tilt act
+        on the surface there.
+
+        With n₀ the outward normal at ``point`` and z the nominal frame's local z axis:
+
+        * the offset moves the surface along z when n₀·z ≥ cos 45° (there the surface moves
+          by d·n₀·z along n₀), else along n₀ (:attr:`offset_direction`): a shift along z
+          that is tangent to the surface (a cylinder's axis) would move nothing;
+        * the tilt turns about ``point`` instead of the frame origin (:attr:`tilt_pivot`)
+          when a turn about the origin leaves the surface at ``point`` in place, its height
+          and normal there unchanged (a sphere's centre is its origin).
+
+        Elsewhere the defaults stay, and the true pose is the same, bit for bit.
+        """
+        x = np.asarray(point, dtype=float)
+        normal = np.asarray(nominal.grad(x), dtype=float)
+        normal = normal / float(np.linalg.norm(normal))
+        z = nominal.pose.rotation[:, 2]
+        direction = None
+        if float(normal @ z) < FRAME_Z_MIN_COSINE:
+            direction = (float(normal[0]), float(normal[1]), float(normal[2]))
+        pivot = None
+        if _turn_is_symmetry(nominal, x, normal):
+            pivot = (float(x[0]), float(x[1]), float(x[2]))
+        return replace(self, offset_direction=direction, tilt_pivot=pivot)
 
     def true_surface(self, nominal: Surface) -> Surface:
         """The simulated (true) surface: ``nominal`` at :meth:`true_pose`.
