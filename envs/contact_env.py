@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -21,7 +22,7 @@ from ortho_gym.sim.config import Perturbations
 from ortho_gym.sim.display import available_render_modes
 from ortho_gym.sim.render import Overlay, camera_named
 from ortho_gym.sim.sensor import SignalChain
-from ortho_gym.sim.world import TickDriver, World
+from ortho_gym.sim.world import TickDriver, World, WorldClosedError
 from ortho_gym.surfaces.base import Pose, Surface
 
 from .metrics import EpisodeAccumulator
@@ -403,6 +404,9 @@ class ContactEnv(gym.Env):
         self._estimating = (
             controller_object if isinstance(controller_object, EstimatingController) else None
         )
+        # held by step, reset, render and close: a close() from another thread waits for
+        # the call under way, whose compiled ticks use the client's C API handle
+        self._lock = threading.RLock()
         self.world = self._new_world()
         self._tip_surface = task.surface.offset(model.tool_radius)
         self._plant_changed(setup.perturbations, setup.world.lateral_friction)
@@ -439,6 +443,12 @@ class ContactEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        with self._lock:
+            return self._reset_locked(seed, options)
+
+    def _reset_locked(
+        self, seed: int | None, options: dict[str, Any] | None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = sorted(set(options) - {"reset_learning"})
@@ -446,7 +456,8 @@ class ContactEnv(gym.Env):
             raise ValueError(f"unknown reset option(s) {unknown}; valid: ['reset_learning']")
         self._start_trial(bool(options.get("reset_learning")))
         setup = self.setup
-        if self.world.closed:  # reset() after close() starts over in a new world
+        if not self.world.is_connected:  # after close() (or a foreign disconnect): a new world
+            self.world.close()
             self.world = self._new_world()
             self._plant_changed(setup.perturbations, setup.world.lateral_friction)
         if setup.plant_ranges:  # a randomized family: this episode's plant
@@ -488,6 +499,16 @@ class ContactEnv(gym.Env):
         return self._observation(), self._step_info(0.0, 0.0, (0.0, 0.0, 0.0))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        with self._lock:
+            try:  # a closed or disconnected client must not reach the compiled ticks
+                self.world.require_open()
+            except WorldClosedError as err:
+                raise WorldClosedError(f"{err} (reset() starts the env over in one)") from None
+            return self._step_locked(action)
+
+    def _step_locked(
+        self, action: np.ndarray
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._episode_started:
             raise RuntimeError("call reset() before step()")
         if self._done:
@@ -571,6 +592,11 @@ class ContactEnv(gym.Env):
         arrow from the tip (green at Δf = 0 to red at |Δf| ≥ 2 N) drawn on it."""
         if self.render_mode != "rgb_array":
             return None
+        with self._lock:
+            return self._render_locked()
+
+    def _render_locked(self) -> np.ndarray:
+        """:meth:`render` of an ``"rgb_array"`` env."""
         tip, _ = self.tip_positions()
         desired = self.reference.position[:: max(1, self.setup.ticks_per_step // 2)]
         traced = np.array([*self._traced, tip])
@@ -584,9 +610,11 @@ class ContactEnv(gym.Env):
         return self.world.render(camera=self.camera, overlay=overlay)
 
     def close(self) -> None:
+        """Disconnect the world's client; from another thread, once the call under way ends."""
         world = getattr(self, "world", None)
         if world is not None:
-            world.close()
+            with self._lock:
+                world.close()
 
     def __reduce_ex__(self, protocol: object) -> object:
         """Refuse ``copy.deepcopy``/``pickle``: a copy would alias this env's PyBullet client."""

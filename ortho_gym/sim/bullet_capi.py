@@ -141,6 +141,24 @@ def client_handle(client_id: int, num_bodies: int) -> tuple[int | None, str]:
     return handle, ""
 
 
+@functools.cache
+def client_table() -> memoryview | None:
+    """``pybullet``'s table of client handles, ``sPhysicsClients1``, as 1024 unsigned 64-bit
+    ints (the handle of client id i at [i], 0 for a free id), read in place; None when the
+    table cannot be found (see :func:`client_handle`).
+
+    ``pybullet.disconnect`` frees the client and zeroes its entry, and a later ``connect``
+    may fill the entry with another handle: a client whose entry no longer holds the handle
+    it was connected with is gone, and its handle must not reach the C API. Reading the
+    entry costs ~0.15 µs (``pybullet.isConnected`` ~0.5 µs, and it cannot tell a reused id).
+    """
+    lib, table, _ = _library()
+    if lib is None:
+        return None
+    entries = (ctypes.c_uint64 * _MAX_CLIENTS).from_address(table)
+    return memoryview(entries).cast("B").cast("Q")
+
+
 def _address(name: str) -> int:
     lib = _library()[0]
     if lib is None:

@@ -47,6 +47,7 @@ import contextlib
 import math
 import os
 import sys
+import threading
 from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
@@ -84,6 +85,11 @@ _EXACT_KINDS = ("box", "sphere")
 CAPI_VARIABLE = "ORTHO_GYM_BULLET_CAPI"
 #: Rows of the contact-point buffer of a world (grown when a tick reports more points).
 _CONTACT_ROWS = 8
+
+
+class WorldClosedError(RuntimeError):
+    """A world was used after :meth:`World.close`, or after its PyBullet client was
+    disconnected from outside it (``pybullet.disconnect()``): it has no client to run in."""
 
 
 def _tangent_quaternion(n: Vec3) -> list[float]:
@@ -275,6 +281,9 @@ class World:
         render_mode: str | None = None,
     ) -> None:
         self._closed = True  # until connected, so that __del__/close are safe
+        # held by close() and by step(), reset() and render(): close() from another thread
+        # waits for the call under way (its C API handle is freed by the disconnect)
+        self._lock = threading.RLock()
         if render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode={render_mode!r} is not one of {RENDER_MODES}")
         if not isinstance(config, WorldConfig):
@@ -298,6 +307,9 @@ class World:
         self._cid: int = int(self._client._client)
         if self._cid < 0:
             raise RuntimeError(f"could not connect to PyBullet (mode {mode})")
+        # the client's entry in pybullet's table of handles, to tell that it is still ours
+        self._table = bullet_capi.client_table()
+        self._entry = 0 if self._table is None else self._table[self._cid]
         self._closed = False
         try:
             self._build()
@@ -507,9 +519,32 @@ class World:
         self._force: float | None = None  # the normal force of the last tick's points
         self._link: tuple | None = None
 
-    def _require_open(self) -> None:
+    def _disconnected(self) -> bool:
+        """Whether this world's client was disconnected from outside (its entry in
+        pybullet's table no longer holds the handle it was connected with, or, without the
+        table, ``pybullet.isConnected`` says so). ~0.15 µs with the table."""
+        table = self._table
+        if table is not None:
+            return table[self._cid] != self._entry
+        return not pybullet.isConnected(physicsClientId=self._cid)
+
+    def require_open(self) -> None:
+        """Raise :class:`WorldClosedError` unless the world can run: :meth:`close` was not
+        called and its PyBullet client was not disconnected from outside. Every method that
+        sends a command checks it first, so that a freed client never reaches the C API."""
         if self._closed:
-            raise RuntimeError("the World is closed")
+            raise WorldClosedError(
+                "the World is closed: its PyBullet client was disconnected by close(); "
+                "build another World"
+            )
+        if self._disconnected():
+            raise WorldClosedError(
+                f"the World's PyBullet client (id {self._cid}) was disconnected outside the "
+                "World, e.g. by pybullet.disconnect() without physicsClientId, which "
+                "disconnects client 0; nothing can run in it: close() it and build another"
+            )
+
+    _require_open = require_open
 
     def _joint_vector(self, name: str, value: JointVector) -> JointVector:
         v = np.asarray(value, dtype=float)
@@ -537,9 +572,14 @@ class World:
         episode are dropped (the surface is moved away for one collision pass), so a reset
         world behaves bit for bit like a freshly built one.
         """
-        self._require_open()
         q = self._joint_vector("q", q)
         dq = np.zeros(self._n) if dq is None else self._joint_vector("dq", dq)
+        with self._lock:
+            self._require_open()
+            self._reset_state(q, dq)
+
+    def _reset_state(self, q: JointVector, dq: JointVector) -> None:
+        """:meth:`reset` for checked ``q``, ``dq`` (rad, rad/s)."""
         c = self._client
         for j, qj, dqj in zip(self._joints, q.tolist(), dq.tolist(), strict=True):
             c.resetJointState(self._robot, j, qj, dqj)
@@ -648,22 +688,22 @@ class World:
 
         In order: clip to the torque limits, pass through the delay line, apply the
         viscous tip friction −ξẋ if the tip was in contact after the previous tick, step.
-        Raises ``ValueError`` for a wrong shape or a non-finite torque.
+        Raises ``ValueError`` for a wrong shape or a non-finite torque, and
+        :class:`WorldClosedError` for a world closed or disconnected (see :meth:`require_open`).
         """
-        if self._closed:
-            raise RuntimeError("the World is closed")
         tau = np.array(tau, dtype=float)  # a copy: the delay line keeps it
         if tau.shape != (self._n,) or not np.isfinite(tau).all():
             self._joint_vector("tau", tau)  # raises with the reason
-        self.step_owned(tau)
+        with self._lock:
+            self.step_owned(tau)
 
     def step_owned(self, tau: JointVector) -> None:
         """:meth:`step` for a torque the caller hands over: a finite float64 array of shape
         (n,) that it will not modify afterwards (the delay line may keep it). It is neither
         copied nor checked again: the env's tick loop, which has checked ‖τ‖² finite, calls
-        this to save the copy and the checks of every tick."""
-        if self._closed:
-            raise RuntimeError("the World is closed")
+        this to save the copy and the checks of every tick. The caller holds the world
+        against a close() from another thread (the env holds its own lock over a step)."""
+        self._require_open()
         if self._limit is not None:
             tau = np.clip(tau, -self._limit, self._limit)
         if self._delay:
@@ -702,6 +742,7 @@ class World:
         proxy the driver's ``proxy`` describes the surface and the kernels place the proxy
         themselves; for a surface they do not compute (:attr:`places_proxy`) the loop calls
         :meth:`place_proxy` before every tick. After such a loop, call :meth:`ticks_driven`."""
+        self._require_open()
         if self._handle is None or self._xi > 0.0 or self._delay:
             return None
         limit = np.empty(0) if self._limit is None else self._limit
@@ -722,6 +763,7 @@ class World:
         """For a loop driving the ticks (:meth:`tick_driver`): put the proxy on the tangent
         plane at the point closest to the tip for the coming tick, as :meth:`step_owned`
         does before it steps (the order of the two commands does not matter to the server)."""
+        self._require_open()
         self._link = None
         self._place_proxy()
 
@@ -900,6 +942,7 @@ class World:
         from the tip centre to the point on the tool (field 5). Through the C API the sums
         are compiled (:func:`ortho_gym.sim.wrench.wrench_from_rows`, the same arithmetic).
         """
+        self._require_open()  # (the tip centre may be read even when the points are cached)
         if self._handle is None:
             return self._contact_wrench_of_tuples()
         self._read_contacts()
@@ -976,7 +1019,14 @@ class World:
         camera's own matrices. Raises ``ValueError`` for a world made with
         ``render_mode=None`` (it has no visual shapes).
         """
-        self._require_open()
+        with self._lock:
+            self._require_open()
+            return self._render(width, height, camera, overlay)
+
+    def _render(
+        self, width: int, height: int, camera: str, overlay: Overlay | None
+    ) -> NDArray[np.uint8]:
+        """:meth:`render` in an open world."""
         if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
             raise ValueError(f"width={width!r}, height={height!r} must be positive ints")
         if self._render_mode is None:
@@ -1021,12 +1071,21 @@ class World:
     # ------------------------------------------------------------------ lifetime
 
     def close(self) -> None:
-        """Disconnect the physics client; safe to call more than once."""
-        if self._closed:
-            return
-        self._closed = True
-        client = getattr(self, "_client", None)
-        if client is not None and os.getpid() == self._pid:
+        """Disconnect the physics client; safe to call more than once, and from another
+        thread (it waits for the :meth:`step`, :meth:`reset` or :meth:`render` under way).
+        A client already disconnected from outside is left alone: its id may be another
+        client's by now."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self._clear_cache()  # nothing cached is read after close(): every read raises
+            client = getattr(self, "_client", None)
+            if client is None or os.getpid() != self._pid:
+                return
+            if self._disconnected():
+                client._client = -1  # so that BulletClient's __del__ disconnects nothing
+                return
             try:
                 client.disconnect()  # BulletClient forgets its id, so its __del__ is a no-op
             except pybullet.error:
@@ -1091,10 +1150,9 @@ class World:
 
     @property
     def is_connected(self) -> bool:
-        """Whether the physics client is still connected."""
-        if self._closed:
-            return False
-        return bool(self._client.getConnectionInfo()["isConnected"])
+        """Whether the physics client is still connected (not closed, and not disconnected
+        from outside the world)."""
+        return not self._closed and not self._disconnected()
 
     @property
     def client(self) -> BulletClient:
