@@ -27,21 +27,43 @@ training's vector env before this one) gives for the same env factories: only th
 differs. The rewards are float64 as ``SubprocVecEnv``'s (it stacks the envs' Python floats),
 where ``DummyVecEnv`` stores them in a float32 buffer: the same once stored in SB3's rollout
 or replay buffers (float32), but not to ``VecNormalize``'s running return.
+
+Interruptions and other threads
+-------------------------------
+A ``KeyboardInterrupt`` (Ctrl-C) reaches the calling thread only, anywhere in a step: in env
+0's step (then the runners' steps are waited for, and it is raised), or while waiting for a
+runner (then it is raised at once and the runner's step goes on). Either way the next call
+(``step``, ``reset``, ``close``, ``env_method``…) first waits for every step still under way,
+so a runner never has two steps outstanding. As with ``DummyVecEnv``, the interrupted step
+returns nothing, the next step steps every env again, and an env interrupted inside its own
+``step`` or ``reset`` is in whatever state the interruption left it (an episode ended whose
+reset was interrupted is over until a reset, in both).
+
+``close()`` may be called from another thread: it takes the lock that every step holds, so
+it waits for the step under way (at most one step, ~2 ms) and the stepping thread's next step
+finds the envs closed; the runners are never stopped under a submitted step (which left the
+caller waiting forever for a step that no thread would run). A closed vector env steps as a
+``DummyVecEnv`` does, on the calling thread: its closed envs raise, naming it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 import weakref
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from copy import deepcopy
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
-from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+)
 
 #: ``make_training_vec_env`` steps up to this many envs on threads, more in processes. With
 #: a step of P = 0.35 ms of Python and K = 1.25 ms of compiled ticks (PolishSphere here), k
@@ -112,16 +134,21 @@ class _Runner:
         return self._done
 
     def submit(self) -> None:
-        """Start one run of ``work`` (the previous one must have been waited for)."""
+        """Start one run of ``work`` (the previous one must have been waited for: see
+        :meth:`wait`, which a caller interrupted before it returned calls again)."""
         self.error = None
         self._done_event.clear()
         self._go += 1
         self._go_event.set()
 
     def wait(self) -> BaseException | None:
-        """Wait for the submitted run to finish; the exception it raised, if any."""
+        """Wait for the submitted run to finish; the exception it raised, if any. Returns at
+        once when it has finished already (so it may be called again after an interrupt)."""
         target = self._go
         if not _poll(self._read_done, target, self._spin):
+            # wake the runner: a submit() interrupted between its count and its event
+            # would leave it asleep on a run it has not seen
+            self._go_event.set()
             while self._done != target:
                 self._done_event.wait()
                 self._done_event.clear()  # (a set left over from the previous run)
@@ -129,7 +156,8 @@ class _Runner:
 
     def stop(self) -> None:
         """End the thread (after the run under way, if any), and wait for it unless called
-        on it (a garbage collection there)."""
+        on it (a garbage collection there). A run submitted but not started is dropped, so
+        wait for it first (as ``ThreadedVecEnv.close`` does)."""
         self._go = _STOP
         self._go_event.set()
         if threading.current_thread() is not self._thread:
@@ -156,7 +184,9 @@ class ThreadedVecEnv(DummyVecEnv):
     ``step_wait`` returns when every env has stepped (and reset, where its episode ended);
     an exception raised by an env's step is raised there once every env has finished its
     step (the first env's in index order). ``reset``, ``get_attr``, ``env_method`` and the
-    rest are ``DummyVecEnv``'s, run on the calling thread while the runners wait.
+    rest are ``DummyVecEnv``'s, run on the calling thread while the runners wait. Every
+    call holds a lock (``close()`` from another thread waits for the step under way) and
+    first waits for any step left under way by an interrupt (see the module's notes).
     """
 
     def __init__(
@@ -166,6 +196,8 @@ class ThreadedVecEnv(DummyVecEnv):
             raise ValueError(f"spin must be ≥ 0 seconds, got {spin!r}")
         super().__init__(env_fns)
         self.buf_rews = np.zeros((self.num_envs,), dtype=np.float64)  # as SubprocVecEnv's
+        self._lock = threading.RLock()
+        self._closed = False
         self._runners = [
             _Runner(self._stepper(i), spin, f"ortho-gym-env-{i}") for i in range(1, self.num_envs)
         ]
@@ -197,7 +229,25 @@ class ThreadedVecEnv(DummyVecEnv):
             obs, self.reset_infos[env_idx] = self.envs[env_idx].reset()
         self._save_obs(env_idx, obs)
 
+    @contextlib.contextmanager
+    def _idle(self) -> Iterator[None]:
+        """Hold the lock, with no runner step under way (one left by an interrupt is waited
+        for, its outcome dropped: the step it belonged to raised)."""
+        with self._lock:
+            for runner in self._runners:
+                runner.wait()
+            yield
+
     def step_wait(self) -> VecEnvStepReturn:
+        with self._lock:  # (_idle(), without a generator's cost on every step)
+            for runner in self._runners:
+                runner.wait()
+            if self._closed:  # no runners: DummyVecEnv's steps, whose closed envs raise
+                return super().step_wait()
+            return self._threaded_step()
+
+    def _threaded_step(self) -> VecEnvStepReturn:
+        """:meth:`step_wait` with the runners: env 0 here, the others on their threads."""
         for runner in self._runners:
             runner.submit()
         errors: list[BaseException | None] = []
@@ -217,7 +267,37 @@ class ThreadedVecEnv(DummyVecEnv):
             deepcopy(self.buf_infos),
         )
 
+    def reset(self) -> VecEnvObs:
+        with self._idle():
+            return super().reset()
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        with self._idle():
+            return super().get_images()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        with self._idle():
+            return super().get_attr(attr_name, indices)
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        with self._idle():
+            super().set_attr(attr_name, value, indices)
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        with self._idle():
+            return super().env_method(method_name, *method_args, indices=indices, **method_kwargs)
+
     def close(self) -> None:
-        self._stop()  # once: a second close() finds the runners ended
-        self._runners = []
-        super().close()
+        """Stop the runners and close the envs; from another thread, once the step under
+        way has ended. A second call closes the envs again (a no-op for ours)."""
+        with self._idle():
+            self._closed = True
+            self._stop()  # once: a second close() finds the runners ended
+            self._runners = []
+            super().close()
