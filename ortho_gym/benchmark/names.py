@@ -45,7 +45,7 @@ def safe_component(name: object, where: str) -> str:
     naming ``where``, the value and the allowed characters otherwise."""
     if not isinstance(name, str) or len(name) > MAX_LABEL_LENGTH or _LABEL.fullmatch(name) is None:
         raise UnsafeNameError(
-            f"{where}: {short_repr(name)} cannot be a directory name; a label is {ALLOWED}"
+            f"{where}: {short_repr(name)} cannot be a directory name; allowed: {ALLOWED}"
         )
     return name
 

@@ -32,7 +32,15 @@ to compare with::
 :func:`load_suite` refuses a bad suite (unknown env, scenario, controller or algorithm, a
 missing field, a wrong type, a range with min > max, a bad hyperparameter) with a
 :class:`SuiteError` naming the entry, before any work starts. Scenario names are checked
-against :data:`ortho_gym.envs.scenarios.SCENARIO_NAMES` as it is when the suite is loaded.
+against :data:`ortho_gym.envs.scenarios.SCENARIO_NAMES` as it is when the suite is loaded,
+algorithm names against the registry :data:`ortho_gym.rl.algorithms.ALGORITHMS`.
+
+What a suite file may hold is bounded, since it may come from anyone: the file is read by
+:func:`ortho_gym.untrusted.read_yaml` (UTF-8, a size bound, no repeated key, no alias bomb,
+bounded nesting), the labels that become directories (families and algorithms: see
+:mod:`ortho_gym.benchmark.names`) are plain file names, distinct ignoring case, a seed count
+is at most :data:`MAX_SEEDS`, and a message quotes a value abridged
+(:func:`~ortho_gym.untrusted.short_repr`) and is itself bounded.
 """
 
 from __future__ import annotations
@@ -44,6 +52,9 @@ from pathlib import Path
 from typing import Any
 
 from ortho_gym.baselines.registry import BASELINE_FAMILIES
+from ortho_gym.untrusted import clip, short_repr
+
+from .names import UnsafeNameError, safe_component
 
 #: Keys of a suite file: required, then optional.
 REQUIRED_KEYS: tuple[str, ...] = (
@@ -81,10 +92,16 @@ ALGORITHM_KEYS: tuple[str, ...] = (
 )
 #: Registry families of the analytic controllers compared by default.
 DEFAULT_CONTROLLER_FAMILIES: tuple[str, ...] = BASELINE_FAMILIES
+#: Most training seeds of a suite (a count beyond it is refused before the seeds are built).
+MAX_SEEDS = 100_000
 
 
 class SuiteError(ValueError):
-    """A suite that cannot run; the message names the file and the entry."""
+    """A suite that cannot run; the message names the file and the entry (at most
+    :data:`~ortho_gym.untrusted.MESSAGE_LIMIT` characters)."""
+
+    def __init__(self, message: object) -> None:
+        super().__init__(clip(str(message)))
 
 
 @dataclass(frozen=True)
@@ -113,10 +130,11 @@ class ShapedReward:
 class Algorithm:
     """A learner and every option ``ortho-gym train`` takes.
 
-    name: the label of the cell (``<base>+<name>`` in the results). algo: ``sac``, ``td3`` or
-    ``ppo``. hyperparams: the rl-zoo3 entry (the built-in defaults updated by the inline keys,
-    or the entry of ``hyperparams_file`` for each env), resolved per env by
-    :meth:`hyperparams_entry`. The other fields are :class:`~ortho_gym.rl.train.TrainConfig`'s.
+    name: the label of the cell (``<base>+<name>`` in the results). algo: a name of the
+    registry :data:`ortho_gym.rl.algorithms.ALGORITHMS` (``sac``, ``td3``, ``ppo``, …).
+    hyperparams: the rl-zoo3 entry (the built-in defaults updated by the inline keys, or the
+    entry of ``hyperparams_file`` for each env), resolved per env by :meth:`hyperparams_entry`.
+    The other fields are :class:`~ortho_gym.rl.train.TrainConfig`'s.
     """
 
     name: str
@@ -136,7 +154,7 @@ class Algorithm:
 
     def hyperparams_entry(self, env_id: str) -> dict[str, Any]:
         """The rl-zoo3 entry of ``env_id``: the file's entry, or the defaults with the keys."""
-        from ortho_gym.rl.hyperparams import DEFAULTS, read_hyperparams_file
+        from ortho_gym.rl.hyperparams import default_entry, read_hyperparams_file
 
         if self.hyperparams_file is not None:
             entries = read_hyperparams_file(self.hyperparams_file)
@@ -146,7 +164,7 @@ class Algorithm:
                     f"{env_id!r}; its entries: {', '.join(entries) or 'none'}"
                 )
             return {**entries[env_id], **dict(self.hyperparams)}
-        return {**DEFAULTS[self.algo], **dict(self.hyperparams)}
+        return {**default_entry(self.algo), **dict(self.hyperparams)}
 
 
 @dataclass(frozen=True)
@@ -185,11 +203,15 @@ def load_suite(path: Path, check_envs: bool = True) -> Suite:
     """
     import yaml
 
+    from ortho_gym.untrusted import YamlInputError, read_yaml
+
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = read_yaml(path)
     except OSError as exc:
         raise SuiteError(f"cannot read suite file {path}: {exc}") from exc
+    except YamlInputError as exc:
+        raise SuiteError(f"suite file {path}: {exc}") from exc
     except yaml.YAMLError as exc:
         raise SuiteError(f"suite file {path}: not valid YAML: {exc}") from exc
     try:
@@ -207,6 +229,7 @@ def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Su
     import ortho_gym
     from ortho_gym.baselines.registry import controller_names
     from ortho_gym.envs.scenarios import SCENARIO_NAMES
+    from ortho_gym.evaluation.results import env_slug
     from ortho_gym.rl.envs import TEST_SEED_START, TRAIN_SEED_LIMIT, VALIDATION_SEED_START
 
     top = _mapping(data, "the suite")
@@ -222,21 +245,25 @@ def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Su
     for k, env_id in enumerate(envs):
         if env_id not in ortho_gym.ENV_IDS:
             raise SuiteError(
-                f"envs[{k}]: unknown env id {env_id!r}; valid: {', '.join(ortho_gym.ENV_IDS)}"
+                f"envs[{k}]: unknown env id {short_repr(env_id)}; valid: "
+                f"{', '.join(ortho_gym.ENV_IDS)}"
             )
+        _label(env_slug(env_id), f"envs[{k}]")
     env_kwargs = _env_kwargs(top.get("env_kwargs", {}), "env_kwargs")
     families = tuple(
         _family(entry, f"families[{k}]", SCENARIO_NAMES)
         for k, entry in enumerate(_list(top["families"], "families"))
     )
-    _distinct([f.name for f in families], "families")
+    _distinct([f.name for f in families], "families", fold_case=True)
     known = controller_names()
     base_controllers = _names(top["base_controllers"], "base_controllers")
     for k, name in enumerate(base_controllers):
         if name not in known:
             raise SuiteError(
-                f"base_controllers[{k}]: unknown controller {name!r}; valid: {', '.join(known)}"
+                f"base_controllers[{k}]: unknown controller {short_repr(name)}; valid: "
+                f"{', '.join(known)}"
             )
+        _label(name, f"base_controllers[{k}]")
     if "controllers" in top:
         controllers = _names(top["controllers"], "controllers")
     else:
@@ -244,29 +271,23 @@ def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Su
     for k, name in enumerate(controllers):
         if name not in known:
             raise SuiteError(
-                f"controllers[{k}]: unknown controller {name!r}; valid: {', '.join(known)}"
+                f"controllers[{k}]: unknown controller {short_repr(name)}; valid: "
+                f"{', '.join(known)}"
             )
+        _label(name, f"controllers[{k}]")
     reference = _string(top.get("reference", "hybrid"), "reference")
     if reference not in known:
-        raise SuiteError(f"reference: unknown controller {reference!r}; valid: {', '.join(known)}")
+        raise SuiteError(
+            f"reference: unknown controller {short_repr(reference)}; valid: {', '.join(known)}"
+        )
     if reference not in controllers:
         controllers = (reference, *controllers)
     algorithms = tuple(
         _algorithm(entry, f"algorithms[{k}]", base_dir)
         for k, entry in enumerate(_list(top["algorithms"], "algorithms"))
     )
-    _distinct([a.name for a in algorithms], "algorithms")
-    raw_seeds = top["seeds"]
-    if isinstance(raw_seeds, int) and not isinstance(raw_seeds, bool):
-        seeds = tuple(range(_integer(raw_seeds, "seeds", minimum=1)))
-    else:
-        seeds = tuple(
-            _integer(s, f"seeds[{k}]", minimum=0) for k, s in enumerate(_list(raw_seeds, "seeds"))
-        )
-    _distinct([str(s) for s in seeds], "seeds")
-    for k, seed in enumerate(seeds):
-        if seed >= 2**31:
-            raise SuiteError(f"seeds[{k}]: a training seed must be < 2**31, got {seed}")
+    _distinct([a.name for a in algorithms], "algorithms", fold_case=True)
+    seeds = _seeds(top["seeds"])
     timesteps = _integer(top["timesteps"], "timesteps", minimum=1)
     test_episodes = _integer(top["test_episodes"], "test_episodes", minimum=1)
     test_seed = _integer(top.get("test_seed", TEST_SEED_START), "test_seed", minimum=0)
@@ -284,7 +305,7 @@ def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Su
         )
     model = _string(top.get("model", "best"), "model")
     if model not in ("best", "final"):
-        raise SuiteError(f"model: must be 'best' or 'final', got {model!r}")
+        raise SuiteError(f"model: must be 'best' or 'final', got {short_repr(model)}")
     name = _string(top.get("name", default_name), "name")
     return Suite(
         name=name,
@@ -331,35 +352,42 @@ def _family(entry: object, where: str, scenarios: Sequence[str]) -> Family:
     data = _mapping(entry, where)
     unknown = sorted(set(data) - {"name", "scenario", "env_kwargs"})
     if unknown:
-        raise SuiteError(f"{where}: unknown field(s) {unknown}; valid: name, scenario, env_kwargs")
+        raise SuiteError(
+            f"{where}: unknown field(s) {short_repr(unknown)}; valid: name, scenario, env_kwargs"
+        )
     if "name" not in data:
         raise SuiteError(f"{where}: missing field 'name'")
-    name = _string(data["name"], f"{where}.name")
+    name = _label(data["name"], f"{where}.name")
     scenario = _string(data.get("scenario", name), f"{where} ({name!r}).scenario")
     if scenario not in scenarios:
         raise SuiteError(
-            f"{where} ({name!r}): unknown scenario {scenario!r}; valid: {', '.join(scenarios)}"
+            f"{where} ({name!r}): unknown scenario {short_repr(scenario)}; valid: "
+            f"{', '.join(scenarios)}"
         )
     kwargs = _env_kwargs(data.get("env_kwargs", {}), f"{where} ({name!r}).env_kwargs")
     return Family(name=name, scenario=scenario, env_kwargs=kwargs)
 
 
 def _algorithm(entry: object, where: str, base_dir: Path) -> Algorithm:
-    from ortho_gym.rl.hyperparams import ALGOS, parse_entry
+    from ortho_gym.rl.algorithms import ALGORITHMS
+    from ortho_gym.rl.hyperparams import ALGOS, MAX_N_ENVS, parse_entry
 
     data = _mapping(entry, where)
     if "name" not in data:
         raise SuiteError(f"{where}: missing field 'name'")
-    name = _string(data["name"], f"{where}.name")
+    name = _label(data["name"], f"{where}.name")
     label = f"{where} ({name!r})"
     unknown = sorted(set(data) - {"name", *ALGORITHM_KEYS})
     if unknown:
         raise SuiteError(
-            f"{label}: unknown field(s) {unknown}; valid: name, {', '.join(ALGORITHM_KEYS)}"
+            f"{label}: unknown field(s) {short_repr(unknown)}; valid: name, "
+            f"{', '.join(ALGORITHM_KEYS)}"
         )
     algo = _string(data.get("algo", name), f"{label}.algo")
     if algo not in ALGOS:
-        raise SuiteError(f"{label}: unknown algorithm {algo!r}; valid: {', '.join(ALGOS)}")
+        raise SuiteError(
+            f"{label}: unknown algorithm {short_repr(algo)}; valid: {', '.join(ALGOS)}"
+        )
     hyperparams = dict(_mapping(data.get("hyperparams", {}), f"{label}.hyperparams"))
     file = data.get("hyperparams_file")
     hyperparams_file = None
@@ -376,7 +404,7 @@ def _algorithm(entry: object, where: str, base_dir: Path) -> Algorithm:
         if set(shaped_data) != {"scale", "failure_penalty"}:
             raise SuiteError(
                 f"{label}.shaped_reward: needs exactly 'scale' and 'failure_penalty', got "
-                f"{sorted(shaped_data)}"
+                f"{short_repr(sorted(shaped_data))}"
             )
         shaped_reward = ShapedReward(
             scale=_number(shaped_data["scale"], f"{label}.shaped_reward.scale", positive=True),
@@ -389,10 +417,13 @@ def _algorithm(entry: object, where: str, base_dir: Path) -> Algorithm:
     initial_std = data.get("initial_std", 0.1)
     residual_init = data.get("residual_init", True)
     if not isinstance(residual_init, bool):
-        raise SuiteError(f"{label}.residual_init: must be true or false, got {residual_init!r}")
+        raise SuiteError(
+            f"{label}.residual_init: must be true or false, got {short_repr(residual_init)}"
+        )
     residual_l2 = _number(data.get("residual_l2", 0.0), f"{label}.residual_l2")
-    if residual_l2 < 0 or (residual_l2 > 0 and algo != "sac"):
-        raise SuiteError(f"{label}.residual_l2: must be ≥ 0, and is for sac only")
+    anchored = [a.name for a in ALGORITHMS.values() if a.residual_l2]
+    if residual_l2 < 0 or (residual_l2 > 0 and algo not in anchored):
+        raise SuiteError(f"{label}.residual_l2: must be ≥ 0, and is for {', '.join(anchored)} only")
     algorithm = Algorithm(
         name=name,
         algo=algo,
@@ -405,7 +436,7 @@ def _algorithm(entry: object, where: str, base_dir: Path) -> Algorithm:
         if initial_std is None
         else _number(initial_std, f"{label}.initial_std", positive=True),
         residual_init=residual_init,
-        n_envs=_integer(data.get("n_envs", 1), f"{label}.n_envs", minimum=1),
+        n_envs=_integer(data.get("n_envs", 1), f"{label}.n_envs", minimum=1, maximum=MAX_N_ENVS),
         train_env_kwargs=_env_kwargs(data.get("train_env_kwargs", {}), f"{label}.train_env_kwargs"),
         eval_freq=_integer(data.get("eval_freq", 10_000), f"{label}.eval_freq", minimum=1),
         eval_episodes=_integer(data.get("eval_episodes", 5), f"{label}.eval_episodes", minimum=1),
@@ -456,20 +487,28 @@ def check_ranges(kwargs: Mapping[str, Any], where: str) -> None:
 # ---------------------------------------------------------------------------- values
 def _mapping(value: object, where: str) -> Mapping[str, Any]:
     if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
-        raise SuiteError(f"{where}: expected a mapping, got {value!r}")
+        raise SuiteError(f"{where}: expected a mapping, got {short_repr(value)}")
     return value
 
 
 def _list(value: object, where: str) -> list[Any]:
     if not isinstance(value, list) or not value:
-        raise SuiteError(f"{where}: expected a non-empty list, got {value!r}")
+        raise SuiteError(f"{where}: expected a non-empty list, got {short_repr(value)}")
     return value
 
 
 def _string(value: object, where: str) -> str:
     if not isinstance(value, str) or not value:
-        raise SuiteError(f"{where}: expected a non-empty string, got {value!r}")
+        raise SuiteError(f"{where}: expected a non-empty string, got {short_repr(value)}")
     return value
+
+
+def _label(value: object, where: str) -> str:
+    """A label that becomes a directory name (:func:`~.names.safe_component`)."""
+    try:
+        return safe_component(_string(value, where), where)
+    except UnsafeNameError as exc:
+        raise SuiteError(str(exc)) from None
 
 
 def _names(value: object, where: str) -> tuple[str, ...]:
@@ -478,25 +517,52 @@ def _names(value: object, where: str) -> tuple[str, ...]:
     return names
 
 
-def _distinct(names: list[str], where: str) -> None:
-    repeated = sorted({n for n in names if names.count(n) > 1})
+def _distinct(names: Sequence[Any], where: str, fold_case: bool = False) -> None:
+    """No entry twice (O(n)); with ``fold_case``, not even in another case (on a
+    case-insensitive filesystem two such labels would share a directory)."""
+    groups: dict[Any, list[Any]] = {}
+    for name in names:
+        groups.setdefault(name.casefold() if fold_case else name, []).append(name)
+    repeated = sorted({n for group in groups.values() if len(group) > 1 for n in group})
     if repeated:
-        raise SuiteError(f"{where}: repeated entries {repeated}")
+        note = " (compared ignoring case)" if len(set(repeated)) > 1 and fold_case else ""
+        raise SuiteError(f"{where}: repeated entries {short_repr(repeated)}{note}")
 
 
-def _integer(value: object, where: str, minimum: int) -> int:
+def _seeds(value: object) -> tuple[int, ...]:
+    """The training seeds: a count n (0..n-1, n ≤ :data:`MAX_SEEDS`) or a list of distinct
+    integers in [0, 2**31)."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        return tuple(range(_integer(value, "seeds", minimum=1, maximum=MAX_SEEDS)))
+    raw = _list(value, "seeds")
+    if len(raw) > MAX_SEEDS:
+        raise SuiteError(f"seeds: {len(raw)} seeds; at most {MAX_SEEDS}")
+    seeds = tuple(
+        _integer(s, f"seeds[{k}]", minimum=0, maximum=2**31 - 1) for k, s in enumerate(raw)
+    )
+    _distinct(list(seeds), "seeds")
+    return seeds
+
+
+def _integer(value: object, where: str, minimum: int, maximum: int | None = None) -> int:
     if isinstance(value, float) and value.is_integer():
         value = int(value)  # YAML's 5e4 is a float
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-        raise SuiteError(f"{where}: expected an integer ≥ {minimum}, got {value!r}")
+    if (
+        not isinstance(value, int)
+        or isinstance(value, bool)
+        or value < minimum
+        or (maximum is not None and value > maximum)
+    ):
+        bound = f"≥ {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        raise SuiteError(f"{where}: expected an integer {bound}, got {short_repr(value)}")
     return value
 
 
 def _number(value: object, where: str, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise SuiteError(f"{where}: expected a finite number, got {value!r}")
+        raise SuiteError(f"{where}: expected a finite number, got {short_repr(value)}")
     if positive and value <= 0:
-        raise SuiteError(f"{where}: expected a number > 0, got {value!r}")
+        raise SuiteError(f"{where}: expected a number > 0, got {short_repr(value)}")
     return float(value)
 
 
@@ -511,4 +577,23 @@ def _env_kwargs(value: object, where: str) -> dict[str, Any]:
             "base_controllers the controller)"
         )
     check_ranges(kwargs, where)
+    if "plant_ranges" in kwargs:
+        check_plant_ranges(kwargs["plant_ranges"], f"{where}.plant_ranges")
     return kwargs
+
+
+def check_plant_ranges(value: object, where: str) -> None:
+    """``plant_ranges`` = {quantity: [low, high]}: two finite numbers (not strings, not
+    booleans) with low ≤ high each; :class:`SuiteError` naming the quantity otherwise.
+    (Which quantities a family draws is checked when its env is built.)"""
+    for quantity, bounds in _mapping(value, where).items():
+        entry = f"{where}.{quantity}"
+        if not isinstance(bounds, list | tuple) or len(bounds) != 2:
+            raise SuiteError(f"{entry}: expected two numbers [low, high], got {short_repr(bounds)}")
+        try:
+            low = _number(bounds[0], f"{entry} (low)")
+            high = _number(bounds[1], f"{entry} (high)")
+        except SuiteError as exc:
+            raise SuiteError(f"{exc}; a range is two numbers [low, high]") from None
+        if low > high:
+            raise SuiteError(f"{entry}: a range with low {low} > high {high}")

@@ -18,12 +18,21 @@ other key is an argument of the algorithm's constructor and is checked against i
 unknown key is an error listing the valid ones, never silently dropped. ``policy_kwargs`` is
 a string as in rl-zoo3 (``"dict(net_arch=[256, 256], activation_fn=nn.ReLU)"``), read by a
 restricted parser (literals, ``dict(...)``, lists, ``nn.<Activation>``), not by ``eval``.
+
+Every value is checked when the entry is read (:func:`parse_entry`, before any env is built
+or any work starts): the keys of :data:`VALUE_CHECKS` against their ranges (``batch_size`` an
+integer ≥ 1, ``gamma`` in [0, 1], ``train_freq`` n or [n, 'step'|'episode'], …), ``policy``
+against the algorithm's policy names, ``policy_kwargs`` against the policy's constructor
+(``net_arch`` a list of layer widths ≥ 1, or of the networks' lists), and ``n_envs`` at most
+:data:`MAX_N_ENVS`. A refusal names the key, the value (abridged) and the valid range.
+The algorithms are those of the registry :data:`ortho_gym.rl.algorithms.ALGORITHMS`.
 """
 
 from __future__ import annotations
 
 import ast
 import inspect
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,10 +40,19 @@ from typing import Any
 
 import yaml
 
-#: Algorithms ``ortho-gym train`` knows, by CLI name.
-ALGOS: tuple[str, ...] = ("sac", "td3", "ppo")
+from ortho_gym.untrusted import read_yaml, short_repr
+
+from .algorithms import ALGORITHMS, algorithm_class
+
+#: Algorithms ``ortho-gym train`` knows, by CLI name (the registry's names).
+ALGOS: tuple[str, ...] = tuple(ALGORITHMS)
 #: Off-policy algorithms (they have a replay buffer, saved with the checkpoints).
-OFF_POLICY: frozenset[str] = frozenset({"sac", "td3"})
+OFF_POLICY: frozenset[str] = frozenset(name for name, a in ALGORITHMS.items() if a.off_policy)
+#: Most training envs of one run. Beyond ``THREADED_MAX_ENVS`` every env is a process
+#: (measured: about 0.4 GB each, the import and one PolishSphere world), so 64 envs are
+#: ~25 GB, beyond the machines this runs on; more parallelism is more runs (``--workers``,
+#: Ray), not more envs per run.
+MAX_N_ENVS = 64
 
 #: Keys of an entry handled by the zoo layer rather than passed to the algorithm.
 ZOO_KEYS: frozenset[str] = frozenset(
@@ -104,6 +122,15 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "policy_kwargs": "dict(net_arch=[256, 256], log_std_init=-1.5)",
     },
 }
+
+
+#: The entry of an algorithm without built-in defaults: the library's own defaults.
+LIBRARY_DEFAULTS: dict[str, Any] = {"n_timesteps": 200_000, "policy": "MlpPolicy"}
+
+
+def default_entry(algo: str) -> dict[str, Any]:
+    """The built-in entry of ``algo`` (:data:`DEFAULTS`, else :data:`LIBRARY_DEFAULTS`)."""
+    return dict(DEFAULTS.get(check_algo(algo), LIBRARY_DEFAULTS))
 
 
 @dataclass(frozen=True)
@@ -178,17 +205,29 @@ def check_algo(algo: str) -> str:
 
 
 def algo_class(algo: str) -> type[Any]:
-    """The stable-baselines3 class of ``algo``."""
-    import stable_baselines3 as sb3
+    """The class of ``algo`` (the registry's :func:`~ortho_gym.rl.algorithms.algorithm_class`)."""
+    return algorithm_class(check_algo(algo))
 
-    from .algorithms import ResidualSAC
 
-    return {"sac": ResidualSAC, "td3": sb3.TD3, "ppo": sb3.PPO}[check_algo(algo)]
+def constructor_parameters(cls: type[Any]) -> dict[str, inspect.Parameter]:
+    """The named parameters of ``cls.__init__``, following ``**kwargs`` up the MRO (a
+    subclass that adds one argument and passes the rest on takes its parent's)."""
+    parameters: dict[str, inspect.Parameter] = {}
+    for klass in cls.__mro__:
+        if "__init__" not in vars(klass) or klass is object:
+            continue
+        signature = inspect.signature(vars(klass)["__init__"])
+        for name, parameter in signature.parameters.items():
+            if parameter.kind not in (parameter.VAR_POSITIONAL, parameter.VAR_KEYWORD):
+                parameters.setdefault(name, parameter)
+        if not any(p.kind is p.VAR_KEYWORD for p in signature.parameters.values()):
+            break
+    return parameters
 
 
 def algo_arguments(algo: str) -> tuple[str, ...]:
     """Constructor arguments of ``algo`` that a hyperparameter entry may set."""
-    parameters = inspect.signature(algo_class(algo).__init__).parameters
+    parameters = constructor_parameters(algo_class(algo))
     return tuple(p for p in parameters if p not in RESERVED_ALGO_ARGS)
 
 
@@ -196,13 +235,13 @@ def read_hyperparams_file(path: Path) -> dict[str, dict[str, Any]]:
     """The entries of an rl-zoo3 YAML file, by env id."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = read_yaml(path)
     except OSError as exc:
         raise ValueError(f"cannot read hyperparameter file {path}: {exc}") from exc
-    try:
-        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ValueError(f"{path}: not valid YAML: {exc}") from exc
+    except ValueError as exc:  # too big, not UTF-8, an alias bomb, a repeated key
+        raise ValueError(f"{path}: {exc}") from exc
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
         raise ValueError(f"{path}: expected a mapping of env ids to mappings of hyperparameters")
     return {str(k): dict(v) for k, v in data.items()}
@@ -229,7 +268,7 @@ def load_hyperparams(algo: str, env_id: str, path: Path | None = None) -> Hyperp
     """
     algo = check_algo(algo)
     if path is None:
-        entry = dict(DEFAULTS[algo])
+        entry = default_entry(algo)
         source = "built-in defaults"
     else:
         entries = read_hyperparams_file(path)
@@ -246,7 +285,8 @@ def load_hyperparams(algo: str, env_id: str, path: Path | None = None) -> Hyperp
 
 
 def parse_entry(algo: str, entry: Mapping[str, Any], source: str) -> Hyperparams:
-    """A :class:`Hyperparams` from the raw mapping of one YAML entry (validated)."""
+    """A :class:`Hyperparams` from the raw mapping of one YAML entry (every value checked:
+    the module docstring)."""
     algo = check_algo(algo)
     unsupported = sorted(UNSUPPORTED_ZOO_KEYS & set(entry))
     if unsupported:
@@ -255,51 +295,236 @@ def parse_entry(algo: str, entry: Mapping[str, Any], source: str) -> Hyperparams
             "run rl_zoo3 itself for them"
         )
     valid = algo_arguments(algo)
-    unknown = sorted(set(entry) - ZOO_KEYS - set(valid))
+    unknown = sorted(str(k) for k in set(entry) - ZOO_KEYS - set(valid))
     if unknown:
         raise ValueError(
-            f"{source}: unknown hyperparameter(s) {unknown} for {algo}; valid: "
+            f"{source}: unknown hyperparameter(s) {short_repr(unknown)} for {algo}; valid: "
             f"{', '.join(sorted(ZOO_KEYS))}, {', '.join(valid)}"
         )
     for key in ("action_noise", "replay_buffer_class", "rollout_buffer_class"):
         if key in entry:
             raise ValueError(f"{source}: {key!r} cannot be set from a file; use noise_type")
-    try:
-        n_timesteps = int(float(entry.get("n_timesteps", DEFAULTS[algo]["n_timesteps"])))
-        n_envs = int(entry.get("n_envs", 1))
-        noise_std = float(entry.get("noise_std", 0.1))
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{source}: bad number: {exc}") from exc
-    if n_timesteps < 1 or n_envs < 1:
-        raise ValueError(f"{source}: n_timesteps and n_envs must be ≥ 1")
+    check_values(algo, entry, source)
     noise_type = entry.get("noise_type")
     if noise_type is not None and (
         algo not in OFF_POLICY or noise_type not in ("normal", "ornstein-uhlenbeck")
     ):
         raise ValueError(
             f"{source}: noise_type must be 'normal' or 'ornstein-uhlenbeck' (off-policy "
-            f"algorithms only), got {noise_type!r}"
+            f"algorithms only), got {short_repr(noise_type)}"
         )
+    policy = entry.get("policy", "MlpPolicy")
     policy_kwargs = entry.get("policy_kwargs")
     if isinstance(policy_kwargs, Mapping):
         policy_kwargs = repr(dict(policy_kwargs))
-    if policy_kwargs is not None:
-        parse_policy_kwargs(str(policy_kwargs))  # fail now, not after the envs are built
+    if policy_kwargs is not None:  # fail now, not after the envs are built
+        check_policy_kwargs(
+            algo, policy, parse_policy_kwargs(str(policy_kwargs)), f"{source}: policy_kwargs"
+        )
     algo_kwargs = {k: v for k, v in entry.items() if k not in ZOO_KEYS}
-    for key in SCHEDULE_KEYS & set(algo_kwargs):
-        schedule(algo_kwargs[key])
     return Hyperparams(
         algo=algo,
-        n_timesteps=n_timesteps,
-        policy=str(entry.get("policy", "MlpPolicy")),
-        n_envs=n_envs,
+        n_timesteps=_timesteps(entry.get("n_timesteps", default_entry(algo)["n_timesteps"])),
+        policy=str(policy),
+        n_envs=int(entry.get("n_envs", 1)),
         normalize=parse_normalize(entry.get("normalize", False), source),
         policy_kwargs=None if policy_kwargs is None else str(policy_kwargs),
         algo_kwargs=algo_kwargs,
         noise_type=noise_type,
-        noise_std=noise_std,
+        noise_std=float(entry.get("noise_std", 0.1)),
         source=source,
     )
+
+
+# ---------------------------------------------------------------------------- value checks
+@dataclass(frozen=True)
+class ValueCheck:
+    """The valid values of one hyperparameter: ``accepts(value)``, and ``valid`` in words."""
+
+    accepts: Callable[[Any], bool]
+    valid: str
+
+
+def _is_integer(value: Any, minimum: int, maximum: int | None = None) -> bool:
+    """``value`` is an int (not a bool) in [minimum, maximum]."""
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        return False
+    return maximum is None or value <= maximum
+
+
+def _is_real(value: Any) -> bool:
+    """``value`` is a finite int or float (not a bool)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _is_within(value: Any, low: float, high: float, open_low: bool = False) -> bool:
+    """``value`` is a real number in [low, high] (or (low, high] with ``open_low``)."""
+    return _is_real(value) and (low < value if open_low else low <= value) and value <= high
+
+
+def _is_rate(value: Any) -> bool:
+    """A number > 0, or rl-zoo3's linear schedule ``"lin_<v>"`` with v > 0."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        try:
+            value = float(value[4:])
+        except ValueError:
+            return False
+    return _is_real(value) and value > 0
+
+
+def _is_train_freq(value: Any) -> bool:
+    """n ≥ 1 (steps), or ``[n, 'step' | 'episode']``."""
+    if isinstance(value, list | tuple):
+        return len(value) == 2 and _is_integer(value[0], 1) and value[1] in ("step", "episode")
+    return _is_integer(value, 1)
+
+
+def _is_timesteps(value: Any) -> bool:
+    """An integer ≥ 1, written as a number or a number string (rl-zoo3's ``2e5``)."""
+    try:
+        return not isinstance(value, bool) and _timesteps(value) >= 1
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
+def _timesteps(value: Any) -> int:
+    number = float(value)
+    if not number.is_integer():
+        raise ValueError(f"not an integer: {value!r}")
+    return int(number)
+
+
+_AT_LEAST_1 = ValueCheck(lambda v: _is_integer(v, 1), "an integer ≥ 1")
+_AT_LEAST_0 = ValueCheck(lambda v: _is_integer(v, 0), "an integer ≥ 0")
+_RATE = ValueCheck(_is_rate, "a number > 0 or 'lin_<number > 0>'")
+_UNIT = ValueCheck(lambda v: _is_within(v, 0.0, 1.0), "a number in [0, 1]")
+_NON_NEGATIVE = ValueCheck(lambda v: _is_real(v) and v >= 0, "a number ≥ 0")
+_POSITIVE = ValueCheck(lambda v: _is_real(v) and v > 0, "a number > 0")
+
+#: The valid values of the hyperparameters that have a range (any algorithm that takes them).
+VALUE_CHECKS: dict[str, ValueCheck] = {
+    "n_timesteps": ValueCheck(_is_timesteps, "an integer ≥ 1"),
+    "n_envs": ValueCheck(
+        lambda v: _is_integer(v, 1, MAX_N_ENVS), f"an integer in [1, {MAX_N_ENVS}]"
+    ),
+    "noise_std": _NON_NEGATIVE,
+    "batch_size": _AT_LEAST_1,
+    "buffer_size": _AT_LEAST_1,
+    "learning_starts": _AT_LEAST_0,
+    "n_steps": _AT_LEAST_1,
+    "n_epochs": _AT_LEAST_1,
+    "policy_delay": _AT_LEAST_1,
+    "target_update_interval": _AT_LEAST_1,
+    "stats_window_size": _AT_LEAST_1,
+    "sde_sample_freq": ValueCheck(lambda v: _is_integer(v, -1), "an integer ≥ -1 (-1: never)"),
+    "gradient_steps": ValueCheck(
+        lambda v: _is_integer(v, 1) or (v == -1 and not isinstance(v, bool)),
+        "an integer ≥ 1, or -1 (as many as env steps)",
+    ),
+    "train_freq": ValueCheck(_is_train_freq, "an integer ≥ 1 or [n ≥ 1, 'step' | 'episode']"),
+    "gamma": _UNIT,
+    "gae_lambda": _UNIT,
+    "tau": ValueCheck(lambda v: _is_within(v, 0.0, 1.0, open_low=True), "a number in (0, 1]"),
+    "learning_rate": _RATE,
+    "qf_learning_rate": ValueCheck(lambda v: v is None or _is_rate(v), "null or a number > 0"),
+    "clip_range": _RATE,
+    "clip_range_vf": ValueCheck(lambda v: v is None or _is_rate(v), "null or a number > 0"),
+    "vf_coef": _NON_NEGATIVE,
+    "max_grad_norm": _POSITIVE,
+    "target_kl": ValueCheck(lambda v: v is None or (_is_real(v) and v > 0), "null or a number > 0"),
+    "target_policy_noise": _NON_NEGATIVE,
+    "target_noise_clip": _NON_NEGATIVE,
+}
+
+
+def check_values(algo: str, entry: Mapping[str, Any], source: str) -> None:
+    """Every value of ``entry`` valid (:data:`VALUE_CHECKS`, ``ent_coef``, ``policy``, and
+    for other constructor arguments the type of their default: bool, int or number);
+    ``ValueError`` naming the key, the value and the valid ones otherwise."""
+    parameters = constructor_parameters(algo_class(algo))
+    for key, value in entry.items():
+        check = VALUE_CHECKS.get(key)
+        if check is None and key == "ent_coef":
+            check = _ent_coef_check(parameters[key].default)
+        if check is None and key == "policy":
+            check = _policy_check(algo)
+        if check is None and key in parameters:
+            check = _default_type_check(parameters[key].default)
+        if check is not None and not check.accepts(value):
+            raise ValueError(
+                f"{source}: {key}: {short_repr(value)} is invalid; expected {check.valid}"
+            )
+
+
+def _ent_coef_check(default: Any) -> ValueCheck:
+    """A number ≥ 0; also ``'auto'`` / ``'auto_<v > 0>'`` where the default is ``'auto'``."""
+    if not isinstance(default, str):
+        return _NON_NEGATIVE
+
+    def accepts(value: Any) -> bool:
+        if isinstance(value, str) and (value == "auto" or value.startswith("auto_")):
+            return value == "auto" or _is_rate(f"lin_{value[5:]}")
+        return _is_real(value) and value >= 0
+
+    return ValueCheck(accepts, "a number ≥ 0, 'auto' or 'auto_<initial value > 0>'")
+
+
+def _policy_check(algo: str) -> ValueCheck:
+    """One of the algorithm's policy names (its ``policy_aliases``)."""
+    names = tuple(getattr(algo_class(algo), "policy_aliases", {}) or ("MlpPolicy",))
+    return ValueCheck(lambda v: isinstance(v, str) and v in names, f"one of {', '.join(names)}")
+
+
+def _default_type_check(default: Any) -> ValueCheck | None:
+    """A value of the type of ``default`` (bool, int or a number), or None for no check."""
+    if isinstance(default, bool):
+        return ValueCheck(lambda v: isinstance(v, bool), "true or false")
+    if isinstance(default, int):
+        return ValueCheck(lambda v: _is_integer(v, -(2**63)), "an integer")
+    if isinstance(default, float):
+        return ValueCheck(_is_real, "a finite number")
+    return None
+
+
+def check_policy_kwargs(algo: str, policy: Any, kwargs: Mapping[str, Any], source: str) -> None:
+    """``kwargs`` are arguments of the policy's constructor, ``net_arch`` a list of widths
+    ≥ 1 (or a dict of such lists), the others of their default's type; ``ValueError``
+    naming the key and the value otherwise."""
+    aliases = getattr(algo_class(algo), "policy_aliases", {})
+    policy_cls = aliases.get(policy) if isinstance(policy, str) else None
+    if policy_cls is None:
+        return  # the policy itself is refused by check_values
+    parameters = constructor_parameters(policy_cls)
+    valid = [p for p in parameters if p not in ("self", "observation_space", "action_space")]
+    valid = [p for p in valid if p != "lr_schedule"]
+    for key, value in kwargs.items():
+        if key not in parameters:
+            raise ValueError(
+                f"{source}: unknown key {short_repr(key)} for {policy}; valid: {', '.join(valid)}"
+            )
+        if key == "net_arch":
+            check: ValueCheck | None = ValueCheck(
+                _is_net_arch, "a list of layer widths ≥ 1, or a dict of such lists (pi, qf, vf)"
+            )
+        elif key == "log_std_init":  # an int default (SAC's -3), a real value
+            check = ValueCheck(_is_real, "a finite number")
+        else:
+            check = _default_type_check(parameters[key].default)
+        if check is not None and not check.accepts(value):
+            raise ValueError(
+                f"{source}: {key}: {short_repr(value)} is invalid; expected {check.valid}"
+            )
+
+
+def _is_net_arch(value: Any) -> bool:
+    """A list of ints ≥ 1, or a dict of such lists (one per network)."""
+
+    def widths(layers: Any) -> bool:
+        return isinstance(layers, list | tuple) and all(_is_integer(w, 1) for w in layers)
+
+    if isinstance(value, Mapping):
+        return all(isinstance(k, str) and widths(v) for k, v in value.items())
+    return widths(value)
 
 
 def parse_normalize(value: Any, source: str = "normalize") -> dict[str, bool] | None:
