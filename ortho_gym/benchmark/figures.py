@@ -9,6 +9,13 @@ from typing import Any
 #: Colour of the residual contenders (as in the evaluation plots: purple).
 RESIDUAL_COLOUR = "tab:purple"
 ANALYTIC_COLOUR = "tab:blue"
+LEARNING_COLOUR = "tab:green"
+#: Bar colour of each contender kind.
+KIND_COLOURS = {
+    "residual": RESIDUAL_COLOUR,
+    "analytic": ANALYTIC_COLOUR,
+    "learning": LEARNING_COLOUR,
+}
 
 
 def _save(fig: Any, path: Path) -> Path:
@@ -37,22 +44,21 @@ def plot_intervals(directory: Path, result: Mapping[str, Any]) -> list[Path]:
         contenders = task["contenders"]
         names = list(contenders)
         fig, axes = plt.subplots(1, 2, figsize=(10, 0.5 * len(names) + 1.5))
-        for ax, metric, label in (
-            (axes[0], "score", f"IQM score ({result['reference']} cost / cost)"),
-            (axes[1], "episode_cost", "IQM episode cost"),
+        for ax, metric, label, scale in (
+            (axes[0], "score", "IQM score (1 − cost / C_max)", "linear"),
+            (axes[1], "episode_cost", "IQM episode cost", "log"),
         ):
             for k, name in enumerate(names):
                 stats = contenders[name][metric]
                 if stats["iqm"] is None:
                     continue
                 low, high = stats["iqm_ci"]
-                colour = (
-                    RESIDUAL_COLOUR if contenders[name]["kind"] == "residual" else ANALYTIC_COLOUR
-                )
+                colour = KIND_COLOURS.get(contenders[name]["kind"], ANALYTIC_COLOUR)
                 ax.barh(k, high - low, left=low, height=0.6, color=colour, alpha=0.5)
                 ax.plot([stats["iqm"]] * 2, [k - 0.3, k + 0.3], color="black", lw=1.5)
-            ax.set_xscale("log")
-            ax.xaxis.set_minor_formatter(NullFormatter())  # labels of 2×10³, 3×10³… overlap
+            ax.set_xscale(scale)
+            if scale == "log":
+                ax.xaxis.set_minor_formatter(NullFormatter())  # labels of 2×10³, 3×10³… overlap
             ax.set_yticks(range(len(names)), names)
             ax.set_xlabel(label)
             ax.grid(axis="x", which="both", alpha=0.3)
@@ -79,8 +85,7 @@ def plot_profiles(path: Path, result: Mapping[str, Any]) -> Path:
         ax.fill_between(
             tau, profile["ci_low"], profile["ci_high"], color=line.get_color(), alpha=0.2
         )
-    ax.set_xscale("log")
-    ax.set_xlabel(f"score τ ({result['reference']} cost / cost)")
+    ax.set_xlabel("score τ (1 − cost / C_max)")
     ax.set_ylabel("fraction of runs × episodes with score > τ")
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)

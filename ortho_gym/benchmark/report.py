@@ -5,20 +5,23 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-#: Columns of a task's table: (heading, metric, digits).
-COLUMNS: tuple[tuple[str, str, int], ...] = (
-    ("IQM score", "score", 3),
-    ("IQM cost", "episode_cost", 4),
-    ("IQM RMS e_t (mm)", "rms_tangential_error_mm", 3),
-    ("IQM RMS Δf (N)", "rms_force_error_N", 3),
+#: Columns of a task's table: (heading, metric, format). The score (in [0, 1]) gets four
+#: decimals, so that two scores near 1 that the costs rank apart do not print alike.
+COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("IQM score", "score", ".4f"),
+    ("IQM cost", "episode_cost", ".4g"),
+    ("IQM RMS e_t (mm)", "rms_tangential_error_mm", ".3g"),
+    ("IQM RMS Δf (N)", "rms_force_error_N", ".3g"),
 )
+#: Format of a score outside the task tables.
+SCORE_FORMAT = ".4f"
 
 
-def _interval(stats: Mapping[str, Any], digits: int) -> str:
+def _interval(stats: Mapping[str, Any], spec: str) -> str:
     value, (low, high) = stats["iqm"], stats["iqm_ci"]
     if value is None:
         return "–"
-    return f"{value:.{digits}g} [{low:.{digits}g}, {high:.{digits}g}]"
+    return f"{value:{spec}} [{low:{spec}}, {high:{spec}}]"
 
 
 def task_table(task: Mapping[str, Any]) -> list[str]:
@@ -39,13 +42,19 @@ def task_table(task: Mapping[str, Any]) -> list[str]:
     ]
     for name in order:
         record = contenders[name]
-        cells = [_interval(record[metric], digits) for _, metric, digits in COLUMNS]
+        cells = [_interval(record[metric], spec) for _, metric, spec in COLUMNS]
         lines.append(
             f"| {name} | {record['kind']} | {record['runs']} × {record['episodes']} | "
             + " | ".join(cells)
             + f" | {record['failures']} |"
         )
     return lines
+
+
+def _p_cell(value: Mapping[str, Any]) -> str:
+    p, (low, high) = value["probability"], value["ci"]
+    mark = " (unanimous)" if value.get("unanimous") else ""
+    return f"{p:.3f} [{low:.3f}, {high:.3f}]{mark}"
 
 
 def improvement_lines(task: Mapping[str, Any]) -> list[str]:
@@ -60,8 +69,7 @@ def improvement_lines(task: Mapping[str, Any]) -> list[str]:
     ]
     for learned, against in improvement.items():
         for other, value in against.items():
-            p, (low, high) = value["probability"], value["ci"]
-            lines.append(f"| {learned} | {other} | {p:.3f} [{low:.3f}, {high:.3f}] |")
+            lines.append(f"| {learned} | {other} | {_p_cell(value)} |")
     best = task.get("best_analytic")
     if best is not None:
         lines.append("")
@@ -75,8 +83,38 @@ def improvement_lines(task: Mapping[str, Any]) -> list[str]:
             lines.append(
                 f"{learned} {verdict} the best analytic controller ({best}): IQM cost "
                 f"{contenders[learned]['episode_cost']['iqm']:.4g} against "
-                f"{contenders[best]['episode_cost']['iqm']:.4g}, P(improvement) 95% CI lower "
-                f"bound {low:.3f} (needs > 0.5)."
+                f"{contenders[best]['episode_cost']['iqm']:.4g}, P(improvement) "
+                f"{_p_cell(against[best])} (the rule: a lower IQM cost and a 95% CI lower "
+                "bound > 0.5)."
+            )
+    return lines
+
+
+def family_lines(result: Mapping[str, Any]) -> list[str]:
+    """Per family name: the best analytic controller and each residual's P(improvement)."""
+    families: Sequence[Mapping[str, Any]] = result.get("per_family", [])
+    if not families:
+        return []
+    lines = [
+        "",
+        "## Against the best analytic controller, per family",
+        "",
+        "The best analytic (or learning) controller of each family by IQM score over its envs, "
+        "and each residual's probability of improvement over it (stratified per env).",
+        "",
+        "| family | best analytic [IQM score] | residual [IQM score] | P(improvement) [95% CI] "
+        "| verdict |",
+        "|---|---|---|---|---|",
+    ]
+    for family in families:
+        best = family["best_analytic"]
+        best_cell = f"{best} {_interval(family['best_iqm_score'], SCORE_FORMAT)}"
+        for name, verdict in family["residuals"].items():
+            word = "beats it" if verdict["beats"] else "does not beat it"
+            mine = _interval(verdict["iqm_score"], SCORE_FORMAT)
+            lines.append(
+                f"| {family['family']} | {best_cell} | {name} {mine} "
+                f"| {_p_cell(verdict['improvement'])} | {word} |"
             )
     return lines
 
@@ -86,28 +124,38 @@ def leaderboard(result: Mapping[str, Any]) -> str:
     lines = [
         f"# Benchmark leaderboard: {result['suite']}",
         "",
-        f"Score = {result['score']} (higher is better); runs = {result['runs']}; tasks = "
-        f"{result['tasks']}. IQM with stratified-bootstrap "
-        f"{int(100 * result['bootstrap']['confidence'])}% CIs "
-        f"({result['bootstrap']['reps']} replications). Training seeds "
-        f"{_seeds(result['training_seeds'])}, {result['timesteps']} steps each; test seeds "
+        f"Score = {result['score']} (higher is better; the score and the cost rank alike). "
+        f"Runs = {result['runs']}. Tasks = {result['tasks']}. IQM and P(improvement) with "
+        f"{int(100 * result['bootstrap']['confidence'])}% CIs of a "
+        f"{result['bootstrap']['method']} ({result['bootstrap']['reps']} replications). "
+        f"Budgets per training seed ({_seeds(result['training_seeds'])}): a residual "
+        f"{result['timesteps']} steps, a learning controller "
+        f"{result.get('learning_trials', '–')} trials. Test seeds "
         f"{_seeds(result['test_seeds'])}.",
     ]
     for task in result["per_task"]:
         lines += ["", f"## {task['env_id']} · {task['family']}", ""]
+        if "cost_bound" in task:
+            lines += [f"Episode cost bound C_max = {task['cost_bound']:.6g}.", ""]
         lines += task_table(task)
         lines += improvement_lines(task)
-        if "ilc" in task["contenders"]:
-            lines += [
-                "",
-                "ilc runs the test episodes as consecutive trials (it learns across them); on a "
-                "randomized family the trials are not identical plants.",
-            ]
-    lines += ["", "## All tasks", "", "| contender | IQM score [95% CI] | mean score [95% CI] |"]
-    lines.append("|---|---|---|")
+    lines += family_lines(result)
+    lines += [
+        "",
+        "## All tasks",
+        "",
+        "The mean over the tasks of each task's IQM (mean) score, each task resampled within "
+        "itself.",
+        "",
+        "| contender | kind | IQM score [95% CI] | mean score [95% CI] |",
+        "|---|---|---|---|",
+    ]
     for name, stats in result["overall"].items():
         mean, (low, high) = stats["mean"], stats["mean_ci"]
-        lines.append(f"| {name} | {_interval(stats, 3)} | {mean:.3g} [{low:.3g}, {high:.3g}] |")
+        lines.append(
+            f"| {name} | {stats.get('kind', '')} | {_interval(stats, SCORE_FORMAT)} | "
+            f"{mean:{SCORE_FORMAT}} [{low:{SCORE_FORMAT}}, {high:{SCORE_FORMAT}}] |"
+        )
     return "\n".join(lines) + "\n"
 
 

@@ -30,9 +30,28 @@ from ortho_gym.files import (
 )
 
 from .engines import Engine, make_engine
-from .plan import Cell, analytic_tasks, cells, residual_task, train_task
+from .plan import (
+    Cell,
+    LearnerRun,
+    analytic_tasks,
+    cells,
+    learner_runs,
+    learning_task,
+    memory_task,
+    residual_task,
+    train_task,
+)
 from .suite import Suite
-from .tasks import EvaluationTask, PolicyFiles, Task, TaskResult, TrainTask
+from .tasks import (
+    MEMORY_FILE,
+    EvaluationTask,
+    LearningTask,
+    MemoryFiles,
+    PolicyFiles,
+    Task,
+    TaskResult,
+    TrainTask,
+)
 
 #: Marker of a finished task, written last into its directory.
 DONE_FILE = "benchmark.json"
@@ -124,19 +143,29 @@ def _execute(
             else:
                 ready.append(task)
                 waiting[task.key] = (cell, seed)
+    learning: dict[str, tuple[LearnerRun, int]] = {}
+    for run in learner_runs(suite):
+        for seed in suite.seeds:
+            memory = learning_task(suite, run, seed)
+            if _finished(out_dir, memory, options.overwrite):
+                skipped.append(memory.key)
+                ready += _memory_evaluation(suite, out_dir, run, seed, options, skipped)
+            else:
+                ready.append(memory)
+                learning[memory.key] = (run, seed)
     for evaluation in analytic_tasks(suite):
         if _finished(out_dir, evaluation, options.overwrite):
             skipped.append(evaluation.key)
         else:
             ready.append(evaluation)
-    total = len(ready) + len(waiting)
+    total = len(ready) + len(waiting) + len(learning)
     say(f"benchmark {suite.name}: {len(skipped)} task(s) finished before, {total} to run")
     if not ready:
         return trained, evaluated, skipped, failures
     engine: Engine = make_engine(options.workers, options.ray_address)
     try:
         # training runs first: they are the longest and the evaluations wait for them
-        for task in sorted(ready, key=lambda t: not isinstance(t, TrainTask)):
+        for task in sorted(ready, key=lambda t: isinstance(t, EvaluationTask)):
             engine.submit(task)
         while engine.pending():
             task, result, error = engine.next_done()
@@ -152,6 +181,13 @@ def _execute(
                 # an evaluation of an earlier model of this run is stale: redo it
                 shutil.rmtree(out_dir / cell.eval_key(seed), ignore_errors=True)
                 for follow in _residual_evaluation(suite, out_dir, cell, seed, options, skipped):
+                    engine.submit(follow)
+            elif isinstance(task, LearningTask):
+                trained.append(task.key)
+                say(f"learned: {task.key} ({result.info.get('wall_time_s')} s)")
+                run, seed = learning.pop(task.key)
+                shutil.rmtree(out_dir / run.eval_key(seed), ignore_errors=True)
+                for follow in _memory_evaluation(suite, out_dir, run, seed, options, skipped):
                     engine.submit(follow)
             else:
                 evaluated.append(task.key)
@@ -177,6 +213,23 @@ def _residual_evaluation(
     task = residual_task(
         suite, cell, seed, policy_files(out_dir / cell.train_key(seed), cell, suite)
     )
+    if _finished(out_dir, task, options.overwrite):
+        skipped.append(task.key)
+        return []
+    return [task]
+
+
+def _memory_evaluation(
+    suite: Suite,
+    out_dir: Path,
+    run: LearnerRun,
+    seed: int,
+    options: BenchmarkOptions,
+    skipped: list[str],
+) -> list[EvaluationTask]:
+    """The frozen evaluation of a written memory, unless it is finished already."""
+    data = (out_dir / run.train_key(seed) / MEMORY_FILE).read_bytes()
+    task = memory_task(suite, run, seed, MemoryFiles(run.controller, run.controller, data))
     if _finished(out_dir, task, options.overwrite):
         skipped.append(task.key)
         return []

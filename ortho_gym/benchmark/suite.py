@@ -26,7 +26,9 @@ to compare with::
     test_seed: 2000000                   # optional; episode i uses test_seed + i
     controllers: [hybrid, adaptive]      # optional; default: every orthogonalization
                                          # controller and every comparator
-    reference: hybrid                    # optional; the score's reference controller
+    learning_trials: 20                  # optional; the trials a learning controller
+                                         # (ilc) learns its memory on, per training seed
+    reference: hybrid                    # optional; kept for old suites (not the score's)
     model: best                          # optional; best (validation) or final model
 
 :func:`load_suite` refuses a bad suite (unknown env, scenario, controller or algorithm, a
@@ -73,6 +75,7 @@ OPTIONAL_KEYS: tuple[str, ...] = (
     "controllers",
     "reference",
     "model",
+    "learning_trials",
 )
 #: Keys of an algorithm entry (besides ``name``): the options ``ortho-gym train`` takes.
 ALGORITHM_KEYS: tuple[str, ...] = (
@@ -90,6 +93,8 @@ ALGORITHM_KEYS: tuple[str, ...] = (
     "eval_episodes",
     "checkpoint_freq",
 )
+#: Trials a learning controller (``ilc``) learns its memory on per training seed, by default.
+DEFAULT_LEARNING_TRIALS = 20
 #: Registry families of the analytic controllers compared by default.
 DEFAULT_CONTROLLER_FAMILIES: tuple[str, ...] = BASELINE_FAMILIES
 #: Most training seeds of a suite (a count beyond it is refused before the seeds are built).
@@ -184,6 +189,7 @@ class Suite:
     reference: str
     model: str = "best"
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    learning_trials: int = DEFAULT_LEARNING_TRIALS
 
     def family_kwargs(self, family: Family) -> dict[str, Any]:
         """The ``gymnasium.make`` arguments of ``family`` (suite's, family's, the scenario)."""
@@ -307,6 +313,9 @@ def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Su
     if model not in ("best", "final"):
         raise SuiteError(f"model: must be 'best' or 'final', got {short_repr(model)}")
     name = _string(top.get("name", default_name), "name")
+    learning_trials = _integer(
+        top.get("learning_trials", DEFAULT_LEARNING_TRIALS), "learning_trials", minimum=1
+    )
     return Suite(
         name=name,
         envs=envs,
@@ -321,6 +330,7 @@ def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Su
         reference=reference,
         model=model,
         env_kwargs=env_kwargs,
+        learning_trials=learning_trials,
     )
 
 

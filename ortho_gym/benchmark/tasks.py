@@ -15,6 +15,14 @@ writer.
   controllers or of one trained residual (:class:`~ortho_gym.rl.residual.ResidualPolicySource`
   over the model bytes) on the held-out test seeds, in a scratch directory. Returned:
   ``episodes.csv``, ``summary.json``, ``summary.txt``, ``run.json`` and the traces.
+* :class:`LearningTask`: a learning controller's memory (``ilc``) learned over ``trials``
+  training resets (the seed stream of a residual's first training env,
+  :class:`~ortho_gym.rl.envs.TrainingSeeds` with ``(seed, 0)``), from a cleared memory.
+  Returned: ``memory.npz`` and ``trials.csv`` (one row per trial: its seed and figures).
+* An :class:`EvaluationTask` with a :class:`MemoryFiles`: that memory *frozen* on the test
+  seeds: it is loaded before every test episode, so no episode learns from another and each
+  starts from the learned memory (the update at the end of an episode is thrown away).
+  Returned: ``episodes.csv`` and ``summary.json``.
 """
 
 from __future__ import annotations
@@ -87,8 +95,41 @@ class PolicyFiles:
 
 
 @dataclass(frozen=True)
+class LearningTask:
+    """One learned memory: ``trials`` training resets of ``controller`` from training seed
+    ``seed``, with the env arguments of the test episodes (:func:`.plan.evaluation_kwargs`)."""
+
+    key: str
+    env_id: str
+    controller: str
+    seed: int
+    trials: int
+    env_kwargs: Mapping[str, Any]
+
+    def identity(self) -> dict[str, Any]:
+        """What a finished memory must match to be kept."""
+        record = dict(self.__dict__)
+        record["env_kwargs"] = dict(self.env_kwargs)
+        return record
+
+
+@dataclass(frozen=True)
+class MemoryFiles:
+    """A learned memory shipped to an evaluation: its label, controller and ``.npz`` bytes."""
+
+    label: str
+    controller: str
+    memory: bytes
+
+    def sha256(self) -> str:
+        """SHA-256 of the memory file."""
+        return hashlib.sha256(self.memory).hexdigest()
+
+
+@dataclass(frozen=True)
 class EvaluationTask:
-    """One evaluation: analytic controllers, or one residual, on the test seeds of a task."""
+    """One evaluation on the test seeds of a task: analytic controllers, one residual
+    (``policy``) or one frozen learned memory (``memory``)."""
 
     key: str
     env_id: str
@@ -98,6 +139,7 @@ class EvaluationTask:
     env_kwargs: Mapping[str, Any]
     policy: PolicyFiles | None = None
     source: Mapping[str, Any] = field(default_factory=dict)
+    memory: MemoryFiles | None = None
 
     def identity(self) -> dict[str, Any]:
         """What a finished evaluation must match to be kept."""
@@ -116,10 +158,21 @@ class EvaluationTask:
                 "algo": self.policy.algo,
                 "model_sha256": self.policy.sha256(),
             },
+            **(
+                {}
+                if self.memory is None
+                else {
+                    "memory": {
+                        "label": self.memory.label,
+                        "controller": self.memory.controller,
+                        "memory_sha256": self.memory.sha256(),
+                    }
+                }
+            ),
         }
 
 
-Task = TrainTask | EvaluationTask
+Task = TrainTask | LearningTask | EvaluationTask
 
 
 @dataclass(frozen=True)
@@ -135,6 +188,10 @@ def run_task(task: Task) -> TaskResult:
     """Run ``task`` here and return its files (see the module docstring)."""
     if isinstance(task, TrainTask):
         return run_training(task)
+    if isinstance(task, LearningTask):
+        return run_learning(task)
+    if task.memory is not None:
+        return run_memory_evaluation(task)
     return run_evaluation_task(task)
 
 
@@ -247,6 +304,125 @@ def run_evaluation_task(task: EvaluationTask) -> TaskResult:
         return TaskResult(task.key, files, {"episodes": outcome.ran})
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+# ---------------------------------------------------------------------------- learned memories
+#: The learned memory, in a learning task's files.
+MEMORY_FILE = "memory.npz"
+#: One row per training trial of a learning task.
+TRIALS_FILE = "trials.csv"
+#: The warning the env gives a learning controller with ``randomize=True`` (the benchmark
+#: randomizes its start on purpose: the same start states as every other contender).
+RANDOMIZE_WARNING = r"controller .* learns from trial to trial"
+
+
+def _learning_env(env_id: str, controller: str, env_kwargs: Mapping[str, Any]) -> Any:
+    """``gymnasium.make`` of a learning controller, without the randomize warning."""
+    import warnings
+
+    import gymnasium as gym
+
+    import ortho_gym  # noqa: F401 (registers the ids)
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=RANDOMIZE_WARNING, category=UserWarning)
+        return gym.make(env_id, controller=controller, **dict(env_kwargs))
+
+
+def learning_seeds(seed: int, trials: int) -> list[int]:
+    """The reset seeds of the ``trials`` training trials of training seed ``seed``.
+
+    The stream of :class:`~ortho_gym.rl.envs.TrainingSeeds` for ``(seed, rank 0)``: the
+    resets a residual's first training env draws, in ``[0, TRAIN_SEED_LIMIT)``.
+    """
+    import numpy as np
+
+    from ortho_gym.rl.envs import TRAIN_SEED_LIMIT
+
+    rng = np.random.default_rng([int(seed), 0])
+    return [int(rng.integers(0, TRAIN_SEED_LIMIT)) for _ in range(trials)]
+
+
+def run_learning(task: LearningTask) -> TaskResult:
+    """Learn the memory of ``task``: its trials in order from a cleared memory, then save it."""
+    import csv
+    import io
+    import time
+
+    from ortho_gym.evaluation.episode import contact_env, run_episode
+
+    start = time.perf_counter()
+    env = _learning_env(task.env_id, task.controller, task.env_kwargs)
+    work = Path(tempfile.mkdtemp(prefix="ortho_gym_learn_"))
+    try:
+        table = io.StringIO()
+        writer = csv.writer(table, lineterminator="\n")
+        writer.writerow(["trial", "seed", "episode_cost", "rms_tangential_error_mm", "failure"])
+        for trial, seed in enumerate(learning_seeds(task.seed, task.trials)):
+            run = run_episode(env, None, seed=seed, options={"reset_learning": trial == 0})
+            m = run.metrics
+            writer.writerow(
+                [trial, seed, repr(float(m["episode_cost"])),
+                 repr(float(m["rms_tangential_error_mm"])), m.get("failure") or ""]
+            )  # fmt: skip
+        memory = work / MEMORY_FILE
+        contact_env(env).controller.save(memory)
+        files = {MEMORY_FILE: memory.read_bytes(), TRIALS_FILE: table.getvalue().encode()}
+    finally:
+        env.close()
+        shutil.rmtree(work, ignore_errors=True)
+    info = {"trials": task.trials, "wall_time_s": round(time.perf_counter() - start, 3)}
+    return TaskResult(task.key, files, info)
+
+
+def run_memory_evaluation(task: EvaluationTask) -> TaskResult:
+    """The memory of ``task`` frozen on its test seeds (loaded again before every episode)."""
+    from ortho_gym.evaluation.episode import contact_env, run_episode
+    from ortho_gym.evaluation.results import (
+        EPISODES_FILE,
+        SUMMARY_FILE,
+        EpisodeWriter,
+        read_episodes,
+        summarize,
+        summary_json,
+    )
+    from ortho_gym.evaluation.workers import EpisodeResult
+    from ortho_gym.files import write_json_atomic
+
+    memory = task.memory
+    if memory is None:
+        raise ValueError(f"{task.key}: a memory evaluation needs a memory")
+    work = Path(tempfile.mkdtemp(prefix="ortho_gym_frozen_"))
+    env = _learning_env(task.env_id, memory.controller, task.env_kwargs)
+    try:
+        path = work / MEMORY_FILE
+        path.write_bytes(memory.memory)
+        controller = contact_env(env).controller
+        out = work / "evaluation"
+        with EpisodeWriter(out / EPISODES_FILE) as writer:
+            for episode in range(task.episodes):
+                controller.load(path)  # frozen: every episode starts from the learned memory
+                seed = task.seed + episode
+                run = run_episode(env, None, seed=seed, options={"reset_learning": False})
+                result = EpisodeResult(
+                    job_id=0,
+                    env_id=task.env_id,
+                    controller=memory.label,
+                    episode=episode,
+                    seed=seed,
+                    trial=run.trial,
+                    metrics=run.metrics,
+                    wall_time_s=run.wall_time_s,
+                    plant=run.plant,
+                )
+                writer.write(result.row())
+        groups = summarize(read_episodes(out / EPISODES_FILE))
+        write_json_atomic(out / SUMMARY_FILE, summary_json(groups, task.identity()))
+        files = _collect(out, exclude=())
+    finally:
+        env.close()
+        shutil.rmtree(work, ignore_errors=True)
+    return TaskResult(task.key, files, {"episodes": task.episodes})
 
 
 def _collect(directory: Path, exclude: tuple[str, ...]) -> dict[str, bytes]:

@@ -36,3 +36,12 @@ def write_suite(directory: Path, text: str = TINY_SUITE, name: str = "tiny.yml")
     path = directory / name
     path.write_text(text, encoding="utf-8")
     return path
+
+
+#: The tiny suite on a randomized family with every kind of contender: analytic (hybrid),
+#: learning (ilc: a memory learned on 2 training trials, evaluated frozen) and residual.
+PROTOCOL_SUITE = (
+    TINY_SUITE.replace("families: [nominal]", "families: [friction_random]")
+    .replace("seeds: 2\n", "seeds: 1\n")
+    .replace("controllers: [hybrid, impedance]", "controllers: [hybrid, ilc]\nlearning_trials: 2")
+)

@@ -53,16 +53,17 @@ def test_the_aggregate_maps_runs_to_training_seeds(finished: Path) -> None:
     assert set(contenders) == {"hybrid", "impedance", "hybrid+sac"}
     assert (contenders["hybrid+sac"]["runs"], contenders["hybrid+sac"]["episodes"]) == (2, 2)
     assert (contenders["hybrid"]["runs"], contenders["hybrid"]["episodes"]) == (1, 2)
-    # the reference scores exactly 1 on every episode
-    assert contenders["hybrid"]["score"] == {
-        "iqm": 1.0,
-        "iqm_ci": [1.0, 1.0],
-        "mean": 1.0,
-        "mean_ci": [1.0, 1.0],
-    }
+    # the score is 1 − cost / C_max on every episode (C_max: 50 steps × (cap 10 + 0.01))
+    bound = task["cost_bound"]
+    assert bound == pytest.approx(500.5)
+    for record in contenders.values():
+        assert record["score"]["iqm"] == pytest.approx(1 - record["episode_cost"]["iqm"] / bound)
     assert set(task["probability_of_improvement"]["hybrid+sac"]) == {"hybrid", "impedance"}
     # impedance costs about 3.3x hybrid's on this task (measured 32.5 against 9.74)
-    assert contenders["impedance"]["score"]["iqm"] == pytest.approx(0.3, abs=0.1)
+    ratio = (
+        contenders["impedance"]["episode_cost"]["iqm"] / contenders["hybrid"]["episode_cost"]["iqm"]
+    )
+    assert ratio == pytest.approx(3.3, abs=1.0)
     leaderboard = (finished / "leaderboard.md").read_text(encoding="utf-8")
     assert "## OrthoGym/PlanarCircle-v1 · nominal" in leaderboard
     assert "| hybrid+sac | residual | 2 × 2 |" in leaderboard
