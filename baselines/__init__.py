@@ -1,6 +1,10 @@
-"""The analytic controllers: the three of the orthogonalization principle and comparators."""
+"""The analytic controllers: the three of the orthogonalization principle and comparators.
 
-from .base import Controller, ControllerContext, ControlState
+To write your own: subclass :class:`ControllerBase`, implement ``compute(state, reference)``
+and add it with :func:`register_controller` (``examples/own_controller.py``).
+"""
+
+from .base import Controller, ControllerBase, ControllerContext, ControlState
 from .hybrid import HybridConfig, HybridController
 from .registry import (
     ControllerEntry,
@@ -14,6 +18,7 @@ from .registry import (
 __all__ = [
     "ControlState",
     "Controller",
+    "ControllerBase",
     "ControllerContext",
     "ControllerEntry",
     "HybridConfig",
