@@ -114,18 +114,70 @@ def _ndarray_type() -> type:
     return np.ndarray
 
 
-def check_policy_rate(policy_rate: float, time_step: float) -> int:
-    """Physics ticks per policy step; ``ValueError`` unless 1/(rate·Δt) is an integer ≥ 1."""
-    ticks = 1.0 / (float(policy_rate) * float(time_step))
+def check_tick_rate(name: str, rate: float, time_step: float) -> int:
+    """Physics ticks per period of ``rate`` (Hz); ``ValueError`` naming ``name`` unless
+    1/(rate·Δt) is an integer ≥ 1 (the rate divides the physics rate 1/Δt)."""
+    ticks = 1.0 / (float(rate) * float(time_step))
     whole = round(ticks)
     if whole < 1 or abs(ticks - whole) > 1e-6 * ticks:
         physics = 1.0 / float(time_step)
         examples = ", ".join(f"{physics / k:g}" for k in (1, 2, 10, 20))
         raise ValueError(
-            f"policy_rate must divide the physics rate 1/time_step = {physics:g} Hz (a policy "
-            f"step is a whole number of ticks: {examples}, ... Hz), got {policy_rate!r}"
+            f"{name} must divide the physics rate 1/time_step = {physics:g} Hz (a period is a "
+            f"whole number of ticks: {examples}, ... Hz), got {rate!r}"
         )
     return whole
+
+
+def check_policy_rate(policy_rate: float, time_step: float) -> int:
+    """Physics ticks per policy step; ``ValueError`` unless 1/(rate·Δt) is an integer ≥ 1."""
+    return check_tick_rate("policy_rate", policy_rate, time_step)
+
+
+def check_actuation_delay(name: str, delay: int, episode_ticks: int, time_step: float) -> None:
+    """``ValueError`` unless the delay ``delay`` (ticks) is shorter than the episode's
+    ``episode_ticks``: a torque commanded at tick k acts at tick k + delay, so a longer delay
+    applies none of them (and the delay line would hold one entry per tick)."""
+    if delay >= episode_ticks:
+        episode = _episode(episode_ticks, time_step)
+        raise ValueError(
+            f"{name}={delay} ticks is not shorter than the episode ({episode}): no commanded "
+            f"torque would be applied; valid: 0 … {episode_ticks - 1} ticks"
+        )
+
+
+def check_sensor_timing(
+    delay: int, rate: float | None, episode_ticks: int, time_step: float
+) -> None:
+    """``ValueError`` unless the sensor's first sample after the start reaches its output
+    within the episode: its sampling period (ticks, 1 without ``rate``) plus ``delay`` (ticks)
+    at most ``episode_ticks``. Else the reading never changes (0 N: the contact force at the
+    start), whatever happens in the episode."""
+    period = 1 if rate is None else max(1, round(1.0 / (float(rate) * float(time_step))))
+    if period + delay <= episode_ticks:
+        return
+    episode = _episode(episode_ticks, time_step)
+    if rate is None:
+        raise ValueError(
+            f"sensor_delay={delay} ticks is not shorter than the episode ({episode}): the "
+            f"sensor reads 0 for the whole episode; valid: 0 … {episode_ticks - 1} ticks"
+        )
+    if delay == 0:
+        raise ValueError(
+            f"sensor_rate={rate!r} Hz samples every {period} ticks, longer than the episode "
+            f"({episode}): the sensor reads 0 for the whole episode; valid: a rate of at "
+            f"least {1.0 / (episode_ticks * float(time_step)):g} Hz dividing the physics rate"
+        )
+    raise ValueError(
+        f"sensor_rate={rate!r} Hz (a sample every {period} ticks) with sensor_delay {delay} "
+        f"ticks: the first sample after the start would arrive after {period + delay} ticks, "
+        f"beyond the episode ({episode}), so the sensor reads 0 for the whole episode; "
+        f"valid: period + delay ≤ {episode_ticks} ticks"
+    )
+
+
+def _episode(ticks: int, time_step: float) -> str:
+    return f"{ticks} ticks = {ticks * float(time_step):g} s at time_step {float(time_step):g} s"
 
 
 def check_arguments(arguments: Mapping[str, object]) -> None:
@@ -168,5 +220,14 @@ def check_arguments(arguments: Mapping[str, object]) -> None:
             f"controller_params must be a mapping of config fields to values or None, got the "
             f"{type(params).__name__} {params!r}"
         )
-    if "policy_rate" in arguments and "time_step" in arguments:
-        check_policy_rate(arguments["policy_rate"], arguments["time_step"])  # type: ignore[arg-type]
+    ranges = arguments.get("plant_ranges")
+    if ranges is not None and not isinstance(ranges, Mapping):
+        raise TypeError(
+            f"plant_ranges must be a mapping of quantities to (low, high) or None, got the "
+            f"{type(ranges).__name__} {ranges!r}"
+        )
+    if "time_step" in arguments:
+        time_step = arguments["time_step"]
+        for name in ("policy_rate", "sensor_rate"):
+            if arguments.get(name) is not None:
+                check_tick_rate(name, arguments[name], time_step)  # type: ignore[arg-type]

@@ -2,7 +2,8 @@
 
 A family declares a range [low, high] per perturbation; ``gymnasium.make(id,
 scenario="payload_random")`` draws each from the env's ``np_random`` at every ``reset()``
-(uniformly; the actuation delay as a whole number of ticks, both ends included), so the
+(uniformly; the actuation delay as a whole number of ticks from a range of two integers,
+both ends included, its top shorter than the episode), so the
 plant of episode ``reset(seed=s)`` is reproducible from ``s``. ``plant_ranges={"payload_mass":
 (0.5, 3.0)}`` overrides a family's ranges (only for quantities the family draws); an explicit
 perturbation argument (``payload_mass=1.0``) fixes that quantity instead. The sample is in
@@ -13,11 +14,14 @@ get the nominal model and surface.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from .arguments import is_real
 
 #: Quantities a family may draw, in the order they are drawn, and their units.
 RANDOM_QUANTITIES: dict[str, str] = {
@@ -32,6 +36,10 @@ RANDOM_QUANTITIES: dict[str, str] = {
     "actuation_delay": "ticks",
     "torque_limit_fraction": "of the effort limits",
 }
+
+
+#: Quantities drawn as whole numbers (their ranges are two integers, both ends included).
+INTEGER_QUANTITIES: frozenset[str] = frozenset({"actuation_delay"})
 
 
 @dataclass(frozen=True)
@@ -110,18 +118,34 @@ def family_ranges(
 
 
 def _range(name: str, value: Any) -> tuple[float, float]:
-    try:
-        low, high = (float(v) for v in value)
-    except (TypeError, ValueError):
+    """(low, high) of ``plant_ranges[name]``: two real numbers (not strings, not bools; two
+    integers for the actuation delay), finite, low ≤ high; ``ValueError`` naming the entry."""
+    items = None if isinstance(value, str | bytes) else _pair(value)
+    if items is None or not all(is_real(v) for v in items):
         raise ValueError(
-            f"plant_ranges[{name!r}] must be (low, high) in {RANDOM_QUANTITIES[name]}, "
-            f"got {value!r}"
-        ) from None
+            f"plant_ranges[{name!r}] must be (low, high): two numbers in "
+            f"{RANDOM_QUANTITIES[name]}, got {value!r}"
+        )
+    if name in INTEGER_QUANTITIES and not all(isinstance(v, numbers.Integral) for v in items):
+        raise ValueError(
+            f"plant_ranges[{name!r}] must be two integers ({RANDOM_QUANTITIES[name]}) low ≤ "
+            f"high, got {value!r}"
+        )
+    low, high = (float(v) for v in items)
     if not (math.isfinite(low) and math.isfinite(high)):
         raise ValueError(f"plant_ranges[{name!r}] must be finite, got {value!r}")
     if low > high:
         raise ValueError(f"plant_ranges[{name!r}]: low {low!r} > high {high!r}")
     return (low, high)
+
+
+def _pair(value: Any) -> tuple[Any, Any] | None:
+    """The two items of ``value``, or None when it is not a sequence of two."""
+    try:
+        items = tuple(value)
+    except TypeError:
+        return None
+    return (items[0], items[1]) if len(items) == 2 else None
 
 
 def sample_plant(

@@ -25,7 +25,12 @@ from ortho_gym.sim.display import ALL_RENDER_MODES, require_display
 from ortho_gym.sim.stability import check_plant_stability
 from ortho_gym.surfaces.base import Pose
 
-from .arguments import check_arguments, check_policy_rate
+from .arguments import (
+    check_actuation_delay,
+    check_arguments,
+    check_policy_rate,
+    check_sensor_timing,
+)
 from .plants import FAMILIES, family_ranges
 from .reward import RewardConfig
 from .scenarios import Scenario, get_scenario
@@ -224,6 +229,9 @@ def resolve_setup(
     )
     reward = reward_config(reward_weights, cost_cap)
     task = resolve_task(robot, surface, path, force, duration, surface_pose, time_step, placement)
+    episode_ticks = task.n_ticks - 1  # the ticks an episode steps (before any is allocated)
+    check_actuation_delay("actuation_delay", plant["actuation_delay"], episode_ticks, time_step)
+    check_sensor_timing(int(sensor_delay), sensor_rate, episode_ticks, time_step)
     model = RobotModel(task.robot)
     if isinstance(task_variants, bool) or not (
         isinstance(task_variants, int) and task_variants >= 1
@@ -280,6 +288,9 @@ def resolve_setup(
         }
         fixed = {name for name, value in given.items() if value is not None}
         ranges = family_ranges(family, plant_ranges, fixed)
+        if "actuation_delay" in ranges:  # its top end, the longest delay drawn
+            top = int(ranges["actuation_delay"][1])
+            check_actuation_delay("plant_ranges['actuation_delay']", top, episode_ticks, dt)
         for end in (0, 1):  # both ends valid (and stable): every draw between them is too
             ends = {name: bounds[end] for name, bounds in ranges.items()}
             drawn, _ = plant_of(perturbations, world.lateral_friction, ends, model)

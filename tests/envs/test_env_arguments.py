@@ -72,3 +72,89 @@ def test_bad_arguments_name_the_argument_value_and_rule(
 )
 def test_numpy_numbers_and_sequences_are_accepted(kwargs: dict) -> None:
     gym.make(PLANAR, **kwargs).close()
+
+
+# ------------------------------------------------------------------ bounded by the episode
+#: A 1 s episode at 1 kHz: N = 1000 ticks. Before the fix every entry was accepted at make
+#: time (issue 29, items 9 and 14): a delay of 1e7 ticks ended in ``SystemError`` (one delay
+#: line entry per tick), 1e12 killed the process for memory, a delay range of (2.3, 2.7)
+#: failed at ``reset()`` inside numpy (``low >= high``), the sensor read 0 for the whole
+#: episode, ``sensor_rate=300`` ran at 333 Hz, and plant_ranges took strings and bools.
+EPISODE = {"duration": 1.0}
+OUT_OF_EPISODE = [
+    ({"actuation_delay": 1000}, r"actuation_delay=1000 ticks .*1000 ticks.*0 … 999"),
+    ({"actuation_delay": 10**7}, r"actuation_delay=10000000 ticks .*0 … 999"),
+    ({"actuation_delay": 10**12}, r"actuation_delay=1000000000000 ticks"),
+    (
+        {"scenario": "delay_random", "plant_ranges": {"actuation_delay": (0, 10**7)}},
+        r"plant_ranges\['actuation_delay'\].*10000000 ticks .*0 … 999",
+    ),
+    (
+        {"scenario": "delay_random", "plant_ranges": {"actuation_delay": (2.3, 2.7)}},
+        r"plant_ranges\['actuation_delay'\] must be two integers.*2\.3, 2\.7",
+    ),
+    (
+        {"scenario": "delay_random", "plant_ranges": {"actuation_delay": (0, 2.5)}},
+        r"plant_ranges\['actuation_delay'\] must be two integers",
+    ),
+    ({"sensor_delay": 1000}, r"sensor_delay=1000 ticks.*1000 ticks.*reads 0"),
+    ({"sensor_delay": 10**12}, r"sensor_delay=1000000000000 ticks"),
+    ({"sensor_rate": 0.001}, r"sensor_rate=0.001 Hz .*every 1000000 ticks.*1000 ticks"),
+    ({"sensor_rate": 2.0, "sensor_delay": 600}, r"500 ticks.*sensor_delay 600.*1000 ticks"),
+    ({"sensor_rate": 300.0}, r"sensor_rate must divide the physics rate .*1000 Hz.*500.*300"),
+    ({"sensor_rate": 2000.0}, r"sensor_rate must divide the physics rate"),
+    (
+        {"scenario": "payload_random", "plant_ranges": {"payload_mass": ("0.5", "1")}},
+        r"plant_ranges\['payload_mass'\] must be \(low, high\).*'0.5'",
+    ),
+    (
+        {"scenario": "payload_random", "plant_ranges": {"payload_mass": (True, 2)}},
+        r"plant_ranges\['payload_mass'\] must be \(low, high\).*True",
+    ),
+    (
+        {"scenario": "payload_random", "plant_ranges": {"payload_mass": "12"}},
+        r"plant_ranges\['payload_mass'\] must be \(low, high\).*'12'",
+    ),
+]
+#: Held out of the run against the unfixed code (they allocate gigabytes there).
+HUGE = ("10000000", "1000000000000")
+
+
+def _label(kwargs: dict) -> str:
+    return ",".join(f"{k}={v}" for k, v in kwargs.items())
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"), OUT_OF_EPISODE, ids=[_label(k) for k, _ in OUT_OF_EPISODE]
+)
+def test_delays_and_rates_outside_the_episode_are_refused_naming_value_and_bound(
+    kwargs: dict, match: str
+) -> None:
+    with pytest.raises(ValueError, match=match):
+        gym.make(PLANAR, **EPISODE, **kwargs)
+
+
+def test_plant_ranges_must_be_a_mapping() -> None:
+    with pytest.raises(TypeError, match="plant_ranges must be a mapping"):
+        gym.make(PLANAR, scenario="payload_random", plant_ranges=[("payload_mass", (1, 2))])
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"actuation_delay": 999},
+        {"sensor_delay": 999},
+        {"sensor_rate": 1.0},  # a sample at the start and one on the last tick
+        {"sensor_rate": 250.0, "sensor_delay": 3},
+        {"scenario": "delay_random", "plant_ranges": {"actuation_delay": (0, 999)}},
+        {"scenario": "delay_random", "plant_ranges": {"actuation_delay": (np.int64(2), 3)}},
+        {"scenario": "payload_random", "plant_ranges": {"payload_mass": (np.float64(1), 2)}},
+    ],
+    ids=_label,
+)
+def test_delays_and_rates_within_the_episode_are_accepted(kwargs: dict) -> None:
+    env = gym.make(PLANAR, **EPISODE, **kwargs)
+    try:
+        env.reset(seed=0)
+    finally:
+        env.close()
