@@ -229,6 +229,25 @@ class ContactEnv(gym.Env):
     ``"nominal"``) and, overriding its values, lateral_friction (Coulomb μ), payload_mass (kg),
     inertia_scale, surface_offset (m), surface_tilt (rad, rad), force_noise_std (N),
     force_bias (N), torque_limit (N·m, one value or one per joint), actuation_delay (ticks).
+    ``surface_offset`` d moves the true surface so that at the task's contact point p₀ (where
+    the reference starts: x_d(0) − r n_d(0)) it stands d·n₀·u further out along its outward
+    normal n₀ there (d < 0: lower). The direction u is the surface frame's local z where that
+    is within 45° of n₀ (a plane's normal: d exactly; the sphere's pole and the panel's
+    mid-plane normal on the registered ids: 0.9992 d and 0.9917 d), else n₀ itself (the
+    cylinders, whose frame z is their axis, along which a shift would change nothing).
+    ``surface_tilt`` (θ_x, θ_y) turns the true surface by θ_x about the surface frame's local
+    x axis, then by θ_y about its local y axis, through the frame origin (a plane's and a
+    panel's chart origin, a cylinder's axis midpoint), except where a turn about the origin is
+    a symmetry (a sphere's centre): there through p₀. For a named surface placed by
+    ``placement`` the frame's x and y are the chart's u and v directions at the chart origin
+    (a cylinder's x is its normal there, y the u direction and z its axis).
+    The controllers keep the nominal surface (:meth:`ortho_gym.sim.config.Perturbations.anchored`).
+    The delays are bounded by the episode (N ticks = ``duration``/``time_step``): an
+    ``actuation_delay`` (or the top of its ``plant_ranges`` range, two integers) must be < N,
+    so that a commanded torque is applied, and the sensor's first sample after the start
+    must reach its output within the episode (the ``sensor_rate`` period in ticks plus
+    ``sensor_delay`` ≤ N); ``sensor_rate``, like ``policy_rate``, must divide the physics
+    rate.
     The force sensor (:mod:`ortho_gym.sim.sensor`): ``force_noise_std`` and ``force_bias``
     (N), a first-order low-pass ``sensor_cutoff`` (Hz), a ``sensor_rate`` (Hz, sample and
     hold) and a ``sensor_delay`` (ticks); what the controllers, the observation and
