@@ -104,6 +104,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="first",
         help="first: the first episode of each controller for the plots (default); all: also "
         "every episode's trajectory as HDF5 under traces/ (ortho_gym.evaluation.load_traces); "
+        "a resume with all runs the finished episodes without a dataset again for theirs; "
         "none",
     )
     parser.add_argument(
@@ -183,6 +184,10 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     if outcome.resumed and outcome.skipped:
         print(f"resumed: {outcome.skipped} episode(s) already in {outcome.out_dir} were kept")
+    for warning in outcome.warnings:
+        print(f"{prog}: warning: {warning}", file=sys.stderr)
+    for note in outcome.notes:
+        print(f"resumed: {note}")
     print()
     print(outcome.table, end="")
     print(f"\nwrote {len(outcome.files)} files to {outcome.out_dir}/:")

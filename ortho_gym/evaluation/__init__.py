@@ -10,7 +10,7 @@
   :mod:`.plots`: the figures (matplotlib, imported only when plotting).
 """
 
-from .datasets import DATASET_KEYS, EpisodeData, load_traces
+from .datasets import DATASET_KEYS, DatasetMismatchError, EpisodeData, load_traces
 from .episode import TRACE_KEYS, EpisodeRun, Policy, contact_env, run_episode
 from .jobs import (
     EpisodeJob,
@@ -28,6 +28,7 @@ from .workers import EpisodeResult, JobDone, WorkerPoolError, execute
 __all__ = [
     "DATASET_KEYS",
     "TRACE_KEYS",
+    "DatasetMismatchError",
     "EpisodeData",
     "EpisodeJob",
     "EpisodeResult",

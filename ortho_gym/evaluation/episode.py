@@ -101,7 +101,7 @@ class _Recorder:
     """Collects the requested entries of every step of one episode."""
 
     def __init__(self, env: gym.Env, keys: Sequence[str]) -> None:
-        self._keys = tuple(keys)
+        self._keys = tuple(dict.fromkeys(keys))  # a key asked twice is recorded once
         needs_env = any(k in TIP_KEYS or k in STATE_KEYS for k in self._keys)
         self._env = contact_env(env) if needs_env else None
         self._rows: dict[str, list[Any]] = {k: [] for k in self._keys}

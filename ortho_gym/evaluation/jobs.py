@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import inspect
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Set
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol, runtime_checkable
 
@@ -216,7 +216,8 @@ class EpisodeSpec:
     record: keep a per-step :class:`~ortho_gym.evaluation.results.Trace` (for the plots).
     dataset: keep the episode's dataset (:mod:`ortho_gym.evaluation.datasets`).
     video: render the episode into a video (:mod:`ortho_gym.evaluation.video`).
-    replay: run only to rebuild a learning controller's memory (its row exists already).
+    replay: its row exists already: run to rebuild a learning controller's memory, or for
+    the trace or dataset a finished episode lacks (``record``/``dataset``), never a row.
     """
 
     episode: int
@@ -272,6 +273,8 @@ def plan_jobs(
     done: set[tuple[str, str, int]],
     save_traces: str = "first",
     videos: int = 0,
+    redo_datasets: Set[tuple[str, str, int]] = frozenset(),
+    redo_traces: Set[tuple[str, str, int]] = frozenset(),
 ) -> list[EpisodeJob]:
     """The jobs that produce the rows of ``config`` missing from ``done``.
 
@@ -281,9 +284,15 @@ def plan_jobs(
     episode of each contender and the last trial of a learning one are recorded (unless
     ``save_traces`` is ``"none"``); with ``"all"`` every episode run also keeps its dataset.
     The first ``videos`` episodes of every contender are filmed (those run now).
+
+    ``redo_datasets`` and ``redo_traces`` name finished episodes whose dataset or trace is
+    to be made again (missing, unreadable, or asked for only now): they run again (a learning
+    contender's replay keeps them) without writing their rows. The same seed gives the same
+    episode, so the files equal an uninterrupted run's.
     """
     if save_traces not in SAVE_TRACES:
         raise ValueError(f"save_traces must be one of {SAVE_TRACES}, got {save_traces!r}")
+    redo_keys = {*redo_datasets, *redo_traces}
     learning_jobs: list[EpisodeJob] = []
     other_jobs: list[EpisodeJob] = []
     for env_id in config.env_ids:
@@ -291,7 +300,9 @@ def plan_jobs(
             n = config.episodes_of(label)
             learning = config.learns(label)
             finished = {i for i in range(n) if (env_id, label, i) in done}
-            if len(finished) == n:
+            redo = {i for i in finished if (env_id, label, i) in redo_keys}
+            wanted = (set(range(n)) - finished) | redo
+            if not wanted:
                 continue
             params = config.controller_params.get(label)
             template = EpisodeJob(
@@ -309,17 +320,22 @@ def plan_jobs(
                 EpisodeSpec(
                     episode=i,
                     seed=config.seed + i,
-                    record=save_traces != "none"
-                    and i not in finished
-                    and (i == 0 or (learning and i == n - 1)),
+                    record=(
+                        save_traces != "none"
+                        and i not in finished
+                        and (i == 0 or (learning and i == n - 1))
+                    )
+                    or (env_id, label, i) in redo_traces,
                     replay=i in finished,
-                    dataset=save_traces == "all" and i not in finished,
+                    dataset=(save_traces == "all" and i not in finished)
+                    or (env_id, label, i) in redo_datasets,
                     video=i < videos and i not in finished,
                 )
-                for i in range(max(set(range(n)) - finished) + 1)
+                for i in range(max(wanted) + 1)
             ]
             if learning:
                 learning_jobs.append(replace(template, episodes=tuple(specs)))
             else:
-                other_jobs += [replace(template, episodes=(s,)) for s in specs if not s.replay]
+                chosen = [s for s in specs if s.episode in wanted]
+                other_jobs += [replace(template, episodes=(s,)) for s in chosen]
     return [replace(job, job_id=k) for k, job in enumerate(learning_jobs + other_jobs)]

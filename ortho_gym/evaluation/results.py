@@ -12,6 +12,8 @@
 * ``traces/<env>/<controller>_epNNNN.npz`` holds the per-step :class:`Trace` of an episode.
 
 Every JSON file is written atomically (temp file in the same directory, then ``os.replace``).
+A process killed while it writes one leaves its temporary file (``.<name>.<random>.tmp``);
+:func:`remove_temporaries` deletes those of a run directory when it is resumed.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ import io
 import json
 import math
 import os
+import re
+import warnings
+import zipfile
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -157,6 +162,33 @@ def clear_results(out_dir: Path) -> None:
                 sub.rmdir()
         if not any(traces.iterdir()):
             traces.rmdir()
+    remove_temporaries(out_dir)
+
+
+#: The name of a temporary file of an atomic write (:mod:`ortho_gym.files`,
+#: :mod:`.datasets`, :mod:`.video`): ``.<name>.<8 random characters>.tmp`` (``.mp4``).
+_TEMPORARY = re.compile(r"^\..+\.[a-z0-9_]{8}\.(tmp|mp4)$")
+#: The folders of a run where files are written atomically: one per env of these.
+_TEMPORARY_FOLDERS: tuple[str, ...] = (TRACES_DIR, "videos")
+
+
+def remove_temporaries(out_dir: Path) -> list[Path]:
+    """Delete the temporary files a killed run left in ``out_dir``; the deleted paths.
+
+    Only while the directory is locked (no other run writes there): a temporary file is
+    then always a dead process's, never one being written.
+    """
+    out_dir = Path(out_dir)
+    folders = [out_dir, *(p for f in _TEMPORARY_FOLDERS for p in sorted(out_dir.glob(f"{f}/*")))]
+    removed = []
+    for folder in folders:
+        if not folder.is_dir():
+            continue
+        for path in sorted(folder.iterdir()):
+            if _TEMPORARY.match(path.name) and path.is_file():
+                path.unlink()
+                removed.append(path)
+    return removed
 
 
 # ---------------------------------------------------------------------------- episodes.csv
@@ -476,8 +508,17 @@ def trace_path(out_dir: Path, env_id: str, controller: str, episode: int) -> Pat
     return Path(out_dir) / TRACES_DIR / env_slug(env_id) / f"{controller}_ep{episode:04d}.npz"
 
 
+def sync_directory(path: Path) -> None:
+    """``fsync`` the directory ``path``: the files renamed into it stay after a power cut."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 def write_trace(out_dir: Path, trace: Trace) -> Path:
-    """Store ``trace`` as a compressed ``.npz`` (atomically); returns the path."""
+    """Store ``trace`` as a compressed ``.npz`` (atomically, its directory synced); the path."""
     path = trace_path(out_dir, trace.env_id, trace.controller, trace.episode)
     path.parent.mkdir(parents=True, exist_ok=True)
     buffer = io.BytesIO()
@@ -491,6 +532,7 @@ def write_trace(out_dir: Path, trace: Trace) -> Path:
         **{name: np.asarray(getattr(trace, name)) for name in TRACE_ARRAYS},
     )
     write_bytes_atomic(path, buffer.getvalue())
+    sync_directory(path.parent)
     return path
 
 
@@ -507,15 +549,55 @@ def read_trace(path: Path) -> Trace:
         )
 
 
+#: What reading a damaged ``.npz`` raises (a cut file: ``BadZipFile``, ``EOFError``, …).
+TRACE_ERRORS: tuple[type[Exception], ...] = (
+    OSError,
+    ValueError,
+    KeyError,
+    EOFError,
+    zipfile.BadZipFile,
+)
+
+
+def trace_problem(path: Path) -> str | None:
+    """Why the file at ``path`` is not a readable trace (``"missing"``, the error), or None."""
+    if not Path(path).is_file():
+        return "missing"
+    try:
+        read_trace(path)
+    except TRACE_ERRORS as exc:
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
+def trace_files(out_dir: Path, env_id: str) -> dict[tuple[str, str, int], Path]:
+    """The trace files of ``env_id`` in ``out_dir`` by (env id, controller, episode)."""
+    folder = Path(out_dir) / TRACES_DIR / env_slug(env_id)
+    files = {}
+    for path in sorted(folder.glob("*.npz")):
+        controller, _, episode = path.stem.rpartition("_ep")
+        if controller and episode.isdigit():
+            files[(env_id, controller, int(episode))] = path
+    return files
+
+
 def read_traces(out_dir: Path, env_id: str) -> list[Trace]:
-    """Every stored trace of ``env_id`` (unreadable files are skipped), by controller, episode."""
+    """Every stored trace of ``env_id``, by controller, episode.
+
+    An unreadable file is skipped with a ``UserWarning`` naming it (a resume makes it again).
+    """
     folder = Path(out_dir) / TRACES_DIR / env_slug(env_id)
     traces = []
     for path in sorted(folder.glob("*.npz")):
         try:
             traces.append(read_trace(path))
-        except (OSError, ValueError, KeyError):
-            continue
+        except TRACE_ERRORS as exc:
+            warnings.warn(
+                f"{path} is unreadable ({type(exc).__name__}: {exc}); skipped (resuming the "
+                "run makes it again)",
+                UserWarning,
+                stacklevel=2,
+            )
     return traces
 
 

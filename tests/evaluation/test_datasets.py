@@ -51,6 +51,7 @@ def test_a_recorded_episode_holds_the_env_state_of_every_step() -> None:
         run = run_episode(env, seed=0, record=DATASET_KEYS)
         inner = contact_env(env)
         q, dq = inner.joint_state()
+        force = inner.world.contact().force  # read before close(): a closed world refuses
         data = episode_data(ENV, "hybrid", 0, 0, run.trial, run.plant, run.metrics, run.recorded)
     finally:
         env.close()
@@ -62,7 +63,7 @@ def test_a_recorded_episode_holds_the_env_state_of_every_step() -> None:
     np.testing.assert_array_equal(data.arrays["residual_torque"], 0.0)  # the zero action
     np.testing.assert_array_equal(data.arrays["base_torque"], data.arrays["torque"])
     np.testing.assert_array_equal(data.arrays["torque"][-1], inner.last_torque)
-    assert data.arrays["force_true_N"][-1] == pytest.approx(inner.world.contact().force)
+    assert data.arrays["force_true_N"][-1] == pytest.approx(force)
 
 
 def test_evaluate_writes_one_file_per_episode_and_resumes(tmp_path: Path) -> None:
