@@ -109,3 +109,56 @@ def test_bad_sensor_arguments_fail_at_make_time() -> None:
         gym.make(ENV, sensor_cutoff="20")
     with pytest.raises(TypeError, match="observe_wrench"):
         gym.make(ENV, observe_wrench="yes")
+
+
+def _chain_by_definition(
+    inputs: np.ndarray, cutoff: float, rate: float, delay: int, dt: float
+) -> np.ndarray:
+    """The sensor chain of :mod:`ortho_gym.sim.sensor` at the tick rate, from its definitions:
+    y_k = y_{k−1} + a (x_k − y_{k−1}) with a = 1 − exp(−2π f_c Δt) (y_0 = x_0); held every
+    1/(rate·Δt) ticks; out_k = held_{k−delay} (zeros before)."""
+    gain = 1.0 - np.exp(-2.0 * np.pi * cutoff * dt)
+    hold = round(1.0 / (rate * dt))
+    filtered, held = inputs.copy(), inputs.copy()
+    for k in range(1, len(inputs)):
+        filtered[k] = filtered[k - 1] + gain * (inputs[k] - filtered[k - 1])
+        held[k] = filtered[k] if k % hold == 0 else held[k - 1]
+    out = np.zeros_like(inputs)
+    out[delay:] = held[: len(inputs) - delay]
+    return out
+
+
+def test_the_observed_wrench_passes_the_sensor_chain_at_the_tick_rate() -> None:
+    """Filter, sampling and delay act per physics tick on the observed wrench (the chain built
+    with the policy step instead, 20 ticks, acted 20× too slow and passed every other test:
+    issue 30's second survivor). Policy at 50 Hz, so a step is 20 ticks."""
+    cutoff, rate, delay = 30.0, 250.0, 7
+    env = gym.make(
+        ENV, duration=0.5, observe_wrench=True, sensor_cutoff=cutoff, sensor_rate=rate,
+        sensor_delay=delay,
+    )  # fmt: skip
+    try:
+        world = contact_env(env).world
+        seen: dict[int, np.ndarray] = {}
+        read = world.contact_wrench
+
+        def spy():  # type: ignore[no-untyped-def]
+            wrench = read()
+            seen.setdefault(world.ticks, wrench.as_array())
+            return wrench
+
+        world.contact_wrench = spy  # the tick's wrench, once per tick (cached in the tick)
+        obs, _ = env.reset(seed=0)
+        observed = {0: obs[-6:]}
+        for _ in range(12):
+            obs, _, _, _, _ = env.step(np.zeros(env.action_space.shape))
+            observed[world.ticks] = obs[-6:]
+        assert sorted(seen) == list(range(world.ticks + 1))
+        inputs = np.array([seen[k] for k in sorted(seen)])
+        assert np.ptp(inputs[:, 2]) > 5.0  # the force rises: the chain has something to shape
+        expected = _chain_by_definition(inputs, cutoff, rate, delay, 1e-3)
+        scale = np.array([10, 10, 10, 1, 1, 1])
+        for tick, value in observed.items():
+            np.testing.assert_allclose(value, expected[tick] / scale, rtol=1e-5, atol=1e-6)
+    finally:
+        env.close()
