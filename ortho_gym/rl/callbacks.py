@@ -276,35 +276,41 @@ class CriticWarmup(BaseCallback):
 
     During the warm-up the data are collected by the initial policy — the base controller
     plus exploration noise when the residual starts at zero — and only the critics (and
-    SAC's entropy coefficient) learn; the actor is restored before every rollout. An actor
-    that follows an untrained critic pushes the tool off the surface within a few steps,
-    after which every episode fails at once and nothing is learned (observed on
-    PolishSphere, see docs/residual_rl.md). Off-policy algorithms only.
+    SAC's entropy coefficient) learn; the actor is restored before every rollout, and once
+    more when training ends inside the warm-up (the updates after the last rollout would
+    otherwise reach the saved model: a run of at most ``steps`` steps ends with the actor
+    exactly as it started). An actor that follows an untrained critic pushes the tool off
+    the surface within a few steps, after which every episode fails at once and nothing is
+    learned (observed on PolishSphere, see docs/residual_rl.md). Off-policy algorithms
+    only; torch and JAX models alike (:func:`~ortho_gym.rl.algorithms.actor_access`).
     """
 
     def __init__(self, steps: int) -> None:
         super().__init__(verbose=0)
         self._steps = int(steps)
-        self._saved: dict[str, Any] = {}
-
-    def _modules(self) -> dict[str, Any]:
-        names = ("actor", "actor_target")
-        return {n: getattr(self.model, n) for n in names if getattr(self.model, n, None)}
+        self._saved: Any = None
 
     def _on_training_start(self) -> None:
-        import copy
+        from .algorithms import actor_access
 
         if self.model.num_timesteps < self._steps:
-            self._saved = {n: copy.deepcopy(m.state_dict()) for n, m in self._modules().items()}
+            self._saved = actor_access(self.model).snapshot(self.model)
+
+    def _restore(self) -> None:
+        from .algorithms import actor_access
+
+        actor_access(self.model).restore(self.model, self._saved)
 
     def _on_rollout_start(self) -> None:
-        if not self._saved:
+        if self._saved is None:
             return
-        modules = self._modules()
-        for name, state in self._saved.items():
-            modules[name].load_state_dict(state)
+        self._restore()
         if self.model.num_timesteps >= self._steps:
-            self._saved = {}
+            self._saved = None
+
+    def _on_training_end(self) -> None:
+        if self._saved is not None:
+            self._restore()
 
     def _on_step(self) -> bool:
         return True

@@ -4,10 +4,12 @@ The env's action is a residual torque added to the base controller's, and the ze
 exactly the base controller. A residual learner should therefore *start* as the analytic
 controller: :func:`init_residual_policy` zeroes the last layer of the policy's mean, so the
 deterministic action of the untrained policy is exactly 0 for every observation
-(SAC: tanh(μ) with μ ≡ 0; TD3: tanh of a zero layer; PPO: a zero Gaussian mean, clipped to
-the bounds), while the gradients still reach that layer (its input features are not zero).
-The exploration noise starts at ``initial_std`` (SAC: the bias of the log σ head, with its
-weights zeroed; PPO: the state-independent log σ).
+(SAC, CrossQ: tanh(μ) with μ ≡ 0; TD3: tanh of a zero layer; PPO: a zero Gaussian mean,
+clipped to the bounds), while the gradients still reach that layer (its input features are
+not zero).
+The exploration noise starts at ``initial_std`` (SAC, CrossQ: the bias of the log σ head,
+with its weights zeroed; PPO: the state-independent log σ). Torch and JAX models are reached
+through one interface, :func:`~ortho_gym.rl.algorithms.actor_access`.
 """
 
 from __future__ import annotations
@@ -37,18 +39,45 @@ def init_residual_policy(model: Any, algo: str, initial_std: float | None) -> No
     Parameters
     ----------
     model
-        A freshly built SB3 ``SAC``, ``TD3`` or ``PPO`` model.
+        A freshly built model of ``algo`` (torch or JAX, through
+        :func:`~ortho_gym.rl.algorithms.actor_access`).
     algo
-        ``"sac"``, ``"td3"`` or ``"ppo"``.
+        Its registry name (:data:`~ortho_gym.rl.algorithms.ALGORITHMS`), checked.
     initial_std
-        Initial standard deviation of the exploration Gaussian (before SAC's tanh), or None
-        to keep SB3's initialisation of it. Unused by TD3 (its noise is ``noise_std``).
+        Initial standard deviation of the exploration Gaussian (before the tanh), or None
+        to keep the library's initialisation of it. Unused by TD3 (its noise is
+        ``noise_std``).
     """
+    from .algorithms import actor_access, algorithm
+
+    algorithm(algo)
+    actor_access(model).zero_residual(model, initial_std)
+
+
+def zero_torch_residual(model: Any, initial_std: float | None) -> None:
+    """The zero residual of an SB3 / sb3-contrib torch model (module docstring).
+
+    Squashed Gaussian actors (SAC, TQC, CrossQ: ``actor.mu``, ``actor.log_std``): μ's layer
+    zeroed, log σ's weights zeroed and its bias log(``initial_std``); TD3: the last layer of
+    the actor and of its target zeroed; PPO: the action net zeroed, log σ set.
+    """
+    import stable_baselines3 as sb3
     import torch as th
     from torch import nn
 
     with th.no_grad():
-        if algo == "sac":
+        if isinstance(model, sb3.TD3):
+            for actor in (model.actor, model.actor_target):
+                last = [m for m in actor.mu if isinstance(m, nn.Linear)][-1]
+                last.weight.zero_()
+                last.bias.zero_()
+        elif isinstance(model, sb3.PPO):
+            policy = model.policy
+            policy.action_net.weight.zero_()
+            policy.action_net.bias.zero_()
+            if initial_std is not None and isinstance(policy.log_std, nn.Parameter):
+                policy.log_std.fill_(math.log(initial_std))
+        elif hasattr(getattr(model, "actor", None), "mu"):
             actor = model.actor
             mu = actor.mu[0] if isinstance(actor.mu, nn.Sequential) else actor.mu
             mu.weight.zero_()
@@ -60,19 +89,8 @@ def init_residual_policy(model: Any, algo: str, initial_std: float | None) -> No
                     log_std.bias.fill_(math.log(initial_std))
                 else:  # gSDE: a parameter
                     log_std.fill_(math.log(initial_std))
-        elif algo == "td3":
-            for actor in (model.actor, model.actor_target):
-                last = [m for m in actor.mu if isinstance(m, nn.Linear)][-1]
-                last.weight.zero_()
-                last.bias.zero_()
-        elif algo == "ppo":
-            policy = model.policy
-            policy.action_net.weight.zero_()
-            policy.action_net.bias.zero_()
-            if initial_std is not None and isinstance(policy.log_std, nn.Parameter):
-                policy.log_std.fill_(math.log(initial_std))
         else:
-            raise ValueError(f"unknown algorithm {algo!r}; valid: sac, td3, ppo")
+            raise ValueError(f"no zero residual known for a {type(model).__name__} model")
 
 
 @dataclass(frozen=True)
@@ -112,9 +130,9 @@ def load_policy(model_path: Path, algo: str, vecnormalize_path: Path | None) -> 
     """Load a saved residual policy (CPU) and, when given, its ``VecNormalize`` statistics."""
     import pickle
 
-    from .hyperparams import algo_class
+    from .algorithms import algorithm_class
 
-    model = algo_class(algo).load(str(model_path), device="cpu")
+    model = algorithm_class(algo).load(str(model_path), device="cpu")
     obs_rms = None
     clip_obs, epsilon = 10.0, 1e-8
     if vecnormalize_path is not None:
