@@ -163,6 +163,8 @@ def test_a_run_killed_while_writing_a_dataset_resumes_to_every_dataset(
         assert temporary_files(out)  # the kill left the half-written file
     outcome = evaluate(out)
     assert (outcome.resumed, outcome.ran, outcome.skipped, outcome.errors) == (True, 1, 1, ())
+    if hook != "before_row":
+        assert outcome.notes[0].startswith("removed 1 temporary file(s) left by an interrupted")
     assert_complete(out, straight)
 
 

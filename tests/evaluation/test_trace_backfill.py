@@ -80,6 +80,19 @@ def test_a_learning_contender_backfills_its_datasets_while_replaying(tmp_path: P
     assert_same_datasets(out, straight)
 
 
+def test_datasets_of_the_other_rate_are_made_again_at_the_rate_asked(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out, straight = tmp_path / "resumed", tmp_path / "straight"
+    step = ("--episodes", "1", "--no-plots", "--save-traces", "all")
+    assert evaluate(out, *step) == 0
+    assert evaluate(out, *step, "--trace-rate", "tick") == 0
+    err = capsys.readouterr().err
+    assert f"{dataset_path(out, ENV, 'hybrid', 0)} is at the step rate, 'tick' asked" in err
+    assert evaluate(straight, *step, "--trace-rate", "tick") == 0
+    assert_same_datasets(out, straight)
+
+
 def _truncate(path: Path) -> bytes:
     whole = path.read_bytes()
     path.write_bytes(whole[: len(whole) // 2])
