@@ -328,7 +328,10 @@ class Perturbations:
         """
         x = np.asarray(point, dtype=float)
         normal = np.asarray(nominal.grad(x), dtype=float)
-        normal = normal / float(np.linalg.norm(normal))
+        length = float(np.linalg.norm(normal))
+        if not (math.isfinite(length) and length > 0.0):
+            return self  # no normal there (a degenerate point): the frame's z and origin
+        normal = normal / length
         z = nominal.pose.rotation[:, 2]
         direction = None
         if float(normal @ z) < FRAME_Z_MIN_COSINE:

@@ -183,3 +183,25 @@ def test_where_the_frame_z_is_kept_the_true_pose_is_bit_for_bit_the_previous_one
             assert inner.world.true_surface.pose == free.true_pose(nominal)
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("env_id", ["OrthoGym/GrindCylinder-v1", "OrthoGym/PolishSphere-v1"])
+def test_a_drawn_surface_pose_is_anchored_like_a_fixed_one(env_id: str) -> None:
+    """``surface_pose_random`` draws offset and tilt per reset; the simulation has what
+    ``info["plant"]`` reports, by the same definition."""
+    env = gym.make(env_id, scenario="surface_pose_random", duration=0.3)
+    try:
+        for seed in (0, 1):
+            _, info = env.reset(seed=seed)
+            plant = info["plant"]
+            tilt = (plant["surface_tilt_x"], plant["surface_tilt_y"])
+            inner = contact_env(env)
+            point, normal = _contact(env)
+            position, rotation = _expected_pose(
+                inner.task.surface.pose, point, normal, env_id, plant["surface_offset"], tilt
+            )
+            true = inner.world.true_surface.pose
+            np.testing.assert_allclose(true.position, position, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(true.rotation, rotation, rtol=0, atol=1e-12)
+    finally:
+        env.close()
