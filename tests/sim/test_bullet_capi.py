@@ -98,3 +98,53 @@ def test_non_finite_joint_states_are_reported_not_raised() -> None:
                 break
         q, dq = world.joint_state()
         assert world.joint_state_finite() == bool(np.isfinite(q).all() and np.isfinite(dq).all())
+
+
+def _box_on_floor() -> tuple[int, int, int]:
+    """A client of its own with a 10 cm box resting flat on a fixed 2 m box: a contact of 4
+    points, the corners (box–box; a plane gives the resting box 2). (client, floor, box)"""
+    cid = pybullet.connect(pybullet.DIRECT)
+    kw = {"physicsClientId": cid}
+    floor_shape = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[1.0, 1.0, 0.1],
+                                                **kw)  # fmt: skip
+    floor = pybullet.createMultiBody(0.0, floor_shape, basePosition=[0.0, 0.0, -0.1], **kw)
+    box_shape = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[0.05] * 3, **kw)
+    box = pybullet.createMultiBody(1.0, box_shape, basePosition=[0.0, 0.0, 0.05], **kw)
+    pybullet.setGravity(0.0, 0.0, -9.81, **kw)
+    for _ in range(20):
+        pybullet.stepSimulation(**kw)
+    return cid, floor, box
+
+
+def _row_tuple(row: np.ndarray) -> tuple:
+    """One row of the C API's contact buffer as ``getContactPoints`` gives the point."""
+    ints = row[:3].copy().view(np.int32)[: bullet_capi.CONTACT_INT_FIELDS].tolist()
+    r = row.tolist()
+    return (*ints, tuple(r[3:6]), tuple(r[6:9]), tuple(r[9:12]), r[12], r[13], r[14],
+            tuple(r[16:19]), r[15], tuple(r[19:22]))  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "spare", [-1, 0, 1], ids=["one-point-more", "exactly-full", "one-row-more"]
+)
+def test_the_contact_rows_copied_are_as_many_as_the_buffer_holds(spare: int) -> None:
+    """``read_contact_points`` into a buffer of one row fewer than the points, exactly as many,
+    and one more: it reports every point, fills every row it has up to the points, each as
+    ``getContactPoints`` gives it, and writes nothing beyond (a copy of one row fewer when
+    the buffer is full survived the whole default run)."""
+    cid, floor, box = _box_on_floor()
+    try:
+        expected = pybullet.getContactPoints(box, floor, -1, -1, physicsClientId=cid)
+        count = len(expected)
+        assert count == 4  # the corners
+        bodies = pybullet.getNumBodies(physicsClientId=cid)
+        handle, reason = bullet_capi.client_handle(cid, bodies)
+        assert handle is not None, reason
+        rows = np.full((count + spare, bullet_capi.CONTACT_COLUMNS), np.nan)
+        info = np.zeros(2, dtype=np.int64)
+        assert bullet_capi.read_contact_points(handle, box, floor, -1, -1, info, rows) == count
+        kept = min(count, rows.shape[0])
+        assert [_row_tuple(row) for row in rows[:kept]] == list(expected[:kept])
+        assert np.isnan(rows[kept:]).all()  # no row past the points written
+    finally:
+        pybullet.disconnect(cid)
