@@ -14,7 +14,7 @@ from typing import ClassVar
 
 import pytest
 
-from ortho_gym.evaluation import EvaluationConfig, RunOptions, run_evaluation, workers
+from ortho_gym.evaluation import EvaluationConfig, RunOptions, plan_jobs, run_evaluation, workers
 from ortho_gym.evaluation import run as run_module
 from ortho_gym.evaluation.results import trace_path
 
@@ -200,3 +200,35 @@ def test_an_error_in_a_job_is_reported_with_its_last_traceback_line(
     assert outcome.errors[0].startswith(f"{ENV} / hybrid raised:\n")
     printed = capsys.readouterr().out
     assert f"error: {ENV} / hybrid raised RuntimeError: the arm fell off" in printed
+
+
+def test_plan_jobs_runs_finished_episodes_again_only_for_their_files() -> None:
+    """A finished episode named in redo_datasets/redo_traces runs again as a replay (no row)
+    keeping only what is named; a learning contender replays up to its last such trial."""
+    cfg = config(episodes=3, trials=3, controllers=("hybrid", "ilc"))
+    done = {(ENV, label, i) for label in ("hybrid", "ilc") for i in range(3)}
+    assert plan_jobs(cfg, done, "all") == []
+    jobs = plan_jobs(
+        cfg, done, "first", redo_datasets={(ENV, "hybrid", 1), (ENV, "ilc", 1)},
+        redo_traces={(ENV, "hybrid", 2)},
+    )  # fmt: skip
+    specs = {(j.label, s.episode): s for j in jobs for s in j.episodes}
+    assert sorted(specs) == [("hybrid", 1), ("hybrid", 2), ("ilc", 0), ("ilc", 1)]
+    assert all(s.replay and not s.video for s in specs.values())
+    assert [(k, s.record, s.dataset) for k, s in sorted(specs.items())] == [
+        (("hybrid", 1), False, True),
+        (("hybrid", 2), True, False),
+        (("ilc", 0), False, False),  # replayed for the memory only
+        (("ilc", 1), False, True),
+    ]
+    (ilc,) = [j for j in jobs if j.label == "ilc"]
+    assert [s.episode for s in ilc.episodes] == [0, 1]  # one job, in order
+    # A missing episode besides: it runs as before, with its row and files.
+    jobs = plan_jobs(cfg, done - {(ENV, "hybrid", 0)}, "all", redo_traces={(ENV, "hybrid", 2)})
+    specs = {(j.label, s.episode): s for j in jobs for s in j.episodes}
+    assert (specs["hybrid", 0].replay, specs["hybrid", 0].record, specs["hybrid", 0].dataset) == (
+        False,
+        True,
+        True,
+    )
+    assert (specs["hybrid", 2].replay, specs["hybrid", 2].dataset) == (True, False)
