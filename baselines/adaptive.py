@@ -97,8 +97,15 @@ ones included, and the update becomes
 
 the second term active from t = T_w (from the release, r_τ = 150 1/s lost contact at
 t = 0.15 s). With Θ̂ = Θ the prediction error is what the simulator does differently from
-eq. (1): 5e-4 N·m RMS on PolishSphere against 11 N·m with a 1.5 kg payload. The torque u is the
-commanded one: with torque limits or an actuation delay the relation is wrong. Lyapunov: the
+eq. (1): 5e-4 N·m RMS on PolishSphere against 11 N·m with a 1.5 kg payload. The torque of
+the relation is the one the plant received, not the law's u: the env adds a residual torque
+(residual RL) and clips to the torque limits after :meth:`AdaptiveController.compute`, and
+tells the law the torque it applied after every tick (:meth:`~AdaptiveController
+.observe_applied`: base + residual after the limits and the actuation delay line, as the
+plant took it); a law not told (run outside an env) takes its own u. Were the law's u used
+with a residual r, e = −WΔΘ − LPF[r] would bend Θ̂ to explain r (a constant 0.1 τ_scale,
+‖r‖ = 2.3 N·m, on PolishSphere's exact plant: ‖e‖ 1.5e-3 → 1.42 N·m RMS and Θ̂ moved by
+1.6 typical magnitudes; ``tools/adaptive_torque_term.py`` (e)). Lyapunov: the
 added term is κ Γ(t)⁻¹Wᵀe with the scalar κ = r_τ/(wρ(c_τ + ‖W diag(θ_c)‖²_F)) ≥ 0 (for
 ρ > 0), so with e = −WΔΘ the dV/dt of V above gains the term −κ‖e‖² ≤ 0: the argument of
 eq. (43) holds, up to the residual of the prediction (compliant contact, zero-order hold,
@@ -469,6 +476,12 @@ class AdaptiveController:
         """s = q̇ − q̇_r (rad/s) of the last :meth:`compute`."""
         return self._residual.copy()
 
+    @property
+    def applied_torque(self) -> JointVector:
+        """τ_a (N·m, (n,)): the torque the composite term takes as applied at the last tick,
+        the env's report (:meth:`observe_applied`) or, without one, the last u (a copy)."""
+        return self._torque_filter.vectors[kernels.LAST_APPLIED].copy()
+
     def parameter_estimate(self) -> Array:
         """Θ̂ (11 n,) used by the last :meth:`compute` (the layout of ``RobotModel.parameters``)."""
         return self._theta_hat.copy()
@@ -703,6 +716,19 @@ class AdaptiveController:
         )
         return u
 
+    def observe_applied(self, torque: JointVector) -> None:
+        """The env's report of the torque τ_a (N·m, (n,)) the plant received at the tick it
+        just ran (:meth:`compute`'s u plus the residual, after the torque limits and the
+        actuation delay line): the composite term's filtered torque at the next tick uses
+        τ_a − ξJ_xᵀJ_x q̇ + f J_φ instead of u − ξJ_xᵀJ_x q̇ + f J_φ (see the module
+        docstring). Without a report the law takes its own u; τ_a = u leaves every value
+        unchanged, bit for bit. Raises ``ValueError`` for a shape other than (n,)."""
+        if np.shape(torque) != (self._n,):
+            raise ValueError(
+                f"the applied torque must have shape ({self._n},), got {np.shape(torque)}"
+            )
+        self._torque_filter.vectors[kernels.LAST_APPLIED] = torque
+
     def tick_arrays(self) -> AdaptiveTickArrays | None:
         """What a compiled tick loop needs to run :meth:`compute` with Pinocchio's C++
         functions (:func:`~ortho_gym.baselines.adaptive_kernels.adaptive_law`): the nominal
@@ -808,8 +834,9 @@ class _TorqueFilter:
     """The filtered regressor W and torque τ_f of the composite torque term, in discrete time.
 
     With a = λ_f Δt and the tick-k quantities p_k = Y_p,k Θ (momentum), Y_r,k, and the torque
-    τ_k = u_k − ξ J_xᵀJ_x q̇_k + J_xᵀ∇φ f_{k+1} that acts over tick k (f_{k+1} is the sensor
-    reading of the next tick), the plant obeys (p_{k+1} − p_k)/Δt + Y_r,k Θ ≈ τ_k. The
+    τ_k = τ_a,k − ξ J_xᵀJ_x q̇_k + J_xᵀ∇φ f_{k+1} that acts over tick k (τ_a,k the torque the
+    plant received, :meth:`AdaptiveController.observe_applied`, else u_k; f_{k+1} is the
+    sensor reading of the next tick), the plant obeys (p_{k+1} − p_k)/Δt + Y_r,k Θ ≈ τ_k. The
     first-order filter y_k = (1 − a) y_{k−1} + a x_{k−1} of both sides gives exactly
 
         W_k Θ = τ_f,k,   W_k = λ_f (Y_p,k − P_k) + R_k,
@@ -821,8 +848,9 @@ class _TorqueFilter:
     def __init__(self, work: Array, n: int) -> None:
         #: the controller's workspace, whose P and R rows this filter owns
         self.work = work
-        #: τ_f, the last tick's applied torque and contact row
-        self.vectors = np.zeros((3, n))
+        #: τ_f, the last tick's applied torque, contact row and tip-friction torque (rows
+        #: :data:`~ortho_gym.baselines.adaptive_kernels.TORQUE_FILTER` …)
+        self.vectors = np.zeros((kernels.FILTER_VECTORS, n))
         self.started = False
         #: which slot of the workspace this tick's Y_p, Y_r go to (the other holds the last)
         self.slot = False

@@ -44,8 +44,13 @@ MOMENTUM_FILTER = 5
 RATE_FILTER = 6
 FILTERED_REGRESSOR = 7
 WORKSPACE_MATRICES = 8
-#: Vectors (n,) of the torque filter's state, :func:`adaptive_tick`'s ``filter_vectors``.
-TORQUE_FILTER, LAST_APPLIED, LAST_CONTACT = range(3)
+#: Vectors (n,) of the torque filter's state, :func:`adaptive_tick`'s ``filter_vectors``: τ_f;
+#: the torque the plant received at the last tick (N·m: the law's u, which the env replaces
+#: by the torque it applied, base + residual after the torque limits, through
+#: ``AdaptiveController.observe_applied`` or :func:`observe_applied`); the last contact row
+#: ‖a‖J_φ; the last tick's tip-friction torque ξJ_xᵀJ_x q̇ (N·m, only written when ξ ≠ 0).
+TORQUE_FILTER, LAST_APPLIED, LAST_CONTACT, LAST_FRICTION = range(4)
+FILTER_VECTORS = 4
 #: Bits of :func:`adaptive_tick`'s ``flags``.
 ALL_ADAPTED, TORQUE_ON, TORQUE_ACTIVE, FILTER_STARTED, ASSEMBLE, SLOT = (1, 2, 4, 8, 16, 32)
 
@@ -224,9 +229,11 @@ def adaptive_tick(
        t = T_w), the composite term r_τθ_c²Wᵀe/(c_τ + ‖W diag θ_c‖²_F), e = WΘ̂ − τ_f.
        With TORQUE_ON the filters of :class:`~ortho_gym.baselines.adaptive._TorqueFilter`
        advance (a = ``gains[FILTER_STEP]``) from the last tick's Y_p, Y_r (the other slot)
-       and ``filter_vectors`` (τ_f, the last applied torque u − ξJ_xᵀJ_x q̇, the last contact
-       row ‖a‖J_φ), which are then set to this tick's; on the first tick (no
-       FILTER_STARTED) they only start (P = Y_p) and the term is 0.
+       and ``filter_vectors`` (τ_f; the torque τ_a the plant received at the last tick, the
+       last contact row ‖a‖J_φ and tip-friction torque ξJ_xᵀJ_x q̇: the filtered torque is
+       τ_a − ξJ_xᵀJ_x q̇ + f‖a‖J_φ), which are then set to this tick's (τ_a to u: the env
+       replaces it with the torque it applied, :func:`observe_applied`); on the first tick
+       (no FILTER_STARTED) they only start (P = Y_p) and the term is 0.
 
     ``parameters`` (5, p): Θ₀, θ_c, θ_c², Γ⁻¹ at the full rate, the adapted mask (1.0/0.0;
     ALL_ADAPTED: every entry is). ``gains``: λ, ξ, a = min(1, λ_fΔt), λ_f, r_τ, c_τ, R.
@@ -297,8 +304,14 @@ def adaptive_tick(
                     flt[i, j] += a * (last_momentum[i, j] - flt[i, j])
                     rate_flt[i, j] += a * (last_rate[i, j] - rate_flt[i, j])
                     w[i, j] = rate_constant * (momentum[i, j] - flt[i, j]) + rate_flt[i, j]
-            for i in range(n):
-                torque_flt[i] += a * (last_applied[i] + force * last_contact[i] - torque_flt[i])
+            if friction != 0.0:  # τ = applied − ξJ_xᵀJ_x q̇ + f J_φ
+                last_friction = filter_vectors[LAST_FRICTION]
+                for i in range(n):
+                    applied = last_applied[i] - last_friction[i]
+                    torque_flt[i] += a * (applied + force * last_contact[i] - torque_flt[i])
+            else:
+                for i in range(n):
+                    torque_flt[i] += a * (last_applied[i] + force * last_contact[i] - torque_flt[i])
             error = np.dot(w, updated) - torque_flt
             error_norm = math.sqrt(np.dot(error, error))
             if torque_active:
@@ -323,11 +336,11 @@ def adaptive_tick(
             if torque_active:
                 for j in range(p):
                     pending[j] = pending[j] + 0.0  # the term is 0 until the filter has started
-        applied = u
         if friction != 0.0:
-            applied = u - friction * np.dot(jacobian.T, np.dot(jacobian, dq))
+            friction_torque = friction * np.dot(jacobian.T, np.dot(jacobian, dq))
+            filter_vectors[LAST_FRICTION, :] = friction_torque
         for i in range(n):
-            last_applied[i] = applied[i]
+            last_applied[i] = u[i]  # until the env tells the torque it applied
             last_contact[i] = normal_norm * normal[i]
     finite = True
     for j in range(p):
@@ -341,6 +354,17 @@ def adaptive_tick(
         np.dot(residual, residual),
         np.dot(residual_tangent, residual_tangent),
     )
+
+
+@njit(**_JIT)
+def observe_applied(filter_vectors: Array, applied: Array) -> None:
+    """The torque τ_a (N·m, (n,)) the plant received at the tick just run (the law's u plus
+    the residual, after the torque limits) into ``filter_vectors``, for the composite term's
+    filtered torque at the next tick (a compiled tick loop's
+    ``AdaptiveController.observe_applied``)."""
+    last_applied = filter_vectors[LAST_APPLIED]
+    for i in range(applied.shape[0]):
+        last_applied[i] = applied[i]
 
 
 #: Layout of :func:`adaptive_law`'s parameters: α (1/s), β, γ (1/s), Δt (s), the warm-up

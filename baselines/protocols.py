@@ -6,8 +6,10 @@
   pass any object that has it.
 * :class:`LearningController`: a controller whose memory persists across episodes (trials).
 * :class:`EstimatingController`: a controller that estimates the plant's parameters.
+* :class:`TorqueObservingController`: a controller whose law uses the torque the plant
+  received at the last tick (its own output plus the residual, after the torque limits).
 
-The env checks the last two with ``isinstance`` (they are ``runtime_checkable``).
+The env checks the last three with ``isinstance`` (they are ``runtime_checkable``).
 """
 
 from __future__ import annotations
@@ -130,4 +132,16 @@ class EstimatingController(Protocol):
 
     def reset_learning(self) -> None:
         """Forget what was learned: back to the nominal estimate."""
+        ...
+
+
+@runtime_checkable
+class TorqueObservingController(Protocol):
+    """A controller told the torque the plant received (e.g. the adaptive one, whose composite
+    term predicts the torque that moved the arm). The env calls :meth:`observe_applied` after
+    every physics tick it runs; other controllers are not called."""
+
+    def observe_applied(self, torque: JointVector) -> None:
+        """τ_a (N·m, (n,)) applied at the tick just run: the controller's torque plus the
+        residual, after the torque limits and the actuation delay line."""
         ...

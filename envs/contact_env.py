@@ -16,7 +16,11 @@ from ortho_gym.baselines.adaptive import AdaptiveTickArrays
 from ortho_gym.baselines.base import control_state
 from ortho_gym.baselines.hybrid import HybridTickArrays
 from ortho_gym.baselines.ilc import LearningTickArrays
-from ortho_gym.baselines.protocols import EstimatingController, LearningController
+from ortho_gym.baselines.protocols import (
+    EstimatingController,
+    LearningController,
+    TorqueObservingController,
+)
 from ortho_gym.reference.task import Reference, ReferencePoint, build_reference
 from ortho_gym.sim.config import Perturbations
 from ortho_gym.sim.display import available_render_modes
@@ -423,6 +427,13 @@ class ContactEnv(gym.Env):
         self._estimating = (
             controller_object if isinstance(controller_object, EstimatingController) else None
         )
+        # told the torque the plant received after every tick (the adaptive law's composite
+        # term): base + residual, after the torque limits and the actuation delay line
+        self._observe_applied = (
+            controller_object.observe_applied
+            if isinstance(controller_object, TorqueObservingController)
+            else None
+        )
         # held by step, reset, render and close: a close() from another thread waits for
         # the call under way, whose compiled ticks use the client's C API handle
         self._lock = threading.RLock()
@@ -565,6 +576,8 @@ class ContactEnv(gym.Env):
                 failure = "unstable"
                 break
             world.step_owned(torque)
+            if self._observe_applied is not None:
+                self._observe_applied(world.applied_torque)
             self._last_torque = torque
             self._tick += 1
             ticks += 1
@@ -947,6 +960,8 @@ class ContactEnv(gym.Env):
             status, code = driven_tick(*args)
             if status == TORQUE_NOT_FINITE:
                 break
+            if self._observe_applied is not None:
+                self._observe_applied(args[-1])  # the torque sent, clipped (driven_tick's)
             ticks += 1
             self._tick += 1
             self._last_torque = torque

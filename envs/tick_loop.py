@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ortho_gym.baselines.adaptive_kernels import ADAPTIVE_DONE, adaptive_law
+from ortho_gym.baselines.adaptive_kernels import ADAPTIVE_DONE, adaptive_law, observe_applied
 from ortho_gym.baselines.ilc_kernels import (
     DEGENERATE,
     DESIRED,
@@ -432,9 +432,11 @@ def adaptive_ticks(
     Each tick is :func:`~ortho_gym.baselines.adaptive_kernels.adaptive_law` (its Pinocchio
     calls from the kernel) at the env tick ``tick + j`` with q, q̇ the state of the tick
     before (``q0``, ``dq0`` first), f_m = ``sense[MEASURED]`` and the reference row
-    min(tick + j, last_row); then τ = u + residual (into ``torque_log[j]``) and
-    :func:`driven_tick`. A tick the law leaves to Python stops the loop with :data:`LEFT`,
-    before anything of it is sent.
+    min(tick + j, last_row); then τ = u + residual (into ``torque_log[j]``),
+    :func:`driven_tick`, and the torque it sent (clipped to the limits, ``applied``) told to
+    the law (:func:`~ortho_gym.baselines.adaptive_kernels.observe_applied`, as the env's
+    Python loop calls ``AdaptiveController.observe_applied``). A tick the law leaves to
+    Python stops the loop with :data:`LEFT`, before anything of it is sent.
     """
     n = q0.shape[0]
     q, dq = q0.copy(), dq0.copy()  # (read-only inputs: the type of the rows below)
@@ -461,6 +463,8 @@ def adaptive_ticks(
             translations, axes, tip, sums, settle_ticks, cost, weights, failure_state, limits,
             lower, upper, q_log[j], dq_log[j], applied,
         )  # fmt: skip
+        if status != TORQUE_NOT_FINITE:  # (it was sent)
+            observe_applied(filter_vectors, applied)
         if status != RAN:
             return (j if status == TORQUE_NOT_FINITE else j + 1), status, code
         q, dq = q_log[j], dq_log[j]

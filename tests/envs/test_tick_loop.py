@@ -163,6 +163,13 @@ _CONTROLLED = {  # controller: (id, env kwargs, steps, action scale)
     "hybrid_panel": ("OrthoGym/PolishPanel-v1", {"duration": 0.5}, 30, 0.05),
     "ilc_cylinder": ("OrthoGym/GrindCylinder-v1", {"duration": 0.5}, 30, 0.05),
     "adaptive_panel": ("OrthoGym/PolishPanel-v1", {"duration": 0.5}, 30, 0.05),
+    # the wrist's limit clips the residual: the composite term is told the clipped torque
+    "adaptive_clipped": (
+        "OrthoGym/PolishSphere-v1",
+        {"duration": 0.5, "policy_rate": 1000.0, "torque_limit": (300.0,) * 6 + (0.3,)},
+        300,
+        0.3,
+    ),
     "none_circle": ("OrthoGym/PlanarCircle-v1", {"duration": 0.5}, 30, 0.3),
 }
 
@@ -174,7 +181,7 @@ def test_a_controllers_ticks_through_the_kernel_give_the_python_loops_episodes(
     env_id, kwargs, steps, scale = _CONTROLLED[controller]
     name = (
         controller.split("_")[0]
-        if controller.endswith(("panel", "cylinder", "circle", "sphere", "plane"))
+        if controller.endswith(("panel", "cylinder", "circle", "sphere", "plane", "clipped"))
         else controller
     )
     compiled, used = _episodes(env_id, kwargs, True, steps, scale, False, controller=name)
