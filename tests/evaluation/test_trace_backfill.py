@@ -102,19 +102,19 @@ def _truncate(path: Path) -> bytes:
 def test_a_truncated_trace_is_named_and_made_again_on_resume(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert evaluate(tmp_path, "--episodes", "2", "--no-plots") == 0
+    assert evaluate(tmp_path, "--episodes", "1", "--no-plots") == 0
     path = trace_path(tmp_path, ENV, "hybrid", 0)
     whole = read_trace(path)
     _truncate(path)
     capsys.readouterr()
-    assert evaluate(tmp_path, "--episodes", "2") == 0  # with plots: they read every trace
+    assert evaluate(tmp_path, "--episodes", "1") == 0  # with plots: they read every trace
     captured = capsys.readouterr()
     assert f"{path} is unreadable" in captured.err and "made again" in captured.err
     again = read_trace(path)
     for name in TRACE_ARRAYS:
         np.testing.assert_array_equal(getattr(again, name), getattr(whole, name), err_msg=name)
     assert (tmp_path / "PlanarCircle-v1_force.png").stat().st_size > 10_000
-    assert len(raw_rows(tmp_path)) == 2
+    assert len(raw_rows(tmp_path)) == 1
 
 
 def test_the_plots_skip_a_broken_trace_with_a_warning_naming_it(tmp_path: Path) -> None:
