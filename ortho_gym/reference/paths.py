@@ -45,6 +45,7 @@ from ortho_gym.reference.splines import (
     PathSample,
     SplineBacked,
     analytic_spline,
+    check_regular,
     gaussian_smooth,
     resample,
     smooth_polyline,
@@ -227,24 +228,24 @@ class LissajousPath(SplineBacked):
         object.__setattr__(self, "frequency", (int(a), int(b)))
         check_finite("phase", self.phase)
         object.__setattr__(self, "center", check_point("center", self.center))
-        self._curve  # noqa: B018  (build now: rejects parameters that give a cusp)
+        check_regular(self._velocity, 2.0 * math.pi)  # a cusp is refused now, not at first use
 
     @property
     def closed(self) -> bool:
         """A Lissajous curve with integer frequencies is closed."""
         return True
 
-    def _build(self) -> ArcSpline:
+    def _position(self, tau: Array) -> Array:
         (au, av), (a, b), phi = self.amplitude, self.frequency, self.phase
         c = np.asarray(self.center)
+        return c + np.column_stack([au * np.sin(a * tau + phi), av * np.sin(b * tau)])
 
-        def position(tau: Array) -> Array:
-            return c + np.column_stack([au * np.sin(a * tau + phi), av * np.sin(b * tau)])
+    def _velocity(self, tau: Array) -> Array:
+        (au, av), (a, b), phi = self.amplitude, self.frequency, self.phase
+        return np.column_stack([au * a * np.cos(a * tau + phi), av * b * np.cos(b * tau)])
 
-        def velocity(tau: Array) -> Array:
-            return np.column_stack([au * a * np.cos(a * tau + phi), av * b * np.cos(b * tau)])
-
-        return analytic_spline(position, velocity, 2.0 * math.pi, closed=True)
+    def _build(self) -> ArcSpline:
+        return analytic_spline(self._position, self._velocity, 2.0 * math.pi, closed=True)
 
 
 @dataclass(frozen=True)

@@ -170,6 +170,25 @@ class ArcSpline:
         )
 
 
+def check_regular(velocity: Callable[[Array], Array], tau_end: float) -> float:
+    """Refuse a curve with a point of (nearly) zero speed; returns its length estimate (m).
+
+    ‖c′(τ)‖ on 8193 points of [0, τ_end]: a minimum ≤ 1 % of the mean is a cusp
+    (``ValueError``); the trapezoidal sum of the speeds is the length estimate that sizes
+    :func:`analytic_spline`'s table. numpy only, so a path checks itself at construction and
+    builds its spline (with scipy) when it is first evaluated.
+    """
+    coarse = np.linspace(0.0, tau_end, 8193)
+    speed = np.linalg.norm(velocity(coarse), axis=1)
+    if speed.min() <= 1e-2 * speed.mean():
+        raise ValueError(
+            "the curve has a point of (nearly) zero speed, a cusp (min/mean speed "
+            f"{speed.min() / speed.mean():.2g} <= 0.01); change its parameters "
+            "(e.g. the Lissajous phase) so that it is regular"
+        )
+    return float(np.sum(0.5 * (speed[1:] + speed[:-1]) * np.diff(coarse)))
+
+
 def analytic_spline(
     position: Callable[[Array], Array],
     velocity: Callable[[Array], Array],
@@ -181,15 +200,7 @@ def analytic_spline(
     σ_i = ∫₀^{τ_i} ‖c′(τ)‖ dτ by cumulative Simpson on a fine grid, then c(τ_i) is
     interpolated against σ_i.
     """
-    coarse = np.linspace(0.0, tau_end, 8193)
-    speed = np.linalg.norm(velocity(coarse), axis=1)
-    if speed.min() <= 1e-2 * speed.mean():
-        raise ValueError(
-            "the curve has a point of (nearly) zero speed, a cusp (min/mean speed "
-            f"{speed.min() / speed.mean():.2g} <= 0.01); change its parameters "
-            "(e.g. the Lissajous phase) so that it is regular"
-        )
-    estimate = float(np.sum(0.5 * (speed[1:] + speed[:-1]) * np.diff(coarse)))
+    estimate = check_regular(velocity, tau_end)
     n = int(np.clip(math.ceil(estimate / TABLE_SPACING), MIN_SAMPLES, MAX_SAMPLES))
     tau = np.linspace(0.0, tau_end, 2 * (n // 2) + 1)
     speed = np.linalg.norm(velocity(tau), axis=1)
