@@ -17,7 +17,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ortho_gym.benchmark import SuiteError, load_suite
-from ortho_gym.benchmark.plan import analytic_key, cells
+from ortho_gym.benchmark.names import UnsafeNameError, inside, safe_key, task_directory
+from ortho_gym.benchmark.plan import analytic_tasks, cells, learner_runs
 from ortho_gym.benchmark.suite import parse_suite
 
 from .suites import TINY_SUITE, write_suite
@@ -88,17 +89,12 @@ def test_labels_that_differ_only_in_case_are_refused() -> None:
 
 
 def _plan_keys(data: dict[str, Any]) -> list[str]:
+    """Every task directory of the suite: training runs, memories, evaluations."""
     suite = parse_suite(data, base_dir=ROOT)
-    keys = []
-    for cell in cells(suite):
+    keys = [task.key for task in analytic_tasks(suite)]
+    for run in [*cells(suite), *learner_runs(suite)]:
         for seed in suite.seeds:
-            keys += [cell.train_key(seed), cell.eval_key(seed)]
-    keys += [
-        analytic_key(env_id, family, controller)
-        for env_id in suite.envs
-        for family in suite.families
-        for controller in suite.controllers
-    ]
+            keys += [run.train_key(seed), run.eval_key(seed)]
     return keys
 
 
@@ -117,7 +113,8 @@ def test_every_label_maps_inside_out_and_storage_or_is_refused_naming_it(
     """Property: a label is refused at load (the message names its entry), or every task's
     directory lies inside ``--out`` and ``--storage``, and no two tasks share one or nest."""
     data = tiny(
-        families=[{"name": family, "scenario": "nominal"}, {"name": second, "scenario": "nominal"}]
+        families=[{"name": family, "scenario": "nominal"}, {"name": second, "scenario": "nominal"}],
+        controllers=["hybrid", "impedance", "ilc"],
     )
     data["algorithms"][0].update(name=algorithm, algo="sac")
     try:
@@ -134,6 +131,7 @@ def test_every_label_maps_inside_out_and_storage_or_is_refused_naming_it(
     for base in (out, storage / "train"):
         for key in keys:
             assert (base / key).resolve().is_relative_to(base.resolve()), key
+            assert task_directory(base, key) == (base / key).resolve()  # the run's own check
     parts = [tuple(key.split("/")) for key in keys]
     assert len(set(parts)) == len(parts)
     for a in parts:
@@ -330,3 +328,22 @@ def test_the_cli_refuses_a_bad_hyperparameter_before_any_work(
     assert "batch_size: -5 is invalid; expected an integer ≥ 1" in err
     assert "Traceback" not in err
     assert not out.exists()
+
+
+# ---------------------------------------------------------------------------- the run's checks
+@pytest.mark.parametrize(
+    "key", ["train/../x", "eval/a/../../b", "/abs/path", "a//b", "a/.hidden", "a/b\x00", ""]
+)
+def test_a_key_that_is_not_plain_names_is_refused(tmp_path: Path, key: str) -> None:
+    with pytest.raises(UnsafeNameError):
+        task_directory(tmp_path, key)
+
+
+def test_inside_refuses_the_root_itself_and_anything_outside_it(tmp_path: Path) -> None:
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "link").symlink_to(tmp_path)
+    assert inside(tmp_path / "out", tmp_path / "out" / "a" / "b") == tmp_path / "out" / "a" / "b"
+    for path in (tmp_path / "out", tmp_path / "out" / "..", tmp_path / "out" / "link" / "x"):
+        with pytest.raises(UnsafeNameError, match="not inside"):
+            inside(tmp_path / "out", path)
+    assert safe_key("train/PlanarCircle-v1/nominal/hybrid+sac/seed_0")
