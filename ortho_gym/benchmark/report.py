@@ -145,12 +145,15 @@ def leaderboard(result: Mapping[str, Any]) -> str:
         "## All tasks",
         "",
         "The mean over the tasks of each task's IQM (mean) score, each task resampled within "
-        "itself.",
+        "itself; best first.",
         "",
         "| contender | kind | IQM score [95% CI] | mean score [95% CI] |",
         "|---|---|---|---|",
     ]
-    for name, stats in result["overall"].items():
+    overall: Mapping[str, Mapping[str, Any]] = result["overall"]
+    ranked = sorted(overall, key=lambda n: (overall[n]["iqm"] is None, -(overall[n]["iqm"] or 0)))
+    for name in ranked:
+        stats = overall[name]
         mean, (low, high) = stats["mean"], stats["mean_ci"]
         lines.append(
             f"| {name} | {stats.get('kind', '')} | {_interval(stats, SCORE_FORMAT)} | "

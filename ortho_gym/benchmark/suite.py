@@ -233,7 +233,7 @@ def load_suite(path: Path, check_envs: bool = True) -> Suite:
 def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Suite:
     """A :class:`Suite` from the parsed YAML ``data`` (names and types checked)."""
     import ortho_gym
-    from ortho_gym.baselines.registry import controller_names
+    from ortho_gym.baselines.registry import controller_entry, controller_names
     from ortho_gym.envs.scenarios import SCENARIO_NAMES
     from ortho_gym.evaluation.results import env_slug
     from ortho_gym.rl.envs import TEST_SEED_START, TRAIN_SEED_LIMIT, VALIDATION_SEED_START
@@ -270,6 +270,12 @@ def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Su
                 f"{', '.join(known)}"
             )
         _label(name, f"base_controllers[{k}]")
+        if controller_entry(name).learns_across_episodes:
+            raise SuiteError(
+                f"base_controllers[{k}]: {name!r} learns across episodes, so a residual on it "
+                "would learn on the test episodes; the benchmark compares it as a controller "
+                "(its memory learned on training trials, evaluated frozen), not as a base"
+            )
     if "controllers" in top:
         controllers = _names(top["controllers"], "controllers")
     else:

@@ -269,6 +269,9 @@ def test_the_score_and_the_cost_rank_alike_in_every_table(tmp_path: Path) -> Non
     by_score = sorted(overall, key=lambda n: -overall[n]["iqm"])
     (task,) = result["per_task"]
     assert by_score == _ranks(task["contenders"], "episode_cost", 1.0)
+    text = leaderboard(result)
+    table = text[text.index("## All tasks") :].splitlines()[6:]
+    assert [line.split(" | ")[0].strip("| ") for line in table if line] == by_score
 
 
 def replace_episodes(suite: Suite, episodes: int) -> Suite:

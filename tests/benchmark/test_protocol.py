@@ -118,3 +118,12 @@ def test_the_frozen_memory_does_not_learn_on_the_test_episodes(
     assert row["seed"] == both[1]["seed"]
     assert row["episode_cost"] == both[1]["episode_cost"]
     assert row["rms_tangential_error_mm"] == both[1]["rms_tangential_error_mm"]
+
+
+def test_a_learning_controller_is_refused_as_a_residual_base(tmp_path: Path) -> None:
+    """A residual on ilc would learn on the test episodes: refused when the suite loads."""
+    from ortho_gym.benchmark import SuiteError
+
+    text = PROTOCOL_SUITE.replace("base_controllers: [hybrid]", "base_controllers: [ilc]")
+    with pytest.raises(SuiteError, match=r"base_controllers\[0\]: 'ilc' learns across episodes"):
+        load_suite(write_suite(tmp_path, text), check_envs=False)
