@@ -11,10 +11,10 @@ import dataclasses
 import importlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from .base import Controller, ControllerContext
-from .hybrid import HybridConfig, HybridController
-from .simple import FeedforwardController, NoConfig, ZeroController
+if TYPE_CHECKING:  # the entries name their modules: listing them imports no controller
+    from .base import Controller, ControllerContext
 
 
 @dataclass(frozen=True)
@@ -152,8 +152,8 @@ def make_controller(
 register_controller(
     ControllerEntry(
         "hybrid",
-        HybridController,  # type: ignore[arg-type]
-        HybridConfig,
+        "ortho_gym.baselines.hybrid:HybridController",
+        "ortho_gym.baselines.hybrid:HybridConfig",
         "orthogonalization",
         "modified hybrid computed torque, eq. (16), exact model",
     )
@@ -235,8 +235,8 @@ register_controller(
 register_controller(
     ControllerEntry(
         "feedforward",
-        FeedforwardController,  # type: ignore[arg-type]
-        NoConfig,
+        "ortho_gym.baselines.simple:FeedforwardController",
+        "ortho_gym.baselines.simple:NoConfig",
         "reference",
         "conventional computed torque along the reference, eq. (31), no feedback",
     )
@@ -244,8 +244,8 @@ register_controller(
 register_controller(
     ControllerEntry(
         "none",
-        ZeroController,  # type: ignore[arg-type]
-        NoConfig,
+        "ortho_gym.baselines.simple:ZeroController",
+        "ortho_gym.baselines.simple:NoConfig",
         "raw",
         "zero torque: the action is the whole (scaled) torque",
     )

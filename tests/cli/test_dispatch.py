@@ -57,3 +57,16 @@ def test_a_command_imports_only_its_own_module() -> None:
     modules = imported_after(["list"])
     assert "ortho_gym.cli.listing" in modules
     assert not {"ortho_gym.cli.train", "ortho_gym.cli.benchmark", "torch"} & modules
+
+
+def test_list_reads_the_registry_without_the_controllers_or_the_simulator() -> None:
+    modules = imported_after(["list"])
+    heavy = {"numba", "scipy", "pinocchio", "pybullet", "torch", "ortho_gym.baselines.hybrid"}
+    assert not heavy & modules
+
+
+def test_the_lazy_names_of_baselines_are_its_all() -> None:
+    import ortho_gym.baselines as baselines
+
+    assert sorted(baselines.__all__) == sorted(baselines._HOMES)
+    assert all(getattr(baselines, name) is not None for name in baselines.__all__)
