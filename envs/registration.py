@@ -21,11 +21,21 @@ from .placement import Placement
 
 ENTRY_POINT = "ortho_gym.envs.contact_env:ContactEnv"
 
+#: The version every id carries (``OrthoGym/<Name>-v<ENV_VERSION>``): all ids move together,
+#: with a line in :class:`~ortho_gym.envs.contact_env.ContactEnv`'s version history.
+ENV_VERSION = 1
+
+
+def env_id(name: str) -> str:
+    """The registered id of the task ``name``, e.g. ``OrthoGym/PolishSphere-v1``."""
+    return f"OrthoGym/{name}-v{ENV_VERSION}"
+
+
 _TILT = math.radians(20.0)
 
 #: Default arguments of every registered id.
 SUITE: dict[str, dict[str, Any]] = {
-    "OrthoGym/PlanarCircle-v1": {
+    env_id("PlanarCircle"): {
         "robot": "planar2",
         "surface": "cylinder",
         "path": PolylinePath(points=((-0.06, 0.0), (0.06, 0.0))),
@@ -33,21 +43,21 @@ SUITE: dict[str, dict[str, Any]] = {
         "duration": 4.0,
         "placement": Placement(normal=(0.0, 0.0, 1.0), u_direction=(1.0, 0.0, 0.0)),
     },
-    "OrthoGym/PolishPlane-v1": {
+    env_id("PolishPlane"): {
         "robot": "iiwa7",
         "surface": "plane",
         "path": RasterPath(width=0.12, height=0.08, spacing=0.02),
         "force": ConstantForce(value=10.0),
         "duration": 10.0,
     },
-    "OrthoGym/PolishSphere-v1": {
+    env_id("PolishSphere"): {
         "robot": "iiwa7",
         "surface": "sphere",
         "path": SpiralPath(r_start=0.01, r_end=0.05, turns=2.0),
         "force": ConstantForce(value=10.0),
         "duration": 8.0,
     },
-    "OrthoGym/GrindCylinder-v1": {
+    env_id("GrindCylinder"): {
         "robot": "iiwa7",
         "surface": "cylinder",
         "path": PolylinePath(points=((-0.04, -0.08), (0.04, 0.08))),
@@ -55,14 +65,14 @@ SUITE: dict[str, dict[str, Any]] = {
         "duration": 5.0,
         "placement": Placement(normal=(0.0, 0.0, 1.0), u_direction=(1.0, 0.0, 0.0)),
     },
-    "OrthoGym/PolishPanel-v1": {
+    env_id("PolishPanel"): {
         "robot": "iiwa7",
         "surface": "panel",
         "path": LissajousPath(amplitude=(0.06, 0.04), frequency=(1, 2)),
         "force": ConstantForce(value=10.0),
         "duration": 8.0,
     },
-    "OrthoGym/WriteBoard-v1": {
+    env_id("WriteBoard"): {
         "robot": "panda",
         "surface": "plane",
         "path": TextPath(text="ortho", height=0.04),
@@ -72,7 +82,7 @@ SUITE: dict[str, dict[str, Any]] = {
             normal=(-math.sin(_TILT), 0.0, math.cos(_TILT)), u_direction=(0.0, 1.0, 0.0)
         ),
     },
-    "OrthoGym/Contact-v1": {},
+    env_id("Contact"): {},
 }
 
 #: The registered ids.
