@@ -41,8 +41,8 @@ What a suite file may hold is bounded, since it may come from anyone: the file i
 :func:`ortho_gym.untrusted.read_yaml` (UTF-8, a size bound, no repeated key, no alias bomb,
 bounded nesting), the labels that become directories (families and algorithms: see
 :mod:`ortho_gym.benchmark.names`) are plain file names, distinct ignoring case, a seed count
-is at most :data:`MAX_SEEDS`, and a message quotes a value abridged
-(:func:`~ortho_gym.untrusted.short_repr`) and is itself bounded.
+is at most :data:`MAX_SEEDS` and an episode count :data:`MAX_EPISODES`, and a message
+quotes a value abridged (:func:`~ortho_gym.untrusted.short_repr`) and is itself bounded.
 """
 
 from __future__ import annotations
@@ -99,6 +99,8 @@ DEFAULT_LEARNING_TRIALS = 20
 DEFAULT_CONTROLLER_FAMILIES: tuple[str, ...] = BASELINE_FAMILIES
 #: Most training seeds of a suite (a count beyond it is refused before the seeds are built).
 MAX_SEEDS = 100_000
+#: Most test (and validation) episodes of a suite: their seeds are built as a tuple.
+MAX_EPISODES = 100_000
 
 
 class SuiteError(ValueError):
@@ -301,7 +303,7 @@ def parse_suite(data: object, base_dir: Path, default_name: str = "suite") -> Su
     _distinct([a.name for a in algorithms], "algorithms", fold_case=True)
     seeds = _seeds(top["seeds"])
     timesteps = _integer(top["timesteps"], "timesteps", minimum=1)
-    test_episodes = _integer(top["test_episodes"], "test_episodes", minimum=1)
+    test_episodes = _integer(top["test_episodes"], "test_episodes", minimum=1, maximum=MAX_EPISODES)
     test_seed = _integer(top.get("test_seed", TEST_SEED_START), "test_seed", minimum=0)
     longest_validation = max(a.eval_episodes for a in algorithms)
     held_out = range(test_seed, test_seed + test_episodes)
@@ -455,7 +457,9 @@ def _algorithm(entry: object, where: str, base_dir: Path) -> Algorithm:
         n_envs=_integer(data.get("n_envs", 1), f"{label}.n_envs", minimum=1, maximum=MAX_N_ENVS),
         train_env_kwargs=_env_kwargs(data.get("train_env_kwargs", {}), f"{label}.train_env_kwargs"),
         eval_freq=_integer(data.get("eval_freq", 10_000), f"{label}.eval_freq", minimum=1),
-        eval_episodes=_integer(data.get("eval_episodes", 5), f"{label}.eval_episodes", minimum=1),
+        eval_episodes=_integer(
+            data.get("eval_episodes", 5), f"{label}.eval_episodes", minimum=1, maximum=MAX_EPISODES
+        ),
         checkpoint_freq=_integer(
             data.get("checkpoint_freq", 20_000), f"{label}.checkpoint_freq", minimum=1
         ),

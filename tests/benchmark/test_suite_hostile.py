@@ -281,6 +281,15 @@ def test_a_seed_count_beyond_the_bound_is_refused_without_building_it() -> None:
     assert "seeds" in message and "100000" in message
 
 
+def test_an_episode_count_beyond_the_bound_is_refused_without_building_it() -> None:
+    assert "test_episodes: expected an integer in [1, 100000]" in refusal(
+        tiny(test_episodes=10**12)
+    )
+    data = tiny()
+    data["algorithms"][0]["eval_episodes"] = 10**12
+    assert "eval_episodes: expected an integer in [1, 100000]" in refusal(data)
+
+
 def test_repeated_seeds_in_a_long_list_are_named() -> None:
     message = refusal(tiny(seeds=[*range(5000), 17, 4999]))
     assert "seeds: repeated entries [17, 4999]" in message
