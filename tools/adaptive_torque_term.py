@@ -1,17 +1,19 @@
-"""The (a)(b)(c) grid of the composite *torque* prediction-error term of ``adaptive``.
+"""The (a)–(e) grid of the composite *torque* prediction-error term of ``adaptive``.
 
-For the default law (r_τ = 0) and each setting in ``SETTINGS`` it prints, first episode from
-Θ̂ = Θ₀, last-quarter RMS tangential (mm) and force (N) errors:
+For the default law (r_τ = 300 1/s since v1) and each setting in ``SETTINGS`` it prints, first
+episode from Θ̂ = Θ₀, last-quarter RMS tangential (mm) and force (N) errors:
 
 (a) PolishSphere-v1 (8 s, ``randomize=False``), payload 1.5 kg, as ratios to ``hybrid`` on
     the exact model (target ≤ 2 in both);
 (b) the same with a 3 kg payload (target: no failure);
 (c) every registered id × {nominal, payload 1.5 kg, inertias ×1.3} (target: no worse than
-    r_τ = 0 by more than 25 %, no new failure);
+    the default law by more than 25 %, no new failure);
 (d) PolishSphere-v1 under the named scenarios that break an assumption of WΘ = τ_f;
 (e) a residual torque on the exact plant (PolishSphere-v1, 8 s, ``randomize=False``): the
     constant action 0.1 (r = 0.1 τ_scale, ‖r‖ = 2.30 N·m) and the 2 Hz one 0.1 sin(2π·2t),
-    for the default law and r_τ = 0: the last-quarter RMS prediction error ‖e‖ (N·m), the
+    for the default law, r_τ = 0 and the composite term alone (ρ = 0: eq. (39)'s Yᵀs term
+    off, which adapts Θ̂ to a residual as to any torque error, with or without the
+    composite term): the last-quarter RMS prediction error ‖e‖ (N·m), the
     estimate's move from the zero-action episode's at the end (in typical magnitudes, and of
     the last link's mass, kg) and the pass-through of the 2 Hz residual: the mean over the
     joints of ⟨Δτ_i, r_i⟩/⟨r_i, r_i⟩ over the last quarter, Δτ the applied torque's change
@@ -62,9 +64,9 @@ def main() -> None:
         for mass in (1.5, 3.0):
             t, f, label = _cell(SPHERE, params, randomize=False, payload_mass=mass)
             cells.append(f"{t / base_t:.2f} / {f / base_f:.2f}{label}")
-        print(f"| {params or 'default (r_τ = 0)'} | {cells[0]} | {cells[1]} |")
-    print("\n(c): every id, default episode, e_t mm / Δf N (ratio to r_τ = 0 in force)\n")
-    head = " | ".join(str(p or "r_τ = 0") for p in SETTINGS)
+        print(f"| {params or 'default (r_τ = 300)'} | {cells[0]} | {cells[1]} |")
+    print("\n(c): every id, default episode, e_t mm / Δf N (ratio to the default in force)\n")
+    head = " | ".join(str(p or "default (r_τ = 300)") for p in SETTINGS)
     print(f"| id | plant | {head} |")
     print("|---" * (2 + len(SETTINGS)) + "|")
     for env_id in [i for i in gym.registry if i.startswith("OrthoGym/")]:
@@ -99,7 +101,7 @@ def scenarios() -> None:
     """(d) PolishSphere-v1 (8 s, ``randomize=False``) under the named scenarios, with and
     without the 1.5 kg payload: e_t mm / Δf N for every setting."""
     print("\n(d): PolishSphere-v1 under the named scenarios, e_t mm / Δf N\n")
-    head = " | ".join(str(p or "r_τ = 0") for p in SETTINGS)
+    head = " | ".join(str(p or "default (r_τ = 300)") for p in SETTINGS)
     print(f"| scenario | payload | {head} |")
     print("|---" * (2 + len(SETTINGS)) + "|")
     for name in SCENARIOS:
@@ -115,6 +117,12 @@ def scenarios() -> None:
 
 #: (e): the episode, the residual's action amplitude and frequency (Hz) of the periodic one.
 RESIDUAL_DURATION, RESIDUAL_ACTION, RESIDUAL_FREQUENCY = 8.0, 0.1, 2.0
+#: (e): the default law, r_τ = 0 (the v0 law), the composite term alone (ρ = 0).
+RESIDUAL_SETTINGS: tuple[dict[str, Any], ...] = (
+    {},
+    {"torque_adaptation_rate": 0.0},
+    {"adaptation_rate": 0.0},
+)
 
 
 @dataclass(frozen=True)
@@ -197,7 +205,7 @@ def residuals() -> None:
     print("| setting | a = 0 | a = 0.1 | a = 0.1 sin(2π·2t) | pass-through (2 Hz) |")
     print("|---|---|---|---|---|")
     amplitude, omega = RESIDUAL_ACTION, 2.0 * math.pi * RESIDUAL_FREQUENCY
-    for params in ({}, {"torque_adaptation_rate": 0.0}):
+    for params in RESIDUAL_SETTINGS:
         zero = residual_run(lambda t: 0.0, params)
         constant = residual_run(lambda t: amplitude, params)
         periodic = residual_run(lambda t: amplitude * math.sin(omega * t), params)
