@@ -238,7 +238,10 @@ class ContactEnv(gym.Env):
     normal n₀ there (d < 0: lower). The direction u is the surface frame's local z where that
     is within 45° of n₀ (a plane's normal: d exactly; the sphere's pole and the panel's
     mid-plane normal on the registered ids: 0.9992 d and 0.9917 d), else n₀ itself (the
-    cylinders, whose frame z is their axis, along which a shift would change nothing).
+    cylinders, whose frame z is their axis, along which a shift would change nothing). It is
+    a rigid displacement (a misplaced workpiece, not a resized one): where the normal n
+    differs from n₀ the surface moves by d·n·u (on PlanarCircle, whose path turns the
+    normal by ±43°, from d at the start to 0.07 d at the end).
     ``surface_tilt`` (θ_x, θ_y) turns the true surface by θ_x about the surface frame's local
     x axis, then by θ_y about its local y axis, through the frame origin (a plane's and a
     panel's chart origin, a cylinder's axis midpoint), except where a turn about the origin is
