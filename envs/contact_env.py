@@ -241,7 +241,7 @@ class ContactEnv(gym.Env):
     cylinders, whose frame z is their axis, along which a shift would change nothing). It is
     a rigid displacement (a misplaced workpiece, not a resized one): where the normal n
     differs from n₀ the surface moves by d·n·u (on PlanarCircle, whose path turns the
-    normal by ±43°, from d at the start to 0.07 d at the end).
+    normal by ±43°, from d at the start to about 0.06 d at the end).
     ``surface_tilt`` (θ_x, θ_y) turns the true surface by θ_x about the surface frame's local
     x axis, then by θ_y about its local y axis, through the frame origin (a plane's and a
     panel's chart origin, a cylinder's axis midpoint), except where a turn about the origin is
