@@ -24,6 +24,7 @@ SOURCES = {
 LAYERS: dict[str, float] = {
     "type_aliases": 0,
     "files": 0,
+    "untrusted": 0,
     "processes": 0,
     "constraint": 0,
     "kernels": 0,
