@@ -17,14 +17,15 @@ import numpy as np
 import pytest
 
 import ortho_gym
+from ortho_gym.envs.registration import env_id as named
 from ortho_gym.evaluation import contact_env
 from ortho_gym.sim.config import Perturbations
 from ortho_gym.surfaces.base import Pose
 
 #: The ids whose offset moves the surface along n₀ (else along the frame's z).
-ALONG_THE_NORMAL = {"OrthoGym/PlanarCircle-v1", "OrthoGym/GrindCylinder-v1"}
+ALONG_THE_NORMAL = {named("PlanarCircle"), named("GrindCylinder")}
 #: The ids whose tilt turns about the contact point p₀ (else about the frame origin).
-ABOUT_THE_CONTACT = {"OrthoGym/PolishSphere-v1", "OrthoGym/Contact-v1"}
+ABOUT_THE_CONTACT = {named("PolishSphere"), named("Contact")}
 OFFSET = 0.004  # m
 TILT = 0.02  # rad
 
@@ -185,7 +186,7 @@ def test_where_the_frame_z_is_kept_the_true_pose_is_bit_for_bit_the_previous_one
         env.close()
 
 
-@pytest.mark.parametrize("env_id", ["OrthoGym/GrindCylinder-v1", "OrthoGym/PolishSphere-v1"])
+@pytest.mark.parametrize("env_id", [named("GrindCylinder"), named("PolishSphere")])
 def test_a_drawn_surface_pose_is_anchored_like_a_fixed_one(env_id: str) -> None:
     """``surface_pose_random`` draws offset and tilt per reset; the simulation has what
     ``info["plant"]`` reports, by the same definition."""
