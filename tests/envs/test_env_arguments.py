@@ -116,8 +116,6 @@ OUT_OF_EPISODE = [
         r"plant_ranges\['payload_mass'\] must be \(low, high\).*'12'",
     ),
 ]
-#: Held out of the run against the unfixed code (they allocate gigabytes there).
-HUGE = ("10000000", "1000000000000")
 
 
 def _label(kwargs: dict) -> str:
