@@ -31,8 +31,11 @@ and ``plant`` must agree across contenders, :func:`check_same_episodes`).
   wins, averaged over the episodes (:func:`pairwise_wins`). Its interval is a *paired*
   crossed bootstrap: the same resampled episodes for X and Y (the comparison is paired
   by episode), X's and Y's runs resampled each within its own contender (stratified by
-  contender). Over several tasks (a family on several envs) the point is the mean over the
-  tasks and every task is resampled within itself (stratified by task).
+  contender). When every pair of every episode compares alike no resample differs, and the
+  interval is Clopper–Pearson's for m of m episodes won or lost (:func:`unanimous_interval`):
+  only an all-tied comparison has a zero-width interval. Over several tasks (a family on
+  several envs) the point is the mean over the tasks and every task is resampled within
+  itself (stratified by task).
 * **all tasks**: the IQM and mean of the score stratified per task: the mean over the
   tasks of each task's IQM (or mean), each task resampled within itself, so every
   (env, family) weighs the same whatever its spread (rather than pooling every episode
@@ -311,9 +314,12 @@ def probability_of_improvement(
     ``x``, ``y``: (runs × episodes) score matrices of one task (the same episodes in the
     same columns), or lists of them, one pair per task (the point is then the mean over the
     tasks, each task resampled within itself). On one task
-    P = (1/m) Σ_j (1/(n_x n_y)) Σ_a Σ_b W[a, b, j]. The result also says whether every
-    pair compared the same way (``unanimous``: every resample gives the point, a
-    zero-width interval that no resampling can widen).
+    P = (1/m) Σ_j (1/(n_x n_y)) Σ_a Σ_b W[a, b, j].
+
+    ``unanimous``: every pair of every episode compared the same way. Every resample then
+    gives the point, so the bootstrap's interval would be zero-width although only m
+    episodes were seen; the interval is instead :func:`unanimous_interval` (Clopper–Pearson
+    for m of m episodes won, or lost). Only when every pair ties is it [0.5, 0.5].
     """
     xs = [x] if isinstance(x, np.ndarray) else list(x)
     ys = [y] if isinstance(y, np.ndarray) else list(y)
@@ -322,24 +328,36 @@ def probability_of_improvement(
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     point = 0.0
     replicated = np.zeros(reps)
-    unanimous = True
+    outcomes: set[float] = set()
+    episodes = 0
     for xt, yt in zip(xs, ys, strict=True):
         if xt.shape[1] != yt.shape[1]:
             raise ValueError(f"X has {xt.shape[1]} episodes, Y {yt.shape[1]}: not paired")
         wins = pairwise_wins(xt, yt)
         point += float(wins.mean()) / len(xs)
-        unanimous = unanimous and bool(np.all(wins == wins.flat[0]))
+        outcomes.update(float(v) for v in np.unique(wins))
+        episodes += xt.shape[1]
         cx = _draw_counts(rng, xt.shape[0], reps)
         cy = _draw_counts(rng, yt.shape[0], reps)
         cc = _draw_counts(rng, xt.shape[1], reps)  # the same episodes for X and Y: paired
         # in halves, integers: the sums are exact, so a unanimous comparison gives its point
         halves = np.einsum("ra,rb,rj,abj->r", cx, cy, cc, np.rint(2 * wins).astype(np.int64))
         replicated += halves / (2 * wins.size) / len(xs)
-    return {
-        "probability": _finite(point),
-        "ci": _percentiles(replicated),
-        "unanimous": unanimous,
-    }
+    unanimous = len(outcomes) == 1
+    ci = unanimous_interval(outcomes.pop(), episodes) if unanimous else _percentiles(replicated)
+    return {"probability": _finite(point), "ci": ci, "unanimous": unanimous}
+
+
+def unanimous_interval(outcome: float, episodes: int) -> list[float | None]:
+    """The 95 % interval of P when every pair of ``episodes`` episodes gave ``outcome``.
+
+    Clopper–Pearson for ``episodes`` of ``episodes`` won: [(α/2)^(1/m), 1] (m = 20:
+    [0.832, 1]); lost: [0, 1 − (α/2)^(1/m)]; tied: [0.5, 0.5] (nothing tells X from Y).
+    """
+    if outcome == 0.5:
+        return [0.5, 0.5]
+    bound = ((1 - CONFIDENCE) / 2) ** (1 / episodes)
+    return [bound, 1.0] if outcome == 1.0 else [0.0, 1.0 - bound]
 
 
 def performance_profiles(scores: Mapping[str, np.ndarray], reps: int) -> dict[str, Any]:

@@ -53,7 +53,7 @@ def task_table(task: Mapping[str, Any]) -> list[str]:
 
 def _p_cell(value: Mapping[str, Any]) -> str:
     p, (low, high) = value["probability"], value["ci"]
-    mark = " (unanimous)" if value.get("unanimous") else ""
+    mark = " (every pair alike: Clopper–Pearson)" if value.get("unanimous") else ""
     return f"{p:.3f} [{low:.3f}, {high:.3f}]{mark}"
 
 

@@ -58,12 +58,16 @@ def test_a_constant_matrix_has_a_zero_width_interval() -> None:
 def test_probability_of_improvement_of_a_dominating_run_is_one() -> None:
     x = np.array([[2.0, 3.0, 4.0], [2.5, 3.5, 4.5]])  # two training seeds
     y = np.array([[1.0, 2.0, 3.0]])  # one analytic run
+    # every pair won on 3 episodes: Clopper–Pearson [0.025^(1/3), 1], not a zero width
     assert probability_of_improvement(x, y, reps=200) == {
         "probability": 1.0,
-        "ci": [1.0, 1.0],
+        "ci": [pytest.approx(0.025 ** (1 / 3)), 1.0],
         "unanimous": True,
     }
-    assert probability_of_improvement(y, x, reps=200)["ci"] == [0.0, 0.0]
+    assert probability_of_improvement(y, x, reps=200)["ci"] == [
+        0.0,
+        pytest.approx(1 - 0.025 ** (1 / 3)),
+    ]
     assert probability_of_improvement(y, y, reps=200)["probability"] == 0.5
 
 
@@ -96,10 +100,17 @@ def test_no_zero_width_interval_unless_every_pair_compares_alike() -> None:
         assert high - low > 0.05, (runs_x, runs_y, low, high)
     tied = probability_of_improvement(np.ones((3, 20)), np.ones((1, 20)), reps=500)
     assert tied == {"probability": 0.5, "ci": [0.5, 0.5], "unanimous": True}
-    # one episode of twenty the other way: the interval opens
+    # twenty of twenty won: [0.832, 1]; one of twenty the other way: the bootstrap's interval
+    won = probability_of_improvement(np.ones((1, 20)), np.zeros((1, 20)), reps=500)["ci"]
+    assert won == [pytest.approx(0.025**0.05), 1.0] and won[0] == pytest.approx(0.832, abs=1e-3)
     x = np.array([[1.0] * 19 + [-1.0]])
     low, high = probability_of_improvement(x, np.zeros((1, 20)), reps=2000)["ci"]
     assert low < high == 1.0
+    # two tasks, one won and one lost throughout: not unanimous, the bootstrap's interval
+    mixed = probability_of_improvement(
+        [np.ones((1, 5)), -np.ones((1, 5))], [np.zeros((1, 5))] * 2, 200
+    )
+    assert mixed["probability"] == 0.5 and not mixed["unanimous"]
 
 
 def test_the_point_estimate_of_fixed_episode_costs_by_hand() -> None:
@@ -225,7 +236,11 @@ def test_the_aggregate_of_synthetic_rows(tmp_path: Path) -> None:
     # over hybrid, per episode: ep 0 seeds cost (5, 10) against 10 → (1 + ½)/2 = 0.75;
     # ep 1 (10, 10) against 20 → 1; mean 0.875
     assert improvement["hybrid"]["probability"] == pytest.approx(0.875)
-    assert improvement["impedance"] == {"probability": 1.0, "ci": [1.0, 1.0], "unanimous": True}
+    assert improvement["impedance"] == {
+        "probability": 1.0,
+        "ci": [pytest.approx(0.025**0.5), 1.0],  # Clopper–Pearson, 2 of 2 episodes won
+        "unanimous": True,
+    }
     assert task["best_analytic"] == "hybrid"
     low, high = improvement["hybrid"]["ci"]
     assert 0.5 <= low < 0.875 < high <= 1.0  # the episodes are resampled too
