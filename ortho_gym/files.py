@@ -86,22 +86,56 @@ def read_json_object(path: Path) -> dict[str, Any]:
     return value
 
 
-def ensure_directory(path: Path) -> Path:
+def ensure_directory(path: Path, what: str = "output directory") -> Path:
     """``path`` as an existing directory (created with its parents when missing).
 
-    ``ValueError`` naming the path when a file stands there or on the way to it, or the
-    directory cannot be made.
+    ``ValueError`` naming ``what`` and the path when a file stands there or on the way to
+    it, or the directory cannot be made.
     """
     path = Path(path)
     for part in (path, *path.parents):
         if part.exists() and not part.is_dir():
-            what = "is a file" if part == path else f"is under {part}, which is a file"
-            raise ValueError(f"output directory {path} {what}; choose a directory")
+            where = "is a file" if part == path else f"is under {part}, which is a file"
+            raise ValueError(f"{what} {path} {where}; choose a directory")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ValueError(f"cannot create the output directory {path}: {exc.strerror}") from exc
+        raise ValueError(f"cannot create the {what} {path}: {exc.strerror}") from exc
     return path
+
+
+def ensure_writable_directory(path: Path, what: str) -> Path:
+    """``path`` as an existing directory this process can create files in (resolved).
+
+    Checked by creating and removing a hidden temporary file there (permission bits do not
+    tell for root, read-only mounts or network filesystems). ``ValueError`` naming ``what``
+    and the path otherwise.
+    """
+    path = ensure_directory(path, what).resolve()
+    try:
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".ortho_gym_write_test.")
+    except OSError as exc:
+        raise ValueError(f"{what} {path} is not writable: {exc.strerror}") from exc
+    os.close(fd)
+    Path(probe).unlink(missing_ok=True)
+    return path
+
+
+def path_inside(root: Path, relative: str | Path) -> Path:
+    """``root / relative`` resolved, when it lies inside ``root`` (resolved; ``root`` itself
+    excluded); ``ValueError`` naming both otherwise.
+
+    Every directory a run deletes or replaces goes through it: a key such as ``../x``, an
+    absolute path or a symbolic link out of ``root`` never reaches ``rmtree``.
+    """
+    base = Path(root).resolve()
+    target = (base / relative).resolve()
+    if target == base or not target.is_relative_to(base):
+        raise ValueError(
+            f"refusing {relative!r}: it resolves to {target}, outside {base}; the suite's "
+            "labels must be plain names"
+        )
+    return target
 
 
 # ---------------------------------------------------------------------------- output locks
@@ -117,14 +151,17 @@ _held: dict[Path, tuple[int, int]] = {}  # directory → (file descriptor, nesti
 
 
 @contextlib.contextmanager
-def directory_lock(directory: Path, purpose: str) -> Iterator[None]:
+def directory_lock(
+    directory: Path, purpose: str, hint: str = "choose another --out"
+) -> Iterator[None]:
     """Hold an advisory lock on ``directory`` (created if missing) while the block runs.
 
     The lock is ``flock`` on :data:`LOCK_FILE` inside the directory, released when the
     block ends or the process dies (even by ``kill -9``), so a stale lock never blocks a
     later run. The lock file records who holds it (pid, host, ``purpose``, start time); a
     second process that asks for the lock gets :class:`DirectoryLockedError` naming the
-    holder at once, never waits. Nested locks of one directory in one process are free.
+    holder at once (and ``hint``: what to do), never waits. Nested locks of one directory
+    in one process are free.
     """
     import fcntl
     import socket
@@ -147,7 +184,7 @@ def directory_lock(directory: Path, purpose: str) -> Iterator[None]:
         holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip() or "another process"
         os.close(fd)
         raise DirectoryLockedError(
-            f"{path} is being written by {holder}; wait for it to finish or choose another --out"
+            f"{path} is being written by {holder}; wait for it to finish or {hint}"
         ) from None
     record = (
         f"pid {os.getpid()} on {socket.gethostname()} ({purpose}), since "
@@ -162,3 +199,36 @@ def directory_lock(directory: Path, purpose: str) -> Iterator[None]:
         del _held[path]
         os.ftruncate(fd, 0)
         os.close(fd)  # closing the descriptor releases the flock
+
+
+def remove_if_abandoned(directory: Path, min_age_s: float = 0.0) -> bool:
+    """Remove ``directory`` when it holds a :data:`LOCK_FILE` that no process holds, last
+    written at least ``min_age_s`` seconds ago.
+
+    The rule for scratch directories: their process keeps :func:`directory_lock` on them
+    while it works there, and the kernel releases the lock when it dies (``kill -9``
+    included), so an unlocked lock file marks a directory nobody will come back to. A
+    directory without a lock file (being created, or not ours) or locked by a live process
+    is left alone, and so is one whose lock file is younger than ``min_age_s`` (its creator
+    may be between creating the lock file and locking it). Returns whether it was removed.
+    """
+    import fcntl
+    import shutil
+    import time
+
+    try:
+        fd = os.open(Path(directory) / LOCK_FILE, os.O_RDONLY)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return False
+    try:
+        if time.time() - os.fstat(fd).st_mtime < min_age_s:
+            return False
+        shutil.rmtree(directory, ignore_errors=True)
+    finally:
+        os.close(fd)
+    return not Path(directory).exists()

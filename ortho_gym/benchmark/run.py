@@ -13,6 +13,7 @@ back), then the aggregate (:mod:`.aggregate`) once every evaluation is done.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import sys
@@ -24,12 +25,14 @@ from typing import Any
 
 from ortho_gym.files import (
     directory_lock,
+    ensure_writable_directory,
+    path_inside,
     read_json_object,
     write_bytes_atomic,
     write_json_atomic,
 )
 
-from .engines import Engine, make_engine
+from .engines import Engine, check_ray_address, make_engine
 from .plan import (
     Cell,
     LearnerRun,
@@ -61,6 +64,11 @@ SUITE_FILE = "suite.json"
 
 class BenchmarkError(RuntimeError):
     """Tasks failed; the finished ones are kept (run the same command again)."""
+
+
+class OutputError(ValueError):
+    """A result could not be written into the output directory (a full disk, a permission);
+    the finished tasks are kept."""
 
 
 @dataclass(frozen=True)
@@ -100,15 +108,29 @@ def run_benchmark(
 ) -> BenchmarkOutcome:
     """Run ``suite`` into ``options.out_dir``; see the module docstring.
 
+    Before any work: the storage must be a writable directory, a Ray address must accept a
+    connection, and the scratch directories of killed tasks on this machine are removed.
+    Then, holding the lock of ``out_dir``: the finished tasks are checked against the suite,
+    the storage directory of every training run to run is locked, and only then is
+    :data:`SUITE_FILE` written and the tasks started.
+
     Raises ``BenchmarkError`` when tasks failed (the others are finished and kept),
-    ``DirectoryLockedError`` while another run writes into the directory, ``ValueError`` for
-    a directory of another configuration; ``KeyboardInterrupt`` stops every task.
+    ``DirectoryLockedError`` while another run writes into the directory or trains in one of
+    the storage's directories, ``ValueError`` for a directory of another configuration, an
+    unusable storage or an unreachable Ray address, ``OutputError`` when a result cannot be
+    written; ``KeyboardInterrupt`` stops every task.
     """
     say = log or (lambda text: print(text, file=sys.stderr))
     out_dir = Path(options.out_dir)
-    with directory_lock(out_dir, "ortho-gym benchmark"):
-        write_json_atomic(out_dir / SUITE_FILE, suite_record(suite))
-        trained, evaluated, skipped, failures = _execute(suite, options, out_dir, say)
+    if options.storage is not None:
+        ensure_writable_directory(options.storage, "--storage")
+    if options.ray_address is not None:
+        check_ray_address(options.ray_address)
+    from .tasks import remove_abandoned_scratch
+
+    remove_abandoned_scratch()
+    with directory_lock(out_dir, "ortho-gym benchmark"), contextlib.ExitStack() as held:
+        trained, evaluated, skipped, failures = _execute(suite, options, out_dir, say, held)
         if failures:
             raise BenchmarkError(
                 f"{len(failures)} task(s) failed; the finished ones are kept in {out_dir}, run "
@@ -124,7 +146,11 @@ def run_benchmark(
 
 
 def _execute(
-    suite: Suite, options: BenchmarkOptions, out_dir: Path, say: Callable[[str], None]
+    suite: Suite,
+    options: BenchmarkOptions,
+    out_dir: Path,
+    say: Callable[[str], None],
+    held: contextlib.ExitStack,
 ) -> tuple[list[str], list[str], list[str], list[str]]:
     storage = str(Path(options.storage).resolve()) if options.storage else None
     trained: list[str] = []
@@ -160,9 +186,11 @@ def _execute(
             ready.append(evaluation)
     total = len(ready) + len(waiting) + len(learning)
     say(f"benchmark {suite.name}: {len(skipped)} task(s) finished before, {total} to run")
-    if not ready:
+    engine = _start(ready, options, out_dir, held) if ready else None
+    # written only now: the suite passed every check against --out and --storage
+    write_json_atomic(out_dir / SUITE_FILE, suite_record(suite))
+    if engine is None:
         return trained, evaluated, skipped, failures
-    engine: Engine = make_engine(options.workers, options.ray_address)
     try:
         # training runs first: they are the longest and the evaluations wait for them
         for task in sorted(ready, key=lambda t: isinstance(t, EvaluationTask)):
@@ -179,14 +207,14 @@ def _execute(
                 say(f"trained: {task.key} ({result.info.get('wall_time_s')} s)")
                 cell, seed = waiting.pop(task.key)
                 # an evaluation of an earlier model of this run is stale: redo it
-                shutil.rmtree(out_dir / cell.eval_key(seed), ignore_errors=True)
+                shutil.rmtree(path_inside(out_dir, cell.eval_key(seed)), ignore_errors=True)
                 for follow in _residual_evaluation(suite, out_dir, cell, seed, options, skipped):
                     engine.submit(follow)
             elif isinstance(task, LearningTask):
                 trained.append(task.key)
                 say(f"learned: {task.key} ({result.info.get('wall_time_s')} s)")
                 run, seed = learning.pop(task.key)
-                shutil.rmtree(out_dir / run.eval_key(seed), ignore_errors=True)
+                shutil.rmtree(path_inside(out_dir, run.eval_key(seed)), ignore_errors=True)
                 for follow in _memory_evaluation(suite, out_dir, run, seed, options, skipped):
                     engine.submit(follow)
             else:
@@ -199,6 +227,25 @@ def _execute(
     if close is not None:
         close()
     return trained, evaluated, skipped, failures
+
+
+def _start(
+    ready: list[Task], options: BenchmarkOptions, out_dir: Path, held: contextlib.ExitStack
+) -> Engine:
+    """Lock the storage directory of every training run in ``ready`` (held by ``held``: a
+    second run on the same storage is refused naming this one), then start the engine."""
+    from .tasks import storage_directory
+
+    for task in ready:
+        if isinstance(task, TrainTask) and task.storage is not None:
+            held.enter_context(
+                directory_lock(
+                    storage_directory(task),
+                    f"ortho-gym benchmark --out {out_dir.resolve()}",
+                    hint="choose another --storage",
+                )
+            )
+    return make_engine(options.workers, options.ray_address)
 
 
 def _residual_evaluation(
@@ -274,20 +321,33 @@ def _finished(out_dir: Path, task: Task, overwrite: bool) -> bool:
 
 
 def _install(out_dir: Path, task: Task, result: TaskResult) -> None:
-    """Write ``result``'s files into the task's directory, then the marker."""
-    directory = out_dir / task.key
-    if directory.exists():
-        shutil.rmtree(directory)  # an interrupted install or another configuration's files
-    for relative, data in sorted(result.files.items()):
-        write_bytes_atomic(directory / relative, data)
-    write_json_atomic(
-        directory / DONE_FILE,
-        {
-            "identity": json.loads(json.dumps(task.identity())),
-            "info": dict(result.info),
-            "finished": datetime.now(UTC).isoformat(timespec="seconds"),
-        },
-    )
+    """Write ``result``'s files into the task's directory, then the marker.
+
+    The directory and every file must lie inside ``out_dir`` (``ValueError`` otherwise,
+    before anything is deleted); a failed write (a full disk) is an :class:`OutputError`
+    naming the file, with the marker not written, so the task is redone by the next run.
+    """
+    directory = path_inside(out_dir, task.key)
+    targets = [(path_inside(directory, name), data) for name, data in sorted(result.files.items())]
+    try:
+        if directory.exists():
+            shutil.rmtree(directory)  # an interrupted install or another configuration's files
+        for path, data in targets:
+            write_bytes_atomic(path, data)
+        write_json_atomic(
+            directory / DONE_FILE,
+            {
+                "identity": json.loads(json.dumps(task.identity())),
+                "info": dict(result.info),
+                "finished": datetime.now(UTC).isoformat(timespec="seconds"),
+            },
+        )
+    except OSError as exc:
+        raise OutputError(
+            f"cannot write {exc.filename or directory}: {exc.strerror or exc}; {task.key} is "
+            f"not finished, the finished tasks are kept in {out_dir}: free space (or fix the "
+            "directory) and run the same command again"
+        ) from exc
 
 
 def suite_record(suite: Suite) -> dict[str, Any]:

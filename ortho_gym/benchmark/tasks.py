@@ -7,8 +7,9 @@ directory itself, so the same results come back from any engine, and the driver 
 writer.
 
 * :class:`TrainTask`: :func:`ortho_gym.rl.train.train` in a working directory: a scratch one
-  deleted afterwards, or ``<storage>/train/<run id>`` with ``--storage`` (a filesystem every
-  node shares), where an interrupted run resumes from its newest checkpoint. Returned: the
+  deleted afterwards, or ``<storage>/<task key>`` = ``<storage>/train/<env>/…/seed_<s>``
+  with ``--storage`` (a filesystem every node shares), where an interrupted run resumes from
+  its newest checkpoint (the driver holds that directory's lock). Returned: the
   final and best models, their normalisation, ``config.json`` and the learning-curve data
   (``eval/``); checkpoints, replay buffers and TensorBoard logs stay with the task.
 * :class:`EvaluationTask`: :func:`ortho_gym.evaluation.run_evaluation` of analytic
@@ -27,10 +28,11 @@ writer.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import shutil
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,6 +41,16 @@ from typing import Any
 TRAIN_KEPT_BACK: tuple[str, ...] = ("checkpoints", "tb", "hyperparams.yml")
 #: Name of the hyperparameter file a training task writes into its working directory.
 HYPERPARAMS_FILE = "hyperparams.yml"
+#: Prefixes of the tasks' scratch directories in ``$TMPDIR``.
+SCRATCH_PREFIXES: tuple[str, ...] = (
+    "ortho_gym_train_",
+    "ortho_gym_evaluate_",
+    "ortho_gym_learn_",
+    "ortho_gym_frozen_",
+)
+#: Seconds an unlocked scratch directory's lock file must be old before it is removed (its
+#: process locks it microseconds after creating it; this covers that window with room).
+SCRATCH_GRACE_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -195,67 +207,111 @@ def run_task(task: Task) -> TaskResult:
     return run_evaluation_task(task)
 
 
+# ---------------------------------------------------------------------------- working directories
+def storage_directory(task: TrainTask) -> Path:
+    """The working directory of ``task`` under its storage: ``<storage>/<task key>``
+    (resolved; ``ValueError`` when the key leads outside the storage)."""
+    from ortho_gym.files import path_inside
+
+    if task.storage is None:
+        raise ValueError(f"{task.key} has no storage")
+    return path_inside(Path(str(task.storage)), task.key)
+
+
+def remove_abandoned_scratch() -> list[Path]:
+    """Remove the scratch directories of dead processes from ``$TMPDIR`` (module docstring);
+    returns those removed."""
+    from ortho_gym.files import remove_if_abandoned
+
+    root = Path(tempfile.gettempdir())
+    candidates = sorted(p for prefix in SCRATCH_PREFIXES for p in root.glob(f"{prefix}*"))
+    return [p for p in candidates if p.is_dir() and remove_if_abandoned(p, SCRATCH_GRACE_S)]
+
+
+@contextlib.contextmanager
+def scratch_directory(prefix: str) -> Iterator[Path]:
+    """A fresh directory in ``$TMPDIR``, locked while the block runs and removed after it;
+    the abandoned ones of killed processes are removed first."""
+    from ortho_gym.files import directory_lock
+
+    remove_abandoned_scratch()
+    work = Path(tempfile.mkdtemp(prefix=prefix)).resolve()
+    try:
+        with directory_lock(work, "ortho-gym benchmark task"):
+            yield work
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def training_directory(task: TrainTask) -> Iterator[Path]:
+    """Where ``task`` trains: its storage directory (kept), or a scratch one."""
+    if task.storage is None:
+        with scratch_directory(SCRATCH_PREFIXES[0]) as work:
+            yield work
+        return
+    work = storage_directory(task)
+    work.mkdir(parents=True, exist_ok=True)
+    yield work
+
+
 # ---------------------------------------------------------------------------- training
 def run_training(task: TrainTask) -> TaskResult:
     """Train the residual of ``task`` (resuming from ``storage`` when a checkpoint is there)."""
+    with training_directory(task) as work:
+        return _train_in(task, work)
+
+
+def _train_in(task: TrainTask, work: Path) -> TaskResult:
+    """Train ``task`` in the working directory ``work``."""
     import yaml
 
     from ortho_gym.rl.envs import ShapedRewardConfig
     from ortho_gym.rl.train import CONFIG_FILE, TrainConfig, latest_checkpoint, train
 
-    scratch = task.storage is None
-    if scratch:
-        work = Path(tempfile.mkdtemp(prefix="ortho_gym_train_"))
-    else:
-        work = Path(str(task.storage)) / "train" / task.key
-        work.mkdir(parents=True, exist_ok=True)
+    hyperparams = work / HYPERPARAMS_FILE
+    hyperparams.write_text(
+        yaml.safe_dump({task.env_id: dict(task.hyperparams)}, sort_keys=True),
+        encoding="utf-8",
+    )
+    config = TrainConfig(
+        env_id=task.env_id,
+        out_dir=work,
+        controller=task.controller,
+        algo=task.algo,
+        timesteps=task.timesteps,
+        seed=task.seed,
+        n_envs=task.n_envs,
+        env_kwargs=dict(task.env_kwargs),
+        train_env_kwargs=dict(task.train_env_kwargs),
+        hyperparams_file=hyperparams,
+        eval_freq=task.eval_freq,
+        eval_episodes=task.eval_episodes,
+        checkpoint_freq=task.checkpoint_freq,
+        residual_init=task.residual_init,
+        initial_std=task.initial_std,
+        critic_warmup=task.critic_warmup,
+        residual_l2=task.residual_l2,
+        shaped_reward=None
+        if task.shaped_reward is None
+        else ShapedRewardConfig(*task.shaped_reward),
+        progress=False,
+    )
+    resume = (work / CONFIG_FILE).exists() and latest_checkpoint(work) is not None
     try:
-        hyperparams = work / HYPERPARAMS_FILE
-        hyperparams.write_text(
-            yaml.safe_dump({task.env_id: dict(task.hyperparams)}, sort_keys=True),
-            encoding="utf-8",
-        )
-        config = TrainConfig(
-            env_id=task.env_id,
-            out_dir=work,
-            controller=task.controller,
-            algo=task.algo,
-            timesteps=task.timesteps,
-            seed=task.seed,
-            n_envs=task.n_envs,
-            env_kwargs=dict(task.env_kwargs),
-            train_env_kwargs=dict(task.train_env_kwargs),
-            hyperparams_file=hyperparams,
-            eval_freq=task.eval_freq,
-            eval_episodes=task.eval_episodes,
-            checkpoint_freq=task.checkpoint_freq,
-            residual_init=task.residual_init,
-            initial_std=task.initial_std,
-            critic_warmup=task.critic_warmup,
-            residual_l2=task.residual_l2,
-            shaped_reward=None
-            if task.shaped_reward is None
-            else ShapedRewardConfig(*task.shaped_reward),
-            progress=False,
-        )
-        resume = (work / CONFIG_FILE).exists() and latest_checkpoint(work) is not None
-        try:
-            outcome = train(config, resume=resume, overwrite=not resume)
-        except ValueError:
-            if not resume:
-                raise
-            # a checkpoint of another configuration or a broken one: start again
-            outcome = train(config, resume=False, overwrite=True)
-        files = _collect(work, exclude=TRAIN_KEPT_BACK)
-        info = {
-            "timesteps": outcome.timesteps,
-            "resumed_from": outcome.resumed_from,
-            "wall_time_s": round(outcome.wall_time_s, 3),
-        }
-        return TaskResult(task.key, files, info)
-    finally:
-        if scratch:
-            shutil.rmtree(work, ignore_errors=True)
+        outcome = train(config, resume=resume, overwrite=not resume)
+    except ValueError:
+        if not resume:
+            raise
+        # a checkpoint of another configuration or a broken one: start again
+        outcome = train(config, resume=False, overwrite=True)
+    files = _collect(work, exclude=TRAIN_KEPT_BACK)
+    info = {
+        "timesteps": outcome.timesteps,
+        "resumed_from": outcome.resumed_from,
+        "wall_time_s": round(outcome.wall_time_s, 3),
+    }
+    return TaskResult(task.key, files, info)
 
 
 # ---------------------------------------------------------------------------- evaluation
@@ -264,8 +320,7 @@ def run_evaluation_task(task: EvaluationTask) -> TaskResult:
     from ortho_gym.evaluation import EvaluationConfig, RunOptions, run_evaluation
     from ortho_gym.rl.residual import VECNORMALIZE_FILE, ResidualPolicySource
 
-    work = Path(tempfile.mkdtemp(prefix="ortho_gym_evaluate_"))
-    try:
+    with scratch_directory(SCRATCH_PREFIXES[1]) as work:
         policies: tuple[ResidualPolicySource, ...] = ()
         if task.policy is not None:
             model_dir = work / "model"
@@ -302,8 +357,6 @@ def run_evaluation_task(task: EvaluationTask) -> TaskResult:
             raise RuntimeError("\n".join(outcome.errors))
         files = _collect(out, exclude=())
         return TaskResult(task.key, files, {"episodes": outcome.ran})
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
 
 
 # ---------------------------------------------------------------------------- learned memories
@@ -353,7 +406,8 @@ def run_learning(task: LearningTask) -> TaskResult:
 
     start = time.perf_counter()
     env = _learning_env(task.env_id, task.controller, task.env_kwargs)
-    work = Path(tempfile.mkdtemp(prefix="ortho_gym_learn_"))
+    scratch = contextlib.ExitStack()
+    work = scratch.enter_context(scratch_directory(SCRATCH_PREFIXES[2]))
     try:
         table = io.StringIO()
         writer = csv.writer(table, lineterminator="\n")
@@ -370,7 +424,7 @@ def run_learning(task: LearningTask) -> TaskResult:
         files = {MEMORY_FILE: memory.read_bytes(), TRIALS_FILE: table.getvalue().encode()}
     finally:
         env.close()
-        shutil.rmtree(work, ignore_errors=True)
+        scratch.close()
     info = {"trials": task.trials, "wall_time_s": round(time.perf_counter() - start, 3)}
     return TaskResult(task.key, files, info)
 
@@ -392,8 +446,9 @@ def run_memory_evaluation(task: EvaluationTask) -> TaskResult:
     memory = task.memory
     if memory is None:
         raise ValueError(f"{task.key}: a memory evaluation needs a memory")
-    work = Path(tempfile.mkdtemp(prefix="ortho_gym_frozen_"))
     env = _learning_env(task.env_id, memory.controller, task.env_kwargs)
+    scratch = contextlib.ExitStack()
+    work = scratch.enter_context(scratch_directory(SCRATCH_PREFIXES[3]))
     try:
         path = work / MEMORY_FILE
         path.write_bytes(memory.memory)
@@ -421,7 +476,7 @@ def run_memory_evaluation(task: EvaluationTask) -> TaskResult:
         files = _collect(out, exclude=())
     finally:
         env.close()
-        shutil.rmtree(work, ignore_errors=True)
+        scratch.close()
     return TaskResult(task.key, files, {"episodes": task.episodes})
 
 

@@ -65,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
             load_suite,
             run_benchmark,
         )
+        from ortho_gym.benchmark.engines import TaskFailedError
     except ImportError as exc:
         return usage_error(prog, needs_rl_extra(exc))
     try:
@@ -87,6 +88,11 @@ def run(args: argparse.Namespace) -> int:
         outcome = run_benchmark(suite, options)
     except (ValueError, TypeError) as exc:  # a bad suite, another run's directory, a lock
         return usage_error(prog, str(exc))
+    except TaskFailedError as exc:  # a worker process died; the finished tasks are kept
+        return usage_error(prog, str(exc))
+    except OSError as exc:  # a file of the aggregate or the reports could not be written
+        where = f"{exc.filename}: " if exc.filename else ""
+        return usage_error(prog, f"cannot write {where}{exc.strerror or exc}")
     except BenchmarkError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 1

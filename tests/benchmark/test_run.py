@@ -149,7 +149,7 @@ def test_with_storage_an_interrupted_training_resumes_from_its_checkpoint(
     # a run stopped after its checkpoint at step 100 (checkpoint_freq 100) ...
     first = benchmark_tasks.run_training(replace(task, timesteps=100))
     assert first.info["resumed_from"] is None
-    assert (storage / "train" / task.key / "checkpoints" / "rl_model_100_steps.zip").exists()
+    assert (storage / task.key / "checkpoints" / "rl_model_100_steps.zip").exists()
     # ... continues from it, and only the checkpoints stay in the storage
     second = benchmark_tasks.run_training(task)
     assert second.info["resumed_from"] == 100
