@@ -194,10 +194,11 @@ class ThreadedVecEnv(DummyVecEnv):
     ) -> None:
         if not spin >= 0:
             raise ValueError(f"spin must be ≥ 0 seconds, got {spin!r}")
+        self._lock = threading.RLock()  # (before VecEnv's __init__, which calls get_attr)
+        self._closed = False
+        self._runners: list[_Runner] = []
         super().__init__(env_fns)
         self.buf_rews = np.zeros((self.num_envs,), dtype=np.float64)  # as SubprocVecEnv's
-        self._lock = threading.RLock()
-        self._closed = False
         self._runners = [
             _Runner(self._stepper(i), spin, f"ortho-gym-env-{i}") for i in range(1, self.num_envs)
         ]

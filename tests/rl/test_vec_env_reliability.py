@@ -356,3 +356,19 @@ def test_random_ctrl_c_never_hangs_the_next_steps() -> None:
     counts = _probe("random_interrupts", 30, 1)
     assert counts["stepped_on"] == 30
     assert counts["interrupted"] == 30
+
+
+def test_the_render_mode_is_read_from_the_envs() -> None:
+    """VecEnv's ``__init__`` asks ``get_attr("render_mode")``, which holds the lock: the lock
+    exists before (else the render mode fell back to None with a warning)."""
+
+    class Rendering(Counter):
+        render_mode = "rgb_array"
+
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        vec = ThreadedVecEnv([lambda: Rendering(0), lambda: Rendering(1)])
+    assert vec.render_mode == "rgb_array"
+    vec.close()
