@@ -103,9 +103,11 @@ the relation is the one the plant received, not the law's u: the env adds a resi
 tells the law the torque it applied after every tick (:meth:`~AdaptiveController
 .observe_applied`: base + residual after the limits and the actuation delay line, as the
 plant took it); a law not told (run outside an env) takes its own u. Were the law's u used
-with a residual r, e = −WΔΘ − LPF[r] would bend Θ̂ to explain r (a constant 0.1 τ_scale,
-‖r‖ = 2.3 N·m, on PolishSphere's exact plant: ‖e‖ 1.5e-3 → 1.42 N·m RMS and Θ̂ moved by
-1.6 typical magnitudes; ``tools/adaptive_torque_term.py`` (e)). Lyapunov: the
+with a residual r, e = −WΔΘ − LPF[r] would bend Θ̂ to explain r (the term alone, ρ = 0, on
+PolishSphere's exact plant with r = 0.1 τ_scale sin(2π·2t): ‖e‖ 7e-6 → 1.26 N·m RMS and the
+last link's mass estimate +0.57 kg; told the applied torque, 5e-5 N·m and 7e-6 kg;
+``tools/adaptive_torque_term.py`` (e)). The Yᵀs term of eq. (39) still adapts Θ̂ to a
+residual as to any torque error: s ≠ 0 under it. Lyapunov: the
 added term is κ Γ(t)⁻¹Wᵀe with the scalar κ = r_τ/(wρ(c_τ + ‖W diag(θ_c)‖²_F)) ≥ 0 (for
 ρ > 0), so with e = −WΔΘ the dV/dt of V above gains the term −κ‖e‖² ≤ 0: the argument of
 eq. (43) holds, up to the residual of the prediction (compliant contact, zero-order hold,
