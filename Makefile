@@ -13,7 +13,7 @@ $(PY):
 
 $(STAMP): $(PY) pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet -c constraints.txt torch==2.13.0
-	$(PY) -m pip install --quiet -c constraints.txt -e ".[rl,benchmark,ray,video,dev,docs]"
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[rl,rl-jax,benchmark,ray,video,dev,docs]"
 	@touch $(STAMP)
 
 demo: $(STAMP)

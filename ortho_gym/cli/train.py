@@ -36,8 +36,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help="base controller the residual is added to (default: hybrid)",
     )
+    from ortho_gym.rl.algorithms import ALGORITHMS
+
     parser.add_argument(
-        "--algo", default="sac", choices=("sac", "td3", "ppo"), help="algorithm (default: sac)"
+        "--algo",
+        default="sac",
+        choices=tuple(ALGORITHMS),
+        help="algorithm (default: sac): "
+        + "; ".join(f"{a.name}: {a.summary} [{a.extra}]" for a in ALGORITHMS.values()),
     )
     parser.add_argument(
         "--timesteps",
@@ -134,8 +140,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=0.0,
         metavar="BETA",
-        help="SAC: weight of ‖pre-tanh mean‖² in the actor loss, anchoring the residual at the "
-        "base controller (default: 0, plain SAC)",
+        help="SAC, CrossQ: weight of ‖pre-tanh mean‖² in the actor loss, anchoring the residual "
+        "at the base controller (default: 0, the library's loss)",
     )
     parser.add_argument(
         "--shaped-reward",
@@ -148,7 +154,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--device", default="cpu", help="torch device (default: cpu)")
     parser.add_argument(
-        "--threads", type=int, default=1, metavar="N", help="torch CPU threads (default: 1)"
+        "--threads",
+        type=int,
+        default=1,
+        metavar="N",
+        help="torch CPU threads; JAX learners: 1 sets XLA to one thread (default: 1)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(

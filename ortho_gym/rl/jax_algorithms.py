@@ -1,3 +1,4 @@
+# ruff: noqa: E402  (jax is imported after the compilation cache's environment is set)
 """The JAX learners (``sbx-rl``, extra ``rl-jax``) with the residual's anchor and access.
 
 sbx's SAC and CrossQ keep their networks as immutable flax parameter trees in
@@ -16,14 +17,24 @@ loss (Î¼ the pre-tanh mean, as :class:`~ortho_gym.rl.algorithms.ResidualSAC`). Î
 actor's train state (:class:`ResidualTrainState`, a traced leaf), so the jit-compiled update
 reads it without a recompile per value and a saved model keeps it.
 
-Import this module only with the extra installed (it imports jax).
+Import this module only with the extra installed (it imports jax). XLA compiles each update
+once per process (10-30 s here); compiled programs are kept on disk in
+:data:`COMPILATION_CACHE` (``JAX_COMPILATION_CACHE_DIR`` when set), so the runs of a suite
+and the tests compile once.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
+from pathlib import Path
 from typing import Any
+
+#: jax's persistent compilation cache, unless ``JAX_COMPILATION_CACHE_DIR`` says otherwise.
+COMPILATION_CACHE = Path.home() / ".cache" / "ortho-gym" / "jax"
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(COMPILATION_CACHE))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
 
 import flax
 import jax

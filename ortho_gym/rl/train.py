@@ -36,6 +36,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from .algorithms import ALGORITHMS, algorithm, configure_threads
 from .checkpoints import resumable_checkpoints
 from .envs import (
     TRAIN_SEED_LIMIT,
@@ -86,7 +87,7 @@ class TrainConfig:
     controller
         Base controller (the residual is added to its torque).
     algo
-        ``"sac"``, ``"td3"`` or ``"ppo"``.
+        A name of :data:`~ortho_gym.rl.algorithms.ALGORITHMS` (``"sac"``, ``"crossq"``, ...).
     timesteps
         Total environment steps of the run; None = the hyperparameters' ``n_timesteps``.
     seed
@@ -116,13 +117,16 @@ class TrainConfig:
         critics learn (off-policy algorithms; 0 = none); see
         :class:`~ortho_gym.rl.callbacks.CriticWarmup`.
     residual_l2
-        SAC only: weight β of the penalty on the policy's pre-tanh mean in the actor loss
-        (:class:`~ortho_gym.rl.algorithms.ResidualSAC`; 0 = plain SAC).
+        Weight β of the penalty on the policy's pre-tanh mean in the actor loss, for the
+        algorithms whose registry entry takes it (SAC:
+        :class:`~ortho_gym.rl.algorithms.ResidualSAC`, CrossQ:
+        :class:`~ortho_gym.rl.jax_algorithms.ResidualCrossQ`; 0 = the library's loss).
     shaped_reward
         Train on :class:`~ortho_gym.rl.envs.ShapedReward` instead of the env's reward
         (validation and ``compare`` use the env's reward either way).
     device, threads
-        Torch device and CPU threads.
+        Torch device and CPU threads (JAX learners: XLA's CPU threads, set before jax is
+        first imported, :func:`~ortho_gym.rl.algorithms.configure_threads`).
     progress
         Show a progress bar.
     """
@@ -155,8 +159,12 @@ class TrainConfig:
         check_algo(self.algo)
         if not self.residual_l2 >= 0:
             raise ValueError(f"residual_l2 must be ≥ 0, got {self.residual_l2!r}")
-        if self.residual_l2 > 0 and check_algo(self.algo) != "sac":
-            raise ValueError("residual_l2 (--residual-l2) is implemented for sac only")
+        if self.residual_l2 > 0 and not algorithm(self.algo).residual_l2:
+            anchored = [a.name for a in ALGORITHMS.values() if a.residual_l2]
+            raise ValueError(
+                f"residual_l2 (--residual-l2) is implemented for {', '.join(anchored)} only, "
+                f"not {self.algo!r}"
+            )
         if not isinstance(self.critic_warmup, int) or self.critic_warmup < 0:
             raise ValueError(f"critic_warmup must be an integer ≥ 0, got {self.critic_warmup!r}")
         for name in ("eval_freq", "eval_episodes", "checkpoint_freq", "threads"):
@@ -251,6 +259,12 @@ def versions() -> dict[str, str | None]:
         "pin",
         "tensorboard",
         "rl_zoo3",
+        "sb3-contrib",
+        "sbx-rl",
+        "jax",
+        "jaxlib",
+        "flax",
+        "optax",
     ):
         try:
             out[package] = metadata.version(package)
@@ -356,7 +370,6 @@ def train(config: TrainConfig, resume: bool = False, overwrite: bool = False) ->
         A bad configuration, a directory of another run (without ``resume``/``overwrite``),
         or ``resume`` with nothing to resume from.
     """
-    import torch
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -392,7 +405,7 @@ def train(config: TrainConfig, resume: bool = False, overwrite: bool = False) ->
             )
         _clear(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(config.threads)
+    configure_threads(config.threads)
     segment = len(record["segments"])
     venv = make_training_vec_env(
         config.env_id,
@@ -429,7 +442,7 @@ def train(config: TrainConfig, resume: bool = False, overwrite: bool = False) ->
                 model.load_replay_buffer(str(buffer))
         else:
             kwargs = algo_constructor_kwargs(params, n_actions=venv.action_space.shape[0])
-            if algo == "sac":
+            if algorithm(algo).residual_l2:
                 kwargs["residual_l2"] = config.residual_l2
             model = cls(
                 params.policy,
