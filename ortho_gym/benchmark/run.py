@@ -236,16 +236,39 @@ def _start(
     second run on the same storage is refused naming this one), then start the engine."""
     from .tasks import storage_directory
 
-    for task in ready:
-        if isinstance(task, TrainTask) and task.storage is not None:
-            held.enter_context(
-                directory_lock(
-                    storage_directory(task),
-                    f"ortho-gym benchmark --out {out_dir.resolve()}",
-                    hint="choose another --storage",
-                )
+    stored = [t for t in ready if isinstance(t, TrainTask) and t.storage is not None]
+    _reserve_descriptors(len(stored))
+    for task in stored:
+        held.enter_context(
+            directory_lock(
+                storage_directory(task),
+                f"ortho-gym benchmark --out {out_dir.resolve()}",
+                hint="choose another --storage",
             )
+        )
     return make_engine(options.workers, options.ray_address)
+
+
+#: Open files a run needs besides its storage locks (libraries, the workers' pipes).
+_OWN_DESCRIPTORS = 1024
+
+
+def _reserve_descriptors(locks: int) -> None:
+    """Make room for ``locks`` more open files (one per storage lock held): the soft limit
+    of open files is raised towards the hard one when needed; ``ValueError`` when even the
+    hard limit is too low."""
+    import resource
+
+    needed = locks + _OWN_DESCRIPTORS
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft == resource.RLIM_INFINITY or soft >= needed:
+        return
+    if hard != resource.RLIM_INFINITY and hard < needed:
+        raise ValueError(
+            f"{locks} training runs to lock under --storage need about {needed} open files; "
+            f"the limit is {hard} (ulimit -Hn): raise it or run the suite in parts"
+        )
+    resource.setrlimit(resource.RLIMIT_NOFILE, (needed, hard))
 
 
 def _residual_evaluation(

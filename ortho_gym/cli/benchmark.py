@@ -38,7 +38,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="PATH",
         help="a directory every node shares for training checkpoints and replay buffers; only "
-        "then does an interrupted training run resume from its checkpoint (else it restarts)",
+        "then does an interrupted training run resume from its checkpoint (else it restarts); "
+        "each run's directory there (PATH/train/...) is locked while this benchmark trains in it",
     )
     parser.add_argument(
         "--overwrite",

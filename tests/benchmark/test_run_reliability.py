@@ -477,3 +477,28 @@ def test_the_docs_say_where_loading_unpickles(page: str) -> None:
     paragraph = " ".join(match.group(1).split())
     for words in ("unpickl", "vecnormalize.pkl", "replay buffer", "--storage"):
         assert words in paragraph, words
+
+
+@pytest.mark.parametrize("address", ["head-node", "head-node:port", "head-node:70000", ":6379"])
+def test_a_malformed_ray_address_is_refused_naming_the_forms(address: str) -> None:
+    pytest.importorskip("ray", reason="the 'ray' extra is not installed")
+    from ortho_gym.benchmark.engines import check_ray_address
+
+    with pytest.raises(ValueError, match=r"expected auto, local, HOST:PORT or ray://HOST:PORT"):
+        check_ray_address(address)
+
+
+def test_many_storage_locks_raise_the_open_file_limit_or_are_refused(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """One open file per locked storage directory: the soft limit is raised towards the hard
+    one when the locks need it, and a hard limit too low is refused before any lock."""
+    import resource
+
+    limits = {"soft": 1000, "hard": 4000}
+    monkeypatch.setattr(resource, "getrlimit", lambda _: (limits["soft"], limits["hard"]))
+    monkeypatch.setattr(resource, "setrlimit", lambda _, pair: limits.update(soft=pair[0]))
+    benchmark_run._reserve_descriptors(10)
+    assert limits["soft"] == 10 + benchmark_run._OWN_DESCRIPTORS
+    with pytest.raises(ValueError, match=r"5000 training runs .* the limit is 4000"):
+        benchmark_run._reserve_descriptors(5000)
