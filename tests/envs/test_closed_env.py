@@ -27,6 +27,8 @@ import pytest
 import ortho_gym  # noqa: F401  (registers the ids)
 
 SHORT = {"duration": 0.3, "settle_time": 0.1}
+#: Episodes of more than LONG_STEPS steps (50 a second), for the closes from another thread.
+LONG, LONG_STEPS = {"duration": 3.0, "settle_time": 0.1}, 120
 #: The scenarios a probe runs, in this order (the last leaves a foreign client at id 0).
 SCENARIOS = ("close", "disconnect", "reconnect")
 #: Calls that send a command to the client: they must raise, naming what happened.
@@ -202,18 +204,17 @@ def test_a_proxy_env_after_close_or_a_foreign_disconnect_raises_clearly(
 
 
 def _stepping_until_closed(
-    step: Callable[[], Any], reset: Callable[[], Any], close: Callable[[], Any], delay_s: float
+    step: Callable[[], Any], close: Callable[[], Any], delay_s: float
 ) -> str:
     """Step on this thread while another thread calls ``close`` after ``delay_s``: the
-    outcome of the last step (``"ok"``, or the error that ended the steps)."""
+    outcome of the last step (``"ok"``, or the error that ended the steps). The episodes
+    are longer than the steps, so that none ends (a reset would start over in a new world)."""
     closer = threading.Timer(delay_s, close)
     closer.start()
     outcome = "ok"
-    for _ in range(100):
+    for _ in range(LONG_STEPS):
         outcome = _outcome(step)
-        if outcome.startswith("RuntimeError: the episode is over"):
-            reset()
-        elif outcome != "ok":
+        if outcome != "ok":
             break
     closer.join(timeout=60)
     assert not closer.is_alive(), "close() from another thread hung"
@@ -223,30 +224,28 @@ def _stepping_until_closed(
 def close_during_steps(env_id: str, rounds: int) -> dict[str, int]:
     """``rounds`` times an env, and ``rounds // 2`` times a ThreadedVecEnv of two, stepped on
     this thread while another thread closes it after a random delay: the rounds whose steps
-    all ran or ended with the closed error (before the lock, 1 env round in 4 ended the
-    process with SIGSEGV)."""
+    ended with the closed error (with the locks taken out, the process ended with SIGSEGV
+    within the first rounds, 3 runs in 3)."""
     from ortho_gym.rl.envs import EnvFactory
     from ortho_gym.rl.vec_env import ThreadedVecEnv
 
     rng = np.random.default_rng(0)
-    env = gym.make(env_id, **SHORT)
+    env = gym.make(env_id, **LONG)
     action = np.zeros(env.action_space.shape)
     clean = {"env": 0, "vec": 0}
     for _ in range(rounds):
         env.reset(seed=0)
         delay = float(rng.uniform(0.0, 0.01))
-        outcome = _stepping_until_closed(lambda: env.step(action), lambda: env.reset(seed=0),
-                                         env.close, delay)  # fmt: skip
+        outcome = _stepping_until_closed(lambda: env.step(action), env.close, delay)
         clean["env"] += outcome.startswith(ERRORS["close"])
     env.close()
-    factories = [EnvFactory(env_id, "hybrid", SHORT, seeds=("train", 3, r)) for r in range(2)]
+    factories = [EnvFactory(env_id, "hybrid", LONG, seeds=("train", 3, r)) for r in range(2)]
     actions = np.zeros((2, *env.action_space.shape), dtype=np.float32)
     for _ in range(rounds // 2):
         vec = ThreadedVecEnv(factories)
         vec.reset()
         delay = float(rng.uniform(0.0, 0.01))
-        outcome = _stepping_until_closed(lambda vec=vec: vec.step(actions), vec.reset,
-                                         vec.close, delay)  # fmt: skip
+        outcome = _stepping_until_closed(lambda vec=vec: vec.step(actions), vec.close, delay)
         clean["vec"] += outcome.startswith(ERRORS["close"])
     return clean
 
