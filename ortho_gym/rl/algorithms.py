@@ -87,6 +87,16 @@ ALGORITHMS: dict[str, Algorithm] = {
             "rl-jax",
             "sbx CrossQ (JAX, jit-compiled updates, no target networks), the anchor",
         ),
+        Algorithm(
+            "sbx_sac",
+            "ortho_gym.rl.jax_algorithms",
+            "ResidualSbxSAC",
+            True,
+            True,
+            "rl-jax",
+            "sbx SAC (JAX, jit-compiled updates; the fastest measured, benchmarks/learners.py), "
+            "the anchor",
+        ),
     )
 }
 

@@ -36,6 +36,18 @@ OrthoGym/PlanarCircle-v1:
 TINY_SAC = TINY_CROSSQ.replace("  policy_delay: 1\n", "")
 
 
+@pytest.fixture(scope="module")
+def sbx_sac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 300-step sbx SAC run, resumed to 450 steps."""
+    pytest.importorskip("sbx")
+    path = tmp_path_factory.mktemp("hyperparams") / "sac.yml"
+    path.write_text(TINY_SAC, encoding="utf-8")
+    out = tmp_path_factory.mktemp("sbx_sac") / "run"
+    assert main(_args(out, path, "sbx_sac")) == 0
+    assert main(_args(out, path, "sbx_sac", "--resume", "--timesteps", "450")) == 0
+    return out
+
+
 def _args(out: Path, hyperparams: Path, algo: str, *extra: str) -> list[str]:
     return [
         "train",
@@ -86,9 +98,9 @@ def test_registry_is_the_one_list() -> None:
     from ortho_gym.rl import hyperparams
 
     assert hyperparams.ALGOS == tuple(ALGORITHMS)
-    assert {"sac", "td3", "ppo", "crossq"} <= set(ALGORITHMS)
+    assert {"sac", "td3", "ppo", "crossq", "sbx_sac"} <= set(ALGORITHMS)
     assert algorithm("CrossQ").name == "crossq"
-    with pytest.raises(ValueError, match=r"'dqn'.*valid: sac, td3, ppo, crossq"):
+    with pytest.raises(ValueError, match=r"'dqn'.*valid: sac, td3, ppo, crossq, sbx_sac"):
         algorithm("dqn")
 
 
@@ -109,7 +121,7 @@ def test_residual_l2_refused_where_the_loss_lacks_it(
 ) -> None:
     args = ["train", "--env", ENV, "--algo", "td3", "--residual-l2", "1", "--out", str(tmp_path)]
     assert main([*args, "--no-progress"]) == 2
-    assert "sac, crossq only" in capsys.readouterr().err
+    assert "sac, crossq, sbx_sac only" in capsys.readouterr().err
 
 
 def test_crossq_run_writes_what_a_sac_run_writes(crossq_run: Path) -> None:
@@ -228,11 +240,11 @@ def _final_actor_equals_the_initial(tmp_path: Path, algo: str, text: str) -> boo
     return bool(np.array_equal(actions, np.zeros_like(actions)))
 
 
-@pytest.mark.parametrize("algo", ["sac", "crossq"])
+@pytest.mark.parametrize("algo", ["sac", "crossq", "sbx_sac"])
 def test_final_model_inside_the_warmup_is_the_actor_as_restored(tmp_path: Path, algo: str) -> None:
-    """Issue 25 item 7: with timesteps ≤ critic_warmup the saved actor is the initial one
-    (the zero residual), not one update past the last restore."""
-    if algo == "crossq":
+    """With timesteps ≤ critic_warmup the saved actor is the initial one (the zero
+    residual), not one update past the last restore."""
+    if algo != "sac":
         pytest.importorskip("sbx")
     text = TINY_CROSSQ if algo == "crossq" else TINY_SAC
     assert _final_actor_equals_the_initial(tmp_path, algo, text)
@@ -251,7 +263,27 @@ def test_shipped_crossq_file_has_an_entry_for_every_id() -> None:
     import ortho_gym
     from ortho_gym.rl.hyperparams import load_hyperparams
 
-    shipped = Path(__file__).resolve().parents[2] / "hyperparams" / "ortho_gym_crossq.yml"
+    files = Path(__file__).resolve().parents[2] / "hyperparams"
     for env_id in ortho_gym.ENV_IDS:
-        params = load_hyperparams("crossq", env_id, shipped)
+        params = load_hyperparams("crossq", env_id, files / "ortho_gym_crossq.yml")
         assert params.algo_kwargs["policy_delay"] == 3 and "tau" not in params.algo_kwargs
+        # sbx's SAC takes the SAC file as it is
+        sac = load_hyperparams("sac", env_id, files / "ortho_gym.yml")
+        sbx_sac = load_hyperparams("sbx_sac", env_id, files / "ortho_gym.yml")
+        assert sbx_sac.algo_kwargs == sac.algo_kwargs
+
+
+def test_sbx_sac_trains_resumes_and_loads(sbx_sac_run: Path) -> None:
+    from ortho_gym.rl.residual import load_policy
+
+    config = json.loads((sbx_sac_run / "config.json").read_text())
+    assert config["algo"] == "sbx_sac" and config["timesteps_done"] == 450
+    assert [s["start_steps"] for s in config["segments"]] == [0, 300]
+    model = algorithm_class("sbx_sac").load(sbx_sac_run / "model.zip", device="cpu")
+    assert model.num_timesteps == 450 and model.residual_l2 == 1.0
+    model.load_replay_buffer(sbx_sac_run / "checkpoints" / "rl_model_replay_buffer_450_steps.pkl")
+    assert model.replay_buffer.size() == 450
+    assert list((sbx_sac_run / "tb").glob("sbx_sac_1/events.out.tfevents.*"))
+    obs, _ = gym.make(ENV, duration=1.0).reset(seed=0)
+    action = load_policy(sbx_sac_run / "model.zip", "sbx_sac", None).act(obs)
+    assert np.all(np.abs(action) <= 1) and np.any(action != 0)

@@ -194,7 +194,7 @@ def test_init_rejects_unknown_algo() -> None:
 def test_residual_l2_is_sac_only(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     args = ["train", "--env", ENV, "--algo", "td3", "--residual-l2", "1", "--out", str(tmp_path)]
     assert main([*args, "--no-progress"]) == 2
-    assert "sac, crossq only" in capsys.readouterr().err
+    assert "sac, crossq, sbx_sac only" in capsys.readouterr().err
 
 
 def test_shaped_reward_replaces_the_cap_and_the_failure_term() -> None:
