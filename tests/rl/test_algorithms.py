@@ -124,6 +124,7 @@ def test_residual_l2_refused_where_the_loss_lacks_it(
     assert "sac, crossq, sbx_sac only" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # CrossQ's 300-step run (~1 min here); sbx_sac_run is the fast variant
 def test_crossq_run_writes_what_a_sac_run_writes(crossq_run: Path) -> None:
     config = json.loads((crossq_run / "config.json").read_text())
     assert config["algo"] == "crossq" and config["timesteps_done"] == 300
@@ -140,6 +141,7 @@ def test_crossq_run_writes_what_a_sac_run_writes(crossq_run: Path) -> None:
     assert (crossq_run / "best" / "best_model.zip").is_file()
 
 
+@pytest.mark.slow  # CrossQ's 300-step run (~1 min here); sbx_sac_run is the fast variant
 def test_crossq_model_loads_and_acts(crossq_run: Path) -> None:
     from ortho_gym.rl.residual import load_policy
 
@@ -156,6 +158,7 @@ def test_crossq_model_loads_and_acts(crossq_run: Path) -> None:
     env.close()
 
 
+@pytest.mark.slow  # CrossQ's 300-step run (~1 min here); sbx_sac_run is the fast variant
 def test_crossq_resume_continues(crossq_run: Path, crossq_file: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     shutil.copytree(crossq_run, run)
