@@ -290,3 +290,20 @@ def test_sbx_sac_trains_resumes_and_loads(sbx_sac_run: Path) -> None:
     obs, _ = gym.make(ENV, duration=1.0).reset(seed=0)
     action = load_policy(sbx_sac_run / "model.zip", "sbx_sac", None).act(obs)
     assert np.all(np.abs(action) <= 1) and np.any(action != 0)
+
+
+@pytest.mark.parametrize(
+    ("algo", "file"), [("sbx_sac", "ortho_gym.yml"), ("crossq", "ortho_gym_crossq.yml")]
+)
+def test_a_suite_selects_a_jax_learner(tmp_path: Path, algo: str, file: str) -> None:
+    from ortho_gym.benchmark.suite import load_suite
+
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "benchmarks" / "suites" / "default.yml").read_text(encoding="utf-8")
+    text = text.replace("algo: sac", f"algo: {algo}").replace(
+        "../../hyperparams/ortho_gym.yml", str(root / "hyperparams" / file)
+    )
+    path = tmp_path / "suite.yml"
+    path.write_text(text, encoding="utf-8")
+    suite = load_suite(path, check_envs=False)
+    assert [a.algo for a in suite.algorithms] == [algo]
