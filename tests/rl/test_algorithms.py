@@ -263,6 +263,7 @@ def test_final_model_inside_the_warmup_without_the_end_restore(
 
 
 def test_shipped_crossq_file_has_an_entry_for_every_id() -> None:
+    pytest.importorskip("sbx")
     import ortho_gym
     from ortho_gym.rl.hyperparams import load_hyperparams
 
@@ -296,6 +297,7 @@ def test_sbx_sac_trains_resumes_and_loads(sbx_sac_run: Path) -> None:
     ("algo", "file"), [("sbx_sac", "ortho_gym.yml"), ("crossq", "ortho_gym_crossq.yml")]
 )
 def test_a_suite_selects_a_jax_learner(tmp_path: Path, algo: str, file: str) -> None:
+    pytest.importorskip("sbx")
     from ortho_gym.benchmark.suite import load_suite
 
     root = Path(__file__).resolve().parents[2]

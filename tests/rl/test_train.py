@@ -166,8 +166,12 @@ def test_bad_arguments_are_usage_errors(tmp_path: Path, capsys: pytest.CaptureFi
 
 @pytest.mark.parametrize("algo", ALGOS)
 def test_initial_residual_is_exactly_zero(algo: str) -> None:
+    from ortho_gym.rl.algorithms import algorithm
     from ortho_gym.rl.hyperparams import algo_class, algo_constructor_kwargs
     from ortho_gym.rl.residual import init_residual_policy
+
+    if algorithm(algo).extra == "rl-jax":
+        pytest.importorskip("sbx")
 
     env = gym.make(ENV, duration=1.0)
     params = load_hyperparams(algo, ENV)
