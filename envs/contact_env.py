@@ -294,6 +294,24 @@ class ContactEnv(gym.Env):
       ``plant_ranges`` (randomized scenario families), the sensor model's ``sensor_cutoff``,
       ``sensor_rate``, ``sensor_delay`` and ``observe_wrench`` (their defaults keep the v0
       observation and sensor).
+    * v2: every id at once (``-v1`` is refused by gymnasium naming ``-v2``). On valid input:
+      ``controller="adaptive"``'s composite torque term predicts with the torque the plant
+      received (the law's u plus the residual, after the torque limits and the actuation
+      delay line), which the env reports after every tick, instead of the law's own u:
+      episodes with a non-zero action, binding torque limits or an actuation delay change,
+      zero-action episodes within the limits and without delay are bit-identical
+      (``adaptive_paper`` has no composite term). ``surface_offset`` moves a cylinder along
+      the outward normal at the task's contact point (PlanarCircle, GrindCylinder: it moved
+      them along their axis and changed nothing) and ``surface_tilt`` turns a sphere about
+      that point (PolishSphere, Contact: a turn about its centre changed nothing); the other
+      surfaces' true pose is unchanged. Refused at make time (was accepted): an
+      ``actuation_delay``, or the top of its range, not shorter than the episode; a delay range
+      that is not two integers; a sensor whose first sample after the start does not reach
+      its output within the episode; a ``sensor_rate`` that does not divide the physics rate
+      (it was rounded); ``plant_ranges`` of strings or bools, or not a mapping. A closed env,
+      or one whose PyBullet client was disconnected from outside, raises ``WorldClosedError``
+      from ``step`` and ``render`` (with the C API it could crash the process); ``reset()``
+      then starts over in a new world.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}  # noqa: RUF012
