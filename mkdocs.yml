@@ -37,13 +37,13 @@ nav:
   - Home: index.md
   - Environments:
       - envs/index.md
-      - PlanarCircle-v1: envs/PlanarCircle-v1.md
-      - PolishPlane-v1: envs/PolishPlane-v1.md
-      - PolishSphere-v1: envs/PolishSphere-v1.md
-      - GrindCylinder-v1: envs/GrindCylinder-v1.md
-      - PolishPanel-v1: envs/PolishPanel-v1.md
-      - WriteBoard-v1: envs/WriteBoard-v1.md
-      - Contact-v1: envs/Contact-v1.md
+      - PlanarCircle-v2: envs/PlanarCircle-v2.md
+      - PolishPlane-v2: envs/PolishPlane-v2.md
+      - PolishSphere-v2: envs/PolishSphere-v2.md
+      - GrindCylinder-v2: envs/GrindCylinder-v2.md
+      - PolishPanel-v2: envs/PolishPanel-v2.md
+      - WriteBoard-v2: envs/WriteBoard-v2.md
+      - Contact-v2: envs/Contact-v2.md
   - Controllers:
       - controllers.md
       - Adaptive hybrid control: adaptive.md

@@ -24,9 +24,9 @@ before trial 0 from the reference and the nominal model (``initial_torque``):
   the desired posture still while pressing f_d (inverse statics; n_d the unit surface normal
   at x_d, J_xᵀn_d f_d = J_φᵀ(q_d) f_φ,d);
 * ``"gravity"``: u₀(t) = g(q_d(t)): the weight is compensated but nothing presses, so trial 0
-  runs at f ≈ 0 (``contact_lost`` at 0.15 s on PlanarCircle-v1 and PolishSphere-v1);
+  runs at f ≈ 0 (``contact_lost`` at 0.15 s on PlanarCircle-v2 and PolishSphere-v2);
 * ``"zero"``: u₀ = 0: the arm's weight rests on the tool, held up by A only (trial 0 of
-  PolishSphere-v1: RMS force error 18 N, tangential error 4.9 mm).
+  PolishSphere-v2: RMS force error 18 N, tangential error 4.9 mm).
 
 u₀(t) is evaluated at the first visit of tick t (from the reference point the controller is
 given), a fixed function of the reference: the same whichever trial first reaches t.

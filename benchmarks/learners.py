@@ -1,6 +1,6 @@
 """The residual's learners side by side: transitions/s and where a training step goes.
 
-The residual task of ``docs/residual_rl.md``: ``PolishSphere-v1`` (``scenario=payload``) on the
+The residual task of ``docs/residual_rl.md``: ``PolishSphere-v2`` (``scenario=payload``) on the
 ``hybrid`` base, the training's own vector env and wrappers (the residual action, the shaped
 reward 0.01 / 100), every learner at the same sizes as the SB3 SAC entry of
 ``hyperparams/ortho_gym.yml`` ([128, 128] actor and critics, batch 256, γ 0.95, learning rate
@@ -45,7 +45,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-ENV_ID = "OrthoGym/PolishSphere-v1"
+ENV_ID = "OrthoGym/PolishSphere-v2"
 ENV_KWARGS = {"scenario": "payload"}
 NET = [128, 128]
 COMMON: dict[str, Any] = {

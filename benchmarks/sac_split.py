@@ -1,6 +1,6 @@
 """Where a residual-SAC training step goes: the env or SAC's gradient updates, and what helps.
 
-Builds the training of ``docs/residual_rl.md`` (``PolishSphere-v1``, ``scenario=payload``,
+Builds the training of ``docs/residual_rl.md`` (``PolishSphere-v2``, ``scenario=payload``,
 ``hybrid`` base, the ``hyperparams/ortho_gym.yml`` SAC entry: [128, 128] networks, batch 256,
 ``train_freq: 2``, one gradient step) with the package's own pieces (training vec env,
 hyperparameters, residual initialisation), and runs ``--steps`` env steps of ``model.learn``
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-ENV_ID = "OrthoGym/PolishSphere-v1"
+ENV_ID = "OrthoGym/PolishSphere-v2"
 ENV_KWARGS = {"scenario": "payload"}
 HYPERPARAMS = Path(__file__).resolve().parents[1] / "hyperparams" / "ortho_gym.yml"
 

@@ -1,6 +1,6 @@
 """Cost of one control tick, against the simulator's own cost, measured in one run.
 
-Prints, for the env ids asked for (default: ``OrthoGym/PolishSphere-v1``):
+Prints, for the env ids asked for (default: ``OrthoGym/PolishSphere-v2``):
 
 * **floor**: the raw PyBullet calls of one tick for the same arm and the same tool contact
   (``getJointStates``, ``getContactPoints``, ``setJointMotorControlArray(TORQUE_CONTROL)``,
@@ -387,7 +387,7 @@ def report(env_id: str, repeats: int, steps: int, ticks: int, controllers: Seque
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", nargs="+", default=["OrthoGym/PolishSphere-v1"], metavar="ID")
+    parser.add_argument("--env", nargs="+", default=["OrthoGym/PolishSphere-v2"], metavar="ID")
     parser.add_argument("--all", action="store_true", help="every registered id")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="fewer steps (a rough figure)")

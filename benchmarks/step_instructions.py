@@ -135,7 +135,7 @@ def per_tick(
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="OrthoGym/PolishSphere-v1", metavar="ID")
+    parser.add_argument("--env", default="OrthoGym/PolishSphere-v2", metavar="ID")
     parser.add_argument("--steps", type=int, default=50, help="env steps counted per row")
     parser.add_argument("--rows", nargs="+", default=list(ROWS), choices=ROWS)
     parser.add_argument(

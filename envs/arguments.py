@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 #: Longest task (s). An episode's memory grows with its length (the reference holds every
-#: tick): measured on PolishSphere-v1 (iiwa7, 1 kHz), a 60 s episode adds 70 MB to the
+#: tick): measured on PolishSphere-v2 (iiwa7, 1 kHz), a 60 s episode adds 70 MB to the
 #: process (its reference arrays are 19 MB of it), about 1.2 MB per simulated second, so the
 #: longest task stays under 1 GB. Longer work is several episodes.
 MAX_DURATION = 600.0

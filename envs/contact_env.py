@@ -458,6 +458,11 @@ class ContactEnv(gym.Env):
         # held by step, reset, render and close: a close() from another thread waits for
         # the call under way, whose compiled ticks use the client's C API handle
         self._lock = threading.RLock()
+        # Python's locks are not fair: a thread stepping in a loop would take the lock again
+        # before a close() waiting on it. close() sets _closing first, and step, reset and
+        # render then wait for _closed before they take the lock.
+        self._closing = threading.Event()
+        self._closed = threading.Event()
         self.world = self._new_world()
         self._tip_surface = task.surface.offset(model.tool_radius)
         self._plant_changed(setup.perturbations, setup.world.lateral_friction)
@@ -494,6 +499,7 @@ class ContactEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        self._after_pending_close()
         with self._lock:
             return self._reset_locked(seed, options)
 
@@ -510,6 +516,8 @@ class ContactEnv(gym.Env):
         if not self.world.is_connected:  # after close() (or a foreign disconnect): a new world
             self.world.close()
             self.world = self._new_world()
+            self._closing.clear()
+            self._closed.clear()
             self._plant_changed(setup.perturbations, setup.world.lateral_friction)
         if setup.plant_ranges:  # a randomized family: this episode's plant
             plant, friction = setup.episode_plant(sample_plant(setup.plant_ranges, self.np_random))
@@ -550,6 +558,7 @@ class ContactEnv(gym.Env):
         return self._observation(), self._step_info(0.0, 0.0, (0.0, 0.0, 0.0))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self._after_pending_close()
         with self._lock:
             try:  # a closed or disconnected client must not reach the compiled ticks
                 self.world.require_open()
@@ -645,6 +654,7 @@ class ContactEnv(gym.Env):
         arrow from the tip (green at Δf = 0 to red at |Δf| ≥ 2 N) drawn on it."""
         if self.render_mode != "rgb_array":
             return None
+        self._after_pending_close()
         with self._lock:
             return self._render_locked()
 
@@ -663,11 +673,24 @@ class ContactEnv(gym.Env):
         return self.world.render(camera=self.camera, overlay=overlay)
 
     def close(self) -> None:
-        """Disconnect the world's client; from another thread, once the call under way ends."""
+        """Disconnect the world's client; from another thread, once the call under way ends.
+
+        A close() waiting for the call under way goes before the next step, reset or render
+        of the thread that made it (:meth:`_after_pending_close`).
+        """
         world = getattr(self, "world", None)
         if world is not None:
-            with self._lock:
-                world.close()
+            self._closing.set()
+            try:
+                with self._lock:
+                    world.close()
+            finally:
+                self._closed.set()
+
+    def _after_pending_close(self) -> None:
+        """Wait for a close() from another thread that is waiting for the lock (if any)."""
+        if self._closing.is_set():
+            self._closed.wait()
 
     def __reduce_ex__(self, protocol: object) -> object:
         """Refuse ``copy.deepcopy``/``pickle``: a copy would alias this env's PyBullet client."""

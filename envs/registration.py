@@ -23,11 +23,11 @@ ENTRY_POINT = "ortho_gym.envs.contact_env:ContactEnv"
 
 #: The version every id carries (``OrthoGym/<Name>-v<ENV_VERSION>``): all ids move together,
 #: with a line in :class:`~ortho_gym.envs.contact_env.ContactEnv`'s version history.
-ENV_VERSION = 1
+ENV_VERSION = 2
 
 
 def env_id(name: str) -> str:
-    """The registered id of the task ``name``, e.g. ``OrthoGym/PolishSphere-v1``."""
+    """The registered id of the task ``name``, e.g. ``OrthoGym/PolishSphere-v2``."""
     return f"OrthoGym/{name}-v{ENV_VERSION}"
 
 

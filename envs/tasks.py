@@ -61,7 +61,7 @@ def place_surface(surface: Surface, point: np.ndarray, placement: Placement) -> 
 #: Default placement of each named surface (any robot): normal up, u along +x.
 DEFAULT_PLACEMENT = Placement()
 
-#: Default path per named surface, for ``Contact-v1`` when ``path`` is not given.
+#: Default path per named surface, for ``Contact-v2`` when ``path`` is not given.
 DEFAULT_PATHS: dict[str, str] = {
     "plane": "raster",
     "sphere": "spiral",

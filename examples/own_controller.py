@@ -84,7 +84,7 @@ def main(duration: float = 4.0) -> dict[str, object]:
     """One episode of ``pressing_pd`` on PolishSphere; returns ``info["metrics"]``."""
     register()
     env = gym.make(
-        "OrthoGym/PolishSphere-v1",
+        "OrthoGym/PolishSphere-v2",
         controller="pressing_pd",
         controller_params={"k_p": 2500.0, "k_d": 100.0},
         duration=duration,

@@ -1,4 +1,4 @@
-"""Compose your own task on Contact-v1: a robot, a surface, a path on it and a force profile.
+"""Compose your own task on Contact-v2: a robot, a surface, a path on it and a force profile.
 
 Here the iiwa traces a circle of 4 cm radius on a large dome (R = 0.4 m) while the normal
 force follows f_d(t) = 10 + 4 sin(2πt / 2 s) N, with the adaptive controller. Every part is an
@@ -42,7 +42,7 @@ def my_robot() -> object:
 def main(duration: float = 4.0) -> dict[str, object]:
     """One episode of the composed task; returns ``info["metrics"]``."""
     env = gym.make(
-        "OrthoGym/Contact-v1",
+        "OrthoGym/Contact-v2",
         robot=my_robot(),
         surface=Sphere(pose=Pose(), radius=0.4),
         placement=Placement(normal=(0.0, 0.0, 1.0)),  # its chart origin under the home tip

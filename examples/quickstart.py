@@ -15,7 +15,7 @@ import ortho_gym  # noqa: F401  (registers the OrthoGym/ ids)
 
 def main(duration: float = 8.0) -> dict[str, object]:
     """One episode of ``hybrid`` with the zero residual: ``info["metrics"]`` and the return."""
-    env = gym.make("OrthoGym/PolishSphere-v1", controller="hybrid", duration=duration)
+    env = gym.make("OrthoGym/PolishSphere-v2", controller="hybrid", duration=duration)
     obs, info = env.reset(seed=0)
     episode_return, done = 0.0, False
     while not done:  # the zero action is exactly the analytic controller

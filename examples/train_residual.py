@@ -20,7 +20,7 @@ from stable_baselines3 import SAC
 
 import ortho_gym  # noqa: F401  (registers the OrthoGym/ ids)
 
-ENV_ID = "OrthoGym/PolishSphere-v1"
+ENV_ID = "OrthoGym/PolishSphere-v2"
 
 
 def episode_cost(env: gym.Env, policy: SAC | None, seed: int) -> float:

@@ -1,8 +1,8 @@
 # CrossQ (sbx-rl, JAX: the rl-jax extra) hyperparameters for the OrthoGym suite, in the rl-zoo3
 # format (hyperparams/<algo>.yml):
-#   ortho-gym train --algo crossq --env OrthoGym/PolishSphere-v1 \
+#   ortho-gym train --algo crossq --env OrthoGym/PolishSphere-v2 \
 #       --hyperparams hyperparams/ortho_gym_crossq.yml ...
-#   python -m rl_zoo3.train --algo crossq --gym-packages ortho_gym --env OrthoGym/PolishSphere-v1 \
+#   python -m rl_zoo3.train --algo crossq --gym-packages ortho_gym --env OrthoGym/PolishSphere-v2 \
 #       -conf hyperparams/ortho_gym_crossq.yml
 # The same sizes and rates of data as the SAC entry of ortho_gym.yml ([128, 128] actor and
 # critics, batch 256, gamma 0.95, one critic update every 2 env steps, no random warm-up); the
@@ -10,7 +10,7 @@
 # defaults (Bhatt et al., ICLR 2024; sbx). CrossQ has no target networks, hence no tau. The
 # same ortho-gym train options apply (--shaped-reward, --initial-std, --critic-warmup,
 # --residual-l2): they are not rl-zoo3 keys. Measured throughput: benchmarks/learners.py.
-OrthoGym/PolishSphere-v1: &crossq_default
+OrthoGym/PolishSphere-v2: &crossq_default
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
@@ -23,16 +23,16 @@ OrthoGym/PolishSphere-v1: &crossq_default
   learning_starts: 0
   ent_coef: auto_0.1
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], qf=[128, 128]))"
-OrthoGym/PlanarCircle-v1:
+OrthoGym/PlanarCircle-v2:
   <<: *crossq_default
   n_timesteps: !!float 5e4
-OrthoGym/PolishPlane-v1:
+OrthoGym/PolishPlane-v2:
   <<: *crossq_default
-OrthoGym/GrindCylinder-v1:
+OrthoGym/GrindCylinder-v2:
   <<: *crossq_default
-OrthoGym/PolishPanel-v1:
+OrthoGym/PolishPanel-v2:
   <<: *crossq_default
-OrthoGym/WriteBoard-v1:
+OrthoGym/WriteBoard-v2:
   <<: *crossq_default
-OrthoGym/Contact-v1:
+OrthoGym/Contact-v2:
   <<: *crossq_default

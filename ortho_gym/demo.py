@@ -2,7 +2,7 @@
 
 Runs the equivalent of::
 
-    ortho-gym evaluate --env OrthoGym/PolishSphere-v1 \\
+    ortho-gym evaluate --env OrthoGym/PolishSphere-v2 \\
         --controllers hybrid,adaptive,ilc,computed_torque,raibert_craig,impedance \\
         --episodes 4 --trials 12 --workers 2 --out results/demo duration=3.0
 
@@ -34,7 +34,7 @@ class DemoConfig:
     a controller that learns across episodes (enough for its learning curve to show).
     """
 
-    env_id: str = "OrthoGym/PolishSphere-v1"
+    env_id: str = "OrthoGym/PolishSphere-v2"
     controllers: tuple[str, ...] = controller_names(BASELINE_FAMILIES)
     duration: float = 3.0
     episodes: int = 4

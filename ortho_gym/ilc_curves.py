@@ -1,6 +1,6 @@
 """Learning curves of the iterative learning controller: run trials, plot, tabulate.
 
-``python -m ortho_gym.ilc_curves OrthoGym/PlanarCircle-v1 --trials 30 --out
+``python -m ortho_gym.ilc_curves OrthoGym/PlanarCircle-v2 --trials 30 --out
 docs/figures/ilc_planar_circle.png`` runs 30 trials of ``ilc`` (u₀ = 0) and one episode of
 ``hybrid`` for comparison, saves the figure and prints the per-trial figures as a Markdown
 table. :func:`plot_learning_curve` only draws (matplotlib's object API, no global pyplot
@@ -173,7 +173,7 @@ def markdown_table(figures: Sequence[TrialFigures]) -> str:
 def main(argv: Sequence[str] | None = None) -> None:
     """Command line: run the trials, save the figure, print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("env_id", help="e.g. OrthoGym/PlanarCircle-v1")
+    parser.add_argument("env_id", help="e.g. OrthoGym/PlanarCircle-v2")
     parser.add_argument("--trials", type=int, default=30)
     parser.add_argument("--duration", type=float, default=None, help="task length (s)")
     parser.add_argument("--out", required=True, help="output .png")

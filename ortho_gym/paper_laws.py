@@ -10,7 +10,7 @@ writes the PNGs ``docs/figures/paper_*.png`` and prints the numbers quoted in
 * :func:`hybrid_convergence`: eq. (16) (λ = 0) and the extended ``hybrid`` from the same
   tangential offset; the measured decay rate of V = ½(sᵀHs + βΔF²) against the bound
   c = 2 λ_min(B₀)/λ_max(H) of eqs. (18)–(20).
-* :func:`adaptive_payload`: eqs. (35), (39) under an unknown payload on PolishSphere-v1,
+* :func:`adaptive_payload`: eqs. (35), (39) under an unknown payload on PolishSphere-v2,
   beside ``hybrid`` with the exact and the wrong model and the extended ``adaptive``.
 * :func:`ilc_trials`: eqs. (46)–(49) over trials, with the spectrum of each trial's torque
   update Δu_k = u_{k+1} − u_k = −ΦQ(q_k)Δq̇_k (which frequencies grow from trial to trial).
@@ -36,8 +36,8 @@ import numpy as np
 
 from ortho_gym.evaluation import run_episode
 
-PLANAR = "OrthoGym/PlanarCircle-v1"
-SPHERE = "OrthoGym/PolishSphere-v1"
+PLANAR = "OrthoGym/PlanarCircle-v2"
+SPHERE = "OrthoGym/PolishSphere-v2"
 
 
 # ---------------------------------------------------------------------------- episodes
@@ -202,7 +202,7 @@ def adaptive_payload(
     duration: float | None = None,
     long_duration: float = 20.0,
 ) -> PayloadFigures:
-    """PolishSphere-v1 with ``payload`` kg: hybrid exact/wrong, adaptive, adaptive_paper(ρ).
+    """PolishSphere-v2 with ``payload`` kg: hybrid exact/wrong, adaptive, adaptive_paper(ρ).
 
     ``adaptive_paper`` at ρ = 50 also runs a ``long_duration`` episode (the same spiral,
     traversed more slowly), to see whether s → 0 given time.

@@ -50,8 +50,8 @@ from ortho_gym.baselines import HybridConfig
 from ortho_gym.files import write_text_atomic
 from ortho_gym.validation_checks import Claim
 
-PLANAR = "OrthoGym/PlanarCircle-v1"
-SPHERE = "OrthoGym/PolishSphere-v1"
+PLANAR = "OrthoGym/PlanarCircle-v2"
+SPHERE = "OrthoGym/PolishSphere-v2"
 
 
 @dataclass(frozen=True)
@@ -221,7 +221,7 @@ def claim_basin(figures: Path, quick: bool) -> list[Claim]:
     ax.set_xscale("log")
     ax.set_xlabel("initial tangential error (mm, mean over seeds)")
     ax.set_ylabel("fraction of episodes converged")
-    ax.set_title("PlanarCircle-v1, hybrid: Theorem 1's basin")
+    ax.set_title("PlanarCircle-v2, hybrid: Theorem 1's basin")
     ax.set_ylim(-0.05, 1.05)
     figure = _save(fig, figures / "validation_basin.png")
     inside = [c for n, _, c in table if n <= 0.05]
@@ -290,7 +290,7 @@ def claim_adaptive(figures: Path, quick: bool) -> list[Claim]:
             (adaptive, "adaptive, wrong model"),
         ):
             ax.semilogy(trace.time, np.maximum(trace.tangential_mm, 1e-5), label=name)
-        ax.set_title(f"PolishSphere-v1, {label}")
+        ax.set_title(f"PolishSphere-v2, {label}")
         ax.set_xlabel("time t (s)")
         ax.legend(fontsize=8)
         rows.append(
@@ -372,10 +372,10 @@ def claim_raibert_craig(figures: Path, quick: bool) -> list[Claim]:
     """Claim 6: a fixed constraint frame against the orthogonalization on curved surfaces."""
     duration = 3.0 if quick else None
     cases = (
-        ("plane", "OrthoGym/PolishPlane-v1"),
+        ("plane", "OrthoGym/PolishPlane-v2"),
         ("sphere", SPHERE),
-        ("cylinder", "OrthoGym/GrindCylinder-v1"),
-        ("panel", "OrthoGym/PolishPanel-v1"),
+        ("cylinder", "OrthoGym/GrindCylinder-v2"),
+        ("panel", "OrthoGym/PolishPanel-v2"),
     )
     controllers = (
         ("hybrid", "hybrid", None),

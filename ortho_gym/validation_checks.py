@@ -50,8 +50,8 @@ class Claim:
         return self.holds is not False and self.paper_holds is not False
 
 
-PLANAR = "OrthoGym/PlanarCircle-v1"
-SPHERE = "OrthoGym/PolishSphere-v1"
+PLANAR = "OrthoGym/PlanarCircle-v2"
+SPHERE = "OrthoGym/PolishSphere-v2"
 #: Initial joint offset σ (rad) of the checks: Δq(0) = Q(q_d(0))ε, ε ~ N(0, σ²I), seed 0.
 OFFSET = 0.05
 

@@ -3,13 +3,13 @@
 For the default law (r_τ = 300 1/s since v1) and each setting in ``SETTINGS`` it prints, first
 episode from Θ̂ = Θ₀, last-quarter RMS tangential (mm) and force (N) errors:
 
-(a) PolishSphere-v1 (8 s, ``randomize=False``), payload 1.5 kg, as ratios to ``hybrid`` on
+(a) PolishSphere-v2 (8 s, ``randomize=False``), payload 1.5 kg, as ratios to ``hybrid`` on
     the exact model (target ≤ 2 in both);
 (b) the same with a 3 kg payload (target: no failure);
 (c) every registered id × {nominal, payload 1.5 kg, inertias ×1.3} (target: no worse than
     the default law by more than 25 %, no new failure);
-(d) PolishSphere-v1 under the named scenarios that break an assumption of WΘ = τ_f;
-(e) a residual torque on the exact plant (PolishSphere-v1, 8 s, ``randomize=False``): the
+(d) PolishSphere-v2 under the named scenarios that break an assumption of WΘ = τ_f;
+(e) a residual torque on the exact plant (PolishSphere-v2, 8 s, ``randomize=False``): the
     constant action 0.1 (r = 0.1 τ_scale, ‖r‖ = 2.30 N·m) and the 2 Hz one 0.1 sin(2π·2t),
     for the default law, r_τ = 0 and the composite term alone (ρ = 0: eq. (39)'s Yᵀs term
     off, which adapts Θ̂ to a residual as to any torque error, with or without the
@@ -55,8 +55,8 @@ def _cell(env_id: str, params: dict[str, Any], **kwargs: Any) -> tuple[float, fl
 
 def main() -> None:
     base_t, base_f = last_quarter_rms(episode(SPHERE, "hybrid", randomize=False))
-    print(f"hybrid, exact model, PolishSphere-v1 8 s: {base_t:.4f} mm, {base_f:.5f} N")
-    print("\n(a), (b): PolishSphere-v1, ratios to hybrid exact (e_t / Δf)\n")
+    print(f"hybrid, exact model, PolishSphere-v2 8 s: {base_t:.4f} mm, {base_f:.5f} N")
+    print("\n(a), (b): PolishSphere-v2, ratios to hybrid exact (e_t / Δf)\n")
     print("| setting | payload 1.5 kg | payload 3 kg |")
     print("|---|---|---|")
     for params in SETTINGS:
@@ -98,9 +98,9 @@ SCENARIOS = (
 
 
 def scenarios() -> None:
-    """(d) PolishSphere-v1 (8 s, ``randomize=False``) under the named scenarios, with and
+    """(d) PolishSphere-v2 (8 s, ``randomize=False``) under the named scenarios, with and
     without the 1.5 kg payload: e_t mm / Δf N for every setting."""
-    print("\n(d): PolishSphere-v1 under the named scenarios, e_t mm / Δf N\n")
+    print("\n(d): PolishSphere-v2 under the named scenarios, e_t mm / Δf N\n")
     head = " | ".join(str(p or "default (r_τ = 300)") for p in SETTINGS)
     print(f"| scenario | payload | {head} |")
     print("|---" * (2 + len(SETTINGS)) + "|")
@@ -140,7 +140,7 @@ class ResidualRun:
 
 
 def residual_run(action: Callable[[float], float], params: dict[str, Any]) -> ResidualRun:
-    """One ``adaptive`` episode on PolishSphere-v1's exact plant, every joint's action
+    """One ``adaptive`` episode on PolishSphere-v2's exact plant, every joint's action
     ``action(t)`` (t the time of the step's first tick, s)."""
     env = gym.make(
         SPHERE, controller="adaptive", controller_params=params, randomize=False,
@@ -199,8 +199,8 @@ def residual_cells(run: ResidualRun, zero: ResidualRun) -> str:
 
 
 def residuals() -> None:
-    """(e): a constant and a 2 Hz residual on PolishSphere-v1's exact plant."""
-    print("\n(e): PolishSphere-v1 exact plant, 8 s, residual r = a ⊙ τ_scale")
+    """(e): a constant and a 2 Hz residual on PolishSphere-v2's exact plant."""
+    print("\n(e): PolishSphere-v2 exact plant, 8 s, residual r = a ⊙ τ_scale")
     print("RMS ‖e‖ N·m (last quarter) / ‖Θ̂ − Θ̂_zero‖ in θ_c / Δm̂_7 kg; pass-through\n")
     print("| setting | a = 0 | a = 0.1 | a = 0.1 sin(2π·2t) | pass-through (2 Hz) |")
     print("|---|---|---|---|---|")

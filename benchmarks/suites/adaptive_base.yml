@@ -3,7 +3,7 @@
 # default.yml; one family, 5 training seeds of 50k steps = 5 training runs.
 #   ortho-gym benchmark --suite benchmarks/suites/adaptive_base.yml --out ~/ortho-gym-bench-adaptive --workers 2
 name: adaptive_base
-envs: [OrthoGym/PolishSphere-v1]
+envs: [OrthoGym/PolishSphere-v2]
 families:
   - payload_random
 base_controllers: [adaptive]

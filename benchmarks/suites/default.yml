@@ -1,5 +1,5 @@
 # The default benchmark suite, sized for a laptop: 2 randomized plant families × 5 training
-# seeds of SAC on PolishSphere-v1 with hybrid as the base = 10 training runs of 50k steps
+# seeds of SAC on PolishSphere-v2 with hybrid as the base = 10 training runs of 50k steps
 # (about 10 CPU minutes each at the ~90 steps/s of docs/residual_rl.md), then 20 held-out
 # test episodes of the 10 residuals and the analytic controllers per family.
 #   ortho-gym benchmark --suite benchmarks/suites/default.yml --out ~/ortho-gym-bench --workers 2
@@ -9,7 +9,7 @@
 # μ ∈ [0.1, 0.5], which no analytic controller models, and an unknown payload of 0.5-2.5 kg;
 # a family's `env_kwargs` can set its ranges (plant_ranges).
 name: default
-envs: [OrthoGym/PolishSphere-v1]
+envs: [OrthoGym/PolishSphere-v2]
 families:
   - friction_random
   - payload_random

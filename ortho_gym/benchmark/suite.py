@@ -4,7 +4,7 @@ A suite file (YAML) declares envs × scenario families × base controllers × al
 training seeds, the training budget, the held-out test episodes and the analytic controllers
 to compare with::
 
-    envs: [OrthoGym/PolishSphere-v1]
+    envs: [OrthoGym/PolishSphere-v2]
     env_kwargs: {duration: 4.0}          # optional: every env, every family
     families:                            # scenario names (ortho_gym.envs.scenarios)
       - coulomb_friction                 # short form

@@ -602,5 +602,5 @@ def read_traces(out_dir: Path, env_id: str) -> list[Trace]:
 
 
 def env_slug(env_id: str) -> str:
-    """A file-name form of an env id: ``OrthoGym/PolishSphere-v1`` → ``PolishSphere-v1``."""
+    """A file-name form of an env id: ``OrthoGym/PolishSphere-v2`` → ``PolishSphere-v2``."""
     return env_id.rsplit("/", 1)[-1].replace(" ", "_")

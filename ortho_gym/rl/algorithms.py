@@ -140,8 +140,8 @@ class TorchActorAccess:
     """:class:`ActorAccess` of SB3 / sb3-contrib torch models (``actor``/``actor_target``)."""
 
     def zero_residual(self, model: Any, initial_std: float | None) -> None:
-        """See :func:`~ortho_gym.rl.residual.zero_torch_residual`."""
-        from .residual import zero_torch_residual
+        """See :func:`~ortho_gym.rl.torch_algorithms.zero_torch_residual`."""
+        from .torch_algorithms import zero_torch_residual
 
         zero_torch_residual(model, initial_std)
 

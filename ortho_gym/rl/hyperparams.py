@@ -3,7 +3,7 @@
 A hyperparameter file maps env ids to entries, exactly as rl-zoo3's ``hyperparams/<algo>.yml``
 (so the same file works with ``python -m rl_zoo3.train -conf FILE``)::
 
-    OrthoGym/PolishSphere-v1:
+    OrthoGym/PolishSphere-v2:
       n_timesteps: !!float 2e5
       policy: 'MlpPolicy'
       learning_rate: !!float 3e-4
@@ -81,7 +81,7 @@ RESERVED_ALGO_ARGS: frozenset[str] = frozenset(
 SCHEDULE_KEYS: frozenset[str] = frozenset({"learning_rate", "clip_range"})
 
 #: Built-in defaults per algorithm (used without ``--hyperparams``). The SAC entry is the
-#: PolishSphere-v1 entry of ``hyperparams/ortho_gym.yml`` (see docs/residual_rl.md).
+#: PolishSphere-v2 entry of ``hyperparams/ortho_gym.yml`` (see docs/residual_rl.md).
 DEFAULTS: dict[str, dict[str, Any]] = {
     "sac": {
         "n_timesteps": 200_000,

@@ -14,7 +14,6 @@ through one interface, :func:`~ortho_gym.rl.algorithms.actor_access`.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,45 +51,6 @@ def init_residual_policy(model: Any, algo: str, initial_std: float | None) -> No
 
     algorithm(algo)
     actor_access(model).zero_residual(model, initial_std)
-
-
-def zero_torch_residual(model: Any, initial_std: float | None) -> None:
-    """The zero residual of an SB3 / sb3-contrib torch model (module docstring).
-
-    Squashed Gaussian actors (SAC, TQC, CrossQ: ``actor.mu``, ``actor.log_std``): μ's layer
-    zeroed, log σ's weights zeroed and its bias log(``initial_std``); TD3: the last layer of
-    the actor and of its target zeroed; PPO: the action net zeroed, log σ set.
-    """
-    import stable_baselines3 as sb3
-    import torch as th
-    from torch import nn
-
-    with th.no_grad():
-        if isinstance(model, sb3.TD3):
-            for actor in (model.actor, model.actor_target):
-                last = [m for m in actor.mu if isinstance(m, nn.Linear)][-1]
-                last.weight.zero_()
-                last.bias.zero_()
-        elif isinstance(model, sb3.PPO):
-            policy = model.policy
-            policy.action_net.weight.zero_()
-            policy.action_net.bias.zero_()
-            if initial_std is not None and isinstance(policy.log_std, nn.Parameter):
-                policy.log_std.fill_(math.log(initial_std))
-        elif hasattr(getattr(model, "actor", None), "mu"):
-            actor = model.actor
-            mu = actor.mu[0] if isinstance(actor.mu, nn.Sequential) else actor.mu
-            mu.weight.zero_()
-            mu.bias.zero_()
-            if initial_std is not None:
-                log_std = actor.log_std
-                if isinstance(log_std, nn.Linear):
-                    log_std.weight.zero_()
-                    log_std.bias.fill_(math.log(initial_std))
-                else:  # gSDE: a parameter
-                    log_std.fill_(math.log(initial_std))
-        else:
-            raise ValueError(f"no zero residual known for a {type(model).__name__} model")
 
 
 @dataclass(frozen=True)

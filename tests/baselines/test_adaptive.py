@@ -27,8 +27,8 @@ from ortho_gym.baselines.adaptive_kernels import pairwise_sum
 from ortho_gym.baselines.hybrid import HybridController
 from ortho_gym.reference.paths import PolylinePath
 
-PLANAR = "OrthoGym/PlanarCircle-v1"
-SPHERE = "OrthoGym/PolishSphere-v1"
+PLANAR = "OrthoGym/PlanarCircle-v2"
+SPHERE = "OrthoGym/PolishSphere-v2"
 #: Episode length of the PolishSphere comparisons (s): long enough for Θ̂ to settle.
 SPHERE_DURATION = 20.0
 

@@ -17,7 +17,7 @@ from ortho_gym.baselines import ControllerContext, ControlState, make_controller
 from ortho_gym.baselines.adaptive import AdaptiveController
 from ortho_gym.baselines.protocols import TorqueObservingController
 
-SPHERE = "OrthoGym/PolishSphere-v1"
+SPHERE = "OrthoGym/PolishSphere-v2"
 #: Long enough for the composite term (active from the warm-up's 1 s) to act for 1 s.
 DURATION = 2.0
 #: The composite term alone moves Θ̂: eq. (39)'s Γ⁻¹ = ρ diag(θ_c²) is 0 (the default law's

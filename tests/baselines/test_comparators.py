@@ -43,13 +43,13 @@ def _run(env_id: str, controller: str, params: dict | None = None) -> dict:
 # The last two numbers are the measured RMS force error (N) and RMS tangential error (mm) of
 # the episode (seed 0); the test allows 3× each.
 CASES = [
-    ("OrthoGym/PlanarCircle-v1", "computed_torque", None, 0.0314, 0.0397),
-    ("OrthoGym/PlanarCircle-v1", "raibert_craig", {"rotate_frame": True}, 0.0119, 0.119),
-    ("OrthoGym/PlanarCircle-v1", "impedance", None, 0.382, 0.0790),
-    ("OrthoGym/PolishSphere-v1", "computed_torque", None, 0.102, 0.172),
-    ("OrthoGym/PolishSphere-v1", "raibert_craig", None, 1.16, 10.3),
-    ("OrthoGym/PolishSphere-v1", "raibert_craig", {"rotate_frame": True}, 0.0945, 0.648),
-    ("OrthoGym/PolishSphere-v1", "impedance", None, 0.446, 0.266),
+    ("OrthoGym/PlanarCircle-v2", "computed_torque", None, 0.0314, 0.0397),
+    ("OrthoGym/PlanarCircle-v2", "raibert_craig", {"rotate_frame": True}, 0.0119, 0.119),
+    ("OrthoGym/PlanarCircle-v2", "impedance", None, 0.382, 0.0790),
+    ("OrthoGym/PolishSphere-v2", "computed_torque", None, 0.102, 0.172),
+    ("OrthoGym/PolishSphere-v2", "raibert_craig", None, 1.16, 10.3),
+    ("OrthoGym/PolishSphere-v2", "raibert_craig", {"rotate_frame": True}, 0.0945, 0.648),
+    ("OrthoGym/PolishSphere-v2", "impedance", None, 0.446, 0.266),
 ]
 
 
@@ -66,11 +66,11 @@ def test_keeps_contact_at_zero_action(
 
 def test_fixed_frame_degrades_on_curved_surfaces() -> None:
     """The point of the comparison: the frame fixed at x_d(0) loses the path on a curve."""
-    rotating = _run("OrthoGym/PolishSphere-v1", "raibert_craig", {"rotate_frame": True})
-    fixed = _run("OrthoGym/PolishSphere-v1", "raibert_craig", None)
+    rotating = _run("OrthoGym/PolishSphere-v2", "raibert_craig", {"rotate_frame": True})
+    fixed = _run("OrthoGym/PolishSphere-v2", "raibert_craig", None)
     # Measured 10.3 mm against 0.648 mm (16×).
     assert fixed["rms_tangential_error_mm"] > 5.0 * rotating["rms_tangential_error_mm"]
-    planar = _run("OrthoGym/PlanarCircle-v1", "raibert_craig", None)
+    planar = _run("OrthoGym/PlanarCircle-v2", "raibert_craig", None)
     assert planar["failure"] is not None or planar["rms_tangential_error_mm"] > 5.0
 
 
@@ -79,7 +79,7 @@ def test_fixed_frame_degrades_on_curved_surfaces() -> None:
 
 @pytest.fixture(scope="module")
 def sphere_env():
-    env = gym.make("OrthoGym/PolishSphere-v1", duration=2.0)
+    env = gym.make("OrthoGym/PolishSphere-v2", duration=2.0)
     yield env.unwrapped
     env.close()
 

@@ -17,7 +17,7 @@ from ortho_gym.baselines import ControlState, make_config, make_controller
 from ortho_gym.baselines.hybrid import HybridConfig, HybridController
 from ortho_gym.baselines.orthogonal import OrthogonalTerms
 
-IDS = ("OrthoGym/PlanarCircle-v1", "OrthoGym/PolishSphere-v1")
+IDS = ("OrthoGym/PlanarCircle-v2", "OrthoGym/PolishSphere-v2")
 
 
 @pytest.fixture(scope="module", params=IDS)

@@ -1,7 +1,7 @@
 """The iterative learning controller, eqs. (46)–(50): learning, memories, save/load, config.
 
 The default run takes about 20 s (the learning test runs 8 trials of a 2.5 s PlanarCircle).
-The acceptance runs of ``docs/ilc.md`` (30 trials of PlanarCircle-v1 and PolishSphere-v1 from
+The acceptance runs of ``docs/ilc.md`` (30 trials of PlanarCircle-v2 and PolishSphere-v2 from
 u₀ = 0, against ``hybrid``) are marked ``slow``: ``pytest -m slow tests/baselines/test_ilc.py
 -s`` prints their per-trial figures (about 1.5 min).
 """
@@ -22,8 +22,8 @@ from ortho_gym.ilc_curves import (
     trial_figures,
 )
 
-PLANAR = "OrthoGym/PlanarCircle-v1"
-SPHERE = "OrthoGym/PolishSphere-v1"
+PLANAR = "OrthoGym/PlanarCircle-v2"
+SPHERE = "OrthoGym/PolishSphere-v2"
 #: A shortened PlanarCircle (s): 2 501 ticks, about 0.6 s of wall time per trial.
 SHORT = 2.5
 
@@ -155,8 +155,8 @@ ROBUST_CASES = [
     # id, shortened duration (s), trials. With the Euclidean outer projection
     # (update_projection="euclidean") GrindCylinder's trial 1 ended on the force limit at
     # 7 ms and WriteBoard's trials 1, 2 lost contact (at 0.49 s of the 3 s version).
-    ("OrthoGym/GrindCylinder-v1", 1.5, 3),
-    ("OrthoGym/WriteBoard-v1", 3.0, 3),
+    ("OrthoGym/GrindCylinder-v2", 1.5, 3),
+    ("OrthoGym/WriteBoard-v2", 3.0, 3),
 ]
 
 
@@ -176,7 +176,7 @@ def test_no_failure_on_the_iiwa_cylinder_and_the_panda_board(
 
 def test_update_projection_leaves_the_contact_force_alone() -> None:
     """The projected update u satisfies aᵀS⁻¹u = 0 (force-neutral for A = ω²S)."""
-    env = gym.make("OrthoGym/WriteBoard-v1", controller="ilc", duration=1.0)
+    env = gym.make("OrthoGym/WriteBoard-v2", controller="ilc", duration=1.0)
     try:
         controller = _controller(env)
         rng = np.random.default_rng(0)
@@ -425,7 +425,7 @@ def _acceptance(env_id: str) -> None:
 
 
 def test_errors_fall_over_four_trials_on_polish_sphere() -> None:
-    """Reduced form of the 30-trial acceptance run: 4 trials of PolishSphere-v1 from u₀ = 0.
+    """Reduced form of the 30-trial acceptance run: 4 trials of PolishSphere-v2 from u₀ = 0.
 
     Measured: RMS e_t 5.10 → 0.858 → 0.104 → 0.0082 mm, RMS Δf 0.566 → 0.238 → 0.163 →
     0.0948 N (about 11 s).

@@ -23,7 +23,7 @@ from ortho_gym.baselines.ilc_kernels import (
 )
 from ortho_gym.kernels import oblique_tangent_error
 
-SPHERE = "OrthoGym/PolishSphere-v1"
+SPHERE = "OrthoGym/PolishSphere-v2"
 
 
 @pytest.mark.parametrize("n", [2, 3, 6, 7])

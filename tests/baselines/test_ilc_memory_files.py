@@ -11,7 +11,7 @@ import pytest
 import ortho_gym  # noqa: F401  (registers the environments)
 from ortho_gym.baselines.ilc import LearningController
 
-PLANAR = "OrthoGym/PlanarCircle-v1"
+PLANAR = "OrthoGym/PlanarCircle-v2"
 
 
 def _env(memory_file: Path | None = None) -> gym.Env:

@@ -29,8 +29,8 @@ from ortho_gym.baselines.hybrid import HybridConfig, HybridController
 from ortho_gym.baselines.hybrid_paper import HybridPaperConfig, HybridPaperController
 from ortho_gym.baselines.ilc_paper import PaperLearningConfig, PaperLearningController
 
-PLANAR = "OrthoGym/PlanarCircle-v1"
-SPHERE = "OrthoGym/PolishSphere-v1"
+PLANAR = "OrthoGym/PlanarCircle-v2"
+SPHERE = "OrthoGym/PolishSphere-v2"
 PAPER_LAWS = ("hybrid_paper", "adaptive_paper", "ilc_paper")
 TIP_FRICTION = 3.0  # ξ (N·s/m), non-zero so that the ξJ_xᵀJ_x q̇_r term is checked
 

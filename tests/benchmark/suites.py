@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-#: Two training seeds, 150 steps, two test episodes of 1 s on PlanarCircle-v1: the smallest
+#: Two training seeds, 150 steps, two test episodes of 1 s on PlanarCircle-v2: the smallest
 #: suite that runs every stage (about 20 s in one process on this machine).
 TINY_SUITE = """\
 name: tiny
-envs: [OrthoGym/PlanarCircle-v1]
+envs: [OrthoGym/PlanarCircle-v2]
 env_kwargs: {duration: 1.0}
 families: [nominal]
 base_controllers: [hybrid]

@@ -169,7 +169,7 @@ def _row(
 ) -> dict[str, object]:
     row: dict[str, object] = {k: 0.0 for k in METRIC_KEYS}
     row.update(
-        env_id="OrthoGym/PlanarCircle-v1",
+        env_id="OrthoGym/PlanarCircle-v2",
         controller=label,
         episode=episode,
         seed=2_000_000 + episode,

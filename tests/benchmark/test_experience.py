@@ -9,7 +9,7 @@ import pytest
 
 from ortho_gym import experience
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 
 
 def _fake_run(directory: Path) -> Path:

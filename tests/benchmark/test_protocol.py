@@ -70,7 +70,7 @@ def suite_start(out: Path) -> np.ndarray:
     """The reference's q(0) of the protocol suite's env (ilc's start without randomize)."""
     import gymnasium as gym
 
-    env = gym.make("OrthoGym/PlanarCircle-v1", controller="ilc", duration=1.0)
+    env = gym.make("OrthoGym/PlanarCircle-v2", controller="ilc", duration=1.0)
     try:
         return np.asarray(env.unwrapped.reference.q[0]).copy()
     finally:

@@ -16,9 +16,9 @@ from .conftest import REPS, numbers
 from .suites import write_suite
 
 #: Keys of the tiny suite's tasks.
-TRAININGS = [f"train/PlanarCircle-v1/nominal/hybrid+sac/seed_{s}" for s in (0, 1)]
-ANALYTIC = [f"eval/PlanarCircle-v1/nominal/{c}" for c in ("hybrid", "impedance")]
-RESIDUAL = [f"eval/PlanarCircle-v1/nominal/hybrid+sac/seed_{s}" for s in (0, 1)]
+TRAININGS = [f"train/PlanarCircle-v2/nominal/hybrid+sac/seed_{s}" for s in (0, 1)]
+ANALYTIC = [f"eval/PlanarCircle-v2/nominal/{c}" for c in ("hybrid", "impedance")]
+RESIDUAL = [f"eval/PlanarCircle-v2/nominal/hybrid+sac/seed_{s}" for s in (0, 1)]
 
 
 def test_the_tiny_suite_writes_every_file(finished: Path) -> None:
@@ -39,7 +39,7 @@ def test_the_tiny_suite_writes_every_file(finished: Path) -> None:
         "aggregate.json",
         "leaderboard.md",
         "suite.json",
-        "plots/PlanarCircle-v1_nominal_intervals.png",
+        "plots/PlanarCircle-v2_nominal_intervals.png",
         "plots/performance_profiles.png",
     ):
         assert (finished / name).is_file(), name
@@ -48,7 +48,7 @@ def test_the_tiny_suite_writes_every_file(finished: Path) -> None:
 def test_the_aggregate_maps_runs_to_training_seeds(finished: Path) -> None:
     result = numbers(finished)
     (task,) = result["per_task"]
-    assert (task["env_id"], task["family"]) == ("OrthoGym/PlanarCircle-v1", "nominal")
+    assert (task["env_id"], task["family"]) == ("OrthoGym/PlanarCircle-v2", "nominal")
     contenders = task["contenders"]
     assert set(contenders) == {"hybrid", "impedance", "hybrid+sac"}
     assert (contenders["hybrid+sac"]["runs"], contenders["hybrid+sac"]["episodes"]) == (2, 2)
@@ -65,7 +65,7 @@ def test_the_aggregate_maps_runs_to_training_seeds(finished: Path) -> None:
     )
     assert ratio == pytest.approx(3.3, abs=1.0)
     leaderboard = (finished / "leaderboard.md").read_text(encoding="utf-8")
-    assert "## OrthoGym/PlanarCircle-v1 · nominal" in leaderboard
+    assert "## OrthoGym/PlanarCircle-v2 · nominal" in leaderboard
     assert "| hybrid+sac | residual | 2 × 2 |" in leaderboard
 
 

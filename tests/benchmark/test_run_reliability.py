@@ -33,8 +33,8 @@ from .suites import write_suite
 
 ROOT = Path(__file__).resolve().parents[2]
 #: Keys of the tiny suite's tasks.
-TRAININGS = [f"train/PlanarCircle-v1/nominal/hybrid+sac/seed_{s}" for s in (0, 1)]
-ANALYTIC = [f"eval/PlanarCircle-v1/nominal/{c}" for c in ("hybrid", "impedance")]
+TRAININGS = [f"train/PlanarCircle-v2/nominal/hybrid+sac/seed_{s}" for s in (0, 1)]
+ANALYTIC = [f"eval/PlanarCircle-v2/nominal/{c}" for c in ("hybrid", "impedance")]
 #: Bound of every subprocess of these tests (a hang fails the test instead of the suite).
 SUBPROCESS_TIMEOUT_S = 90.0
 

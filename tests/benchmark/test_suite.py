@@ -25,8 +25,8 @@ def test_the_tiny_suite_loads_with_the_defaults_filled_in(tmp_path: Path) -> Non
     assert suite.family_kwargs(suite.families[0]) == {"duration": 1.0, "scenario": "nominal"}
     (sac,) = suite.algorithms
     assert sac.algo == "sac" and sac.shaped_reward is not None
-    assert sac.hyperparams_entry("OrthoGym/PlanarCircle-v1")["batch_size"] == 32
-    assert sac.hyperparams_entry("OrthoGym/PlanarCircle-v1")["gamma"] == 0.95  # default kept
+    assert sac.hyperparams_entry("OrthoGym/PlanarCircle-v2")["batch_size"] == 32
+    assert sac.hyperparams_entry("OrthoGym/PlanarCircle-v2")["gamma"] == 0.95  # default kept
 
 
 def test_the_default_controllers_are_the_orthogonalization_ones_and_the_comparators(
@@ -46,7 +46,7 @@ def test_the_default_controllers_are_the_orthogonalization_ones_and_the_comparat
 
 def test_the_shipped_suite_loads() -> None:
     suite = load_suite(ROOT / "benchmarks" / "suites" / "default.yml")
-    assert suite.envs == ("OrthoGym/PolishSphere-v1",)
+    assert suite.envs == ("OrthoGym/PolishSphere-v2",)
     assert [f.scenario for f in suite.families] == ["friction_random", "payload_random"]
     assert len(suite.families) == 2
     assert suite.base_controllers == ("hybrid",)
@@ -55,7 +55,7 @@ def test_the_shipped_suite_loads() -> None:
 
 
 BAD_SUITES = [
-    ("OrthoGym/PlanarCircle-v1]", "OrthoGym/Nowhere-v0]", "envs[0]: unknown env id"),
+    ("OrthoGym/PlanarCircle-v2]", "OrthoGym/Nowhere-v0]", "envs[0]: unknown env id"),
     (
         "families: [nominal]",
         "families: [nominal, windy]",
@@ -102,7 +102,7 @@ def test_a_bad_suite_is_refused_naming_the_entry(old: str, new: str, message: st
 
 def test_an_unknown_env_argument_is_refused_before_any_work(tmp_path: Path) -> None:
     text = TINY_SUITE.replace("{duration: 1.0}", "{duration: 1.0, windiness: 3}")
-    with pytest.raises(SuiteError, match="families entry 'nominal' on OrthoGym/PlanarCircle-v1"):
+    with pytest.raises(SuiteError, match="families entry 'nominal' on OrthoGym/PlanarCircle-v2"):
         load_suite(write_suite(tmp_path, text))
 
 

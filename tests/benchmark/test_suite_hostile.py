@@ -162,7 +162,7 @@ def test_a_duplicate_nested_key_is_refused(tmp_path: Path) -> None:
 
 def test_a_duplicate_key_in_a_hyperparameter_file_is_refused(tmp_path: Path) -> None:
     (tmp_path / "hp.yml").write_text(
-        "OrthoGym/PlanarCircle-v1:\n  policy: MlpPolicy\n  n_timesteps: 100\n  gamma: 0.9\n"
+        "OrthoGym/PlanarCircle-v2:\n  policy: MlpPolicy\n  n_timesteps: 100\n  gamma: 0.9\n"
         "  gamma: 0.5\n",
         encoding="utf-8",
     )
@@ -200,7 +200,7 @@ def test_an_alias_bomb_is_refused_with_a_short_message(tmp_path: Path) -> None:
 
 
 def test_a_recursive_alias_is_refused(tmp_path: Path) -> None:
-    text = TINY_SUITE.replace("envs: [OrthoGym/PlanarCircle-v1]", "envs: &a [*a]")
+    text = TINY_SUITE.replace("envs: [OrthoGym/PlanarCircle-v2]", "envs: &a [*a]")
     with pytest.raises(SuiteError, match=r"tiny\.yml.*alias"):
         load_suite(write_suite(tmp_path, text), check_envs=False)
 
@@ -355,4 +355,4 @@ def test_inside_refuses_the_root_itself_and_anything_outside_it(tmp_path: Path) 
     for path in (tmp_path / "out", tmp_path / "out" / "..", tmp_path / "out" / "link" / "x"):
         with pytest.raises(UnsafeNameError, match="not inside"):
             inside(tmp_path / "out", path)
-    assert safe_key("train/PlanarCircle-v1/nominal/hybrid+sac/seed_0")
+    assert safe_key("train/PlanarCircle-v2/nominal/hybrid+sac/seed_0")

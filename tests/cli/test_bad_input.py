@@ -8,7 +8,7 @@ import pytest
 
 from ortho_gym.cli import main
 
-BASE = ["evaluate", "--env", "OrthoGym/PlanarCircle-v1", "--controllers", "hybrid"]
+BASE = ["evaluate", "--env", "OrthoGym/PlanarCircle-v2", "--controllers", "hybrid"]
 BASE += ["--episodes", "1", "--no-plots", "duration=0.3"]
 
 

@@ -33,7 +33,7 @@ def test_list_and_evaluate_work_without_the_extras(tmp_path: Path) -> None:
     out = tmp_path / "out"
     code = f"""
 assert main(["list"]) == 0
-args = ["evaluate", "--env", "OrthoGym/PlanarCircle-v1", "--controllers", "hybrid",
+args = ["evaluate", "--env", "OrthoGym/PlanarCircle-v2", "--controllers", "hybrid",
         "--episodes", "1", "--no-plots", "--out", {str(out)!r}, "duration=0.3"]
 assert main(args) == 0
 """
@@ -44,7 +44,7 @@ assert main(args) == 0
 
 def test_train_says_which_extra_is_missing(tmp_path: Path) -> None:
     code = f"""
-status = main(["train", "--env", "OrthoGym/PlanarCircle-v1", "--out", {str(tmp_path)!r}])
+status = main(["train", "--env", "OrthoGym/PlanarCircle-v2", "--out", {str(tmp_path)!r}])
 sys.exit(status)
 """
     result = run(code)

@@ -21,7 +21,7 @@ from ortho_gym.envs.contact_env import ContactEnv
 from ortho_gym.evaluation.plots import principal_axes
 from ortho_gym.evaluation.results import CSV_COLUMNS, read_episodes
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 SEED = 1  # episodes of seeds 1 and 2 keep contact under hybrid
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -112,12 +112,12 @@ def test_plots_are_non_empty_pngs(full_run) -> None:
     out, _ = full_run
     names = {p.name for p in out.glob("*.png")}
     assert names == {
-        f"PlanarCircle-v1_{kind}.png" for kind in ("force", "tangential_error", "path", "metrics")
+        f"PlanarCircle-v2_{kind}.png" for kind in ("force", "tangential_error", "path", "metrics")
     }  # no learning controller, no learning curve
     for name in names:
         data = (out / name).read_bytes()
         assert data.startswith(PNG_MAGIC) and len(data) > 10_000
-    traces = sorted(p.name for p in (out / "traces" / "PlanarCircle-v1").glob("*.npz"))
+    traces = sorted(p.name for p in (out / "traces" / "PlanarCircle-v2").glob("*.npz"))
     assert traces == ["feedforward_ep0000.npz", "hybrid_ep0000.npz"]
 
 
@@ -310,8 +310,8 @@ def test_learning_controller_runs_trials_in_order_and_replays_on_resume(
     learner = [r for r in rows if r["controller"] == "counting_learner"]
     assert [(r["episode"], r["trial"]) for r in learner] == [(0, 0), (1, 1), (2, 2)]
     assert len([r for r in rows if r["controller"] == "hybrid"]) == 1  # --episodes for others
-    assert (tmp_path / "PlanarCircle-v1_learning.png").read_bytes().startswith(PNG_MAGIC)
-    traces = sorted(p.name for p in (tmp_path / "traces" / "PlanarCircle-v1").glob("*.npz"))
+    assert (tmp_path / "PlanarCircle-v2_learning.png").read_bytes().startswith(PNG_MAGIC)
+    traces = sorted(p.name for p in (tmp_path / "traces" / "PlanarCircle-v2").glob("*.npz"))
     assert traces == [
         "counting_learner_ep0000.npz",
         "counting_learner_ep0002.npz",

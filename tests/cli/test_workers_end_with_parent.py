@@ -37,7 +37,7 @@ def ended(pid: int) -> bool:
 
 @pytest.mark.parametrize("signal_number", [signal.SIGKILL, signal.SIGTERM], ids=["KILL", "TERM"])
 def test_workers_end_when_evaluate_is_killed(tmp_path: Path, signal_number: int) -> None:
-    args = [sys.executable, "-m", "ortho_gym.cli", "evaluate", "--env", "OrthoGym/PolishSphere-v1"]
+    args = [sys.executable, "-m", "ortho_gym.cli", "evaluate", "--env", "OrthoGym/PolishSphere-v2"]
     args += ["--controllers", "hybrid", "--episodes", "6", "--workers", "2", "--no-plots"]
     args += ["--out", str(tmp_path / "out")]
     parent = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

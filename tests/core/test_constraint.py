@@ -177,7 +177,7 @@ def test_analytic_nominal_acceleration_along_a_simulated_trajectory() -> None:
 
     import ortho_gym  # noqa: F401
 
-    env = gym.make("OrthoGym/PolishSphere-v1", duration=0.6, initial_joint_noise=0.01)
+    env = gym.make("OrthoGym/PolishSphere-v2", duration=0.6, initial_joint_noise=0.01)
     base = env.unwrapped
     records = []
     compute = base.controller.compute

@@ -180,7 +180,7 @@ def test_every_env_call_after_close_or_a_foreign_disconnect_raises_clearly(
     thread during steps (one subprocess: the imports dominate its time)."""
     # (without the C API every command holds the GIL: no close() can come during one)
     threads = ("threads",) if not environ else ()
-    results = _run_probe("OrthoGym/PolishSphere-v1", environ, ("env", "vec", *threads))
+    results = _run_probe("OrthoGym/PolishSphere-v2", environ, ("env", "vec", *threads))
     for kind in ("env", "vec"):
         assert [r.pop("scenario") for r in results[kind]] == list(SCENARIOS)
         for how, result in zip(SCENARIOS, results[kind], strict=True):
@@ -196,7 +196,7 @@ def test_a_proxy_env_after_close_or_a_foreign_disconnect_raises_clearly(
     environ: dict[str, str],
 ) -> None:
     """The same on a tangent-plane proxy world (GrindCylinder: the proxy placed per tick)."""
-    results = _run_probe("OrthoGym/GrindCylinder-v1", environ, ("env", "threads"))
+    results = _run_probe("OrthoGym/GrindCylinder-v2", environ, ("env", "threads"))
     assert [r.pop("scenario") for r in results["env"]] == list(SCENARIOS)
     for how, result in zip(SCENARIOS, results["env"], strict=True):
         _check(result, how)

@@ -48,8 +48,8 @@ def test_gymnasium_and_sb3_check_env(env_id: str) -> None:
 
 def test_same_seed_gives_identical_episodes() -> None:
     kwargs = dict(SHORT, initial_joint_noise=0.01)
-    first = gym.make("OrthoGym/PlanarCircle-v1", **kwargs)
-    second = gym.make("OrthoGym/PlanarCircle-v1", **kwargs)
+    first = gym.make("OrthoGym/PlanarCircle-v2", **kwargs)
+    second = gym.make("OrthoGym/PlanarCircle-v2", **kwargs)
     rng = np.random.default_rng(3)
     actions = rng.uniform(-0.3, 0.3, size=(100, 2))
     try:
@@ -72,7 +72,7 @@ def test_same_seed_gives_identical_episodes() -> None:
 
 
 def test_zero_action_is_exactly_the_controller() -> None:
-    env = gym.make("OrthoGym/PlanarCircle-v1", **SHORT)
+    env = gym.make("OrthoGym/PlanarCircle-v2", **SHORT)
     base = env.unwrapped
     controller_out: list[np.ndarray] = []
     applied: list[np.ndarray] = []
@@ -107,7 +107,7 @@ def test_zero_action_is_exactly_the_controller() -> None:
 
 
 def test_episode_metrics_and_info_keys() -> None:
-    env = gym.make("OrthoGym/PlanarCircle-v1", **SHORT)
+    env = gym.make("OrthoGym/PlanarCircle-v2", **SHORT)
     try:
         _, rewards, info = _run(env, seed=0)
         for key in (
@@ -134,7 +134,7 @@ def test_episode_metrics_and_info_keys() -> None:
 
 
 def test_trial_counter_and_reset_learning() -> None:
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=0.3, settle_time=0.0)
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=0.3, settle_time=0.0)
     try:
         trials = [_run(env, seed=0)[2]["trial"] for _ in range(2)]
         assert trials == [0, 0]  # episodes of a non-learning controller are independent
@@ -152,7 +152,7 @@ def test_trial_counter_and_reset_learning() -> None:
 
 def test_instability_ends_the_episode_with_a_reason() -> None:
     # λ·Δt = 3 is far past the discrete stability limit of the inertia-shaped damping.
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=2.0, controller_params={"damping": 3000.0})
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=2.0, controller_params={"damping": 3000.0})
     try:
         observations, rewards, info = _run(env, seed=0)
         assert info["metrics"]["failure"] is not None
@@ -163,7 +163,7 @@ def test_instability_ends_the_episode_with_a_reason() -> None:
 
 
 def test_large_actions_never_produce_nan() -> None:
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=1.0)
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=1.0)
     try:
         observations, rewards, info = _run(env, seed=0, action_fn=lambda _o: np.ones(2))
         assert all(np.all(np.isfinite(o)) for o in observations)
@@ -196,11 +196,11 @@ def test_large_actions_never_produce_nan() -> None:
 )
 def test_bad_arguments_fail_at_make_time(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
-        gym.make("OrthoGym/PlanarCircle-v1", **kwargs)
+        gym.make("OrthoGym/PlanarCircle-v2", **kwargs)
 
 
 def test_rgb_array_rendering() -> None:
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=0.3, render_mode="rgb_array")
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=0.3, render_mode="rgb_array")
     try:
         env.reset(seed=0)
         frame = env.render()
@@ -211,7 +211,7 @@ def test_rgb_array_rendering() -> None:
 
 
 def test_close_twice_is_safe() -> None:
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=0.3)
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=0.3)
     env.close()
     env.close()
 
@@ -220,28 +220,28 @@ def test_scenarios_set_plant_perturbations_and_explicit_arguments_win() -> None:
     from ortho_gym.envs.scenarios import SCENARIO_NAMES
 
     assert "nominal" in SCENARIO_NAMES and "coulomb_friction" in SCENARIO_NAMES
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=0.3, scenario="payload")
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=0.3, scenario="payload")
     try:
         assert env.unwrapped.world.perturbations.payload_mass == 1.5
     finally:
         env.close()
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=0.3, scenario="payload", payload_mass=0.2)
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=0.3, scenario="payload", payload_mass=0.2)
     try:
         assert env.unwrapped.world.perturbations.payload_mass == 0.2
     finally:
         env.close()
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=0.3, scenario="torque_limits")
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=0.3, scenario="torque_limits")
     try:
         limits = env.unwrapped.world.perturbations.torque_limit
         np.testing.assert_allclose(limits, 0.15 * env.unwrapped.model.effort_limit)
     finally:
         env.close()
     with pytest.raises(ValueError, match="valid scenarios: nominal"):
-        gym.make("OrthoGym/PlanarCircle-v1", scenario="earthquake")
+        gym.make("OrthoGym/PlanarCircle-v2", scenario="earthquake")
 
 
 def test_task_variants_are_drawn_per_episode() -> None:
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=0.4, task_variants=4)
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=0.4, task_variants=4)
     try:
         seen = set()
         for seed in range(12):
@@ -256,13 +256,13 @@ def test_task_variants_are_drawn_per_episode() -> None:
         assert np.max(base.reference.force) == pytest.approx(1.2 * peak)
     finally:
         env.close()
-    fixed = gym.make("OrthoGym/PlanarCircle-v1", duration=0.4, task_variants=4, randomize=False)
+    fixed = gym.make("OrthoGym/PlanarCircle-v2", duration=0.4, task_variants=4, randomize=False)
     try:
         assert {fixed.reset(seed=s)[1]["variant"] for s in range(5)} == {0}
     finally:
         fixed.close()
     with pytest.raises(ValueError, match="task_variants"):
-        gym.make("OrthoGym/PlanarCircle-v1", task_variants=0)
+        gym.make("OrthoGym/PlanarCircle-v2", task_variants=0)
 
 
 def test_a_user_robot_spec_works_like_a_named_one() -> None:
@@ -280,7 +280,7 @@ def test_a_user_robot_spec_works_like_a_named_one() -> None:
         home=named.home,
         name="my_arm",
     )
-    env = gym.make("OrthoGym/Contact-v1", robot=custom, surface="panel", duration=1.0)
+    env = gym.make("OrthoGym/Contact-v2", robot=custom, surface="panel", duration=1.0)
     try:
         _, _, info = _run(env, seed=0)
         assert info["metrics"]["failure"] is None

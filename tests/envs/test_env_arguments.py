@@ -13,7 +13,7 @@ import pytest
 
 import ortho_gym  # noqa: F401  (registers the ids)
 
-PLANAR = "OrthoGym/PlanarCircle-v1"
+PLANAR = "OrthoGym/PlanarCircle-v2"
 
 BAD_ARGUMENTS = [
     # strings where numbers belong

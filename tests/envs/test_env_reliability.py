@@ -13,7 +13,7 @@ SHORT = {"duration": 0.5, "settle_time": 0.1}
 
 @pytest.fixture
 def planar() -> gym.Env:
-    env = gym.make("OrthoGym/PlanarCircle-v1", **SHORT)
+    env = gym.make("OrthoGym/PlanarCircle-v2", **SHORT)
     yield env
     env.close()
 
@@ -62,7 +62,7 @@ def test_headless_human_rendering_is_a_value_error_at_make_time() -> None:
     script = (
         "import gymnasium as gym, ortho_gym\n"
         "try:\n"
-        "    gym.make('OrthoGym/PlanarCircle-v1', render_mode='human')\n"
+        "    gym.make('OrthoGym/PlanarCircle-v2', render_mode='human')\n"
         "except ValueError as err:\n"
         "    print('ValueError:', err)\n"
     )
@@ -81,7 +81,7 @@ def test_headless_instances_do_not_offer_human_and_the_class_keeps_it(
     from ortho_gym.envs.contact_env import ContactEnv
 
     monkeypatch.delenv("DISPLAY", raising=False)
-    env = gym.make("OrthoGym/PlanarCircle-v1", **SHORT)
+    env = gym.make("OrthoGym/PlanarCircle-v2", **SHORT)
     try:
         assert env.unwrapped.metadata["render_modes"] == ["rgb_array"]
         assert ContactEnv.metadata["render_modes"] == ["rgb_array", "human"]
@@ -114,7 +114,7 @@ def test_full_gymnasium_and_sb3_checks_pass_headless(
 
 
 def test_under_sensor_noise_info_reports_the_measured_and_the_true_force() -> None:
-    env = gym.make("OrthoGym/PlanarCircle-v1", force_noise_std=2.0, force_bias=0.5, **SHORT)
+    env = gym.make("OrthoGym/PlanarCircle-v2", force_noise_std=2.0, force_bias=0.5, **SHORT)
     try:
         env.reset(seed=0)
         gaps, done = [], False

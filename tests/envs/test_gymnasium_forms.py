@@ -8,7 +8,7 @@ import sys
 FRESH = """
 import gymnasium as gym
 import numpy as np
-env = gym.make("ortho_gym:OrthoGym/PlanarCircle-v1", duration=0.3)  # imports ortho_gym first
+env = gym.make("ortho_gym:OrthoGym/PlanarCircle-v2", duration=0.3)  # imports ortho_gym first
 obs, info = env.reset(seed=0)
 obs, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
 assert np.isfinite(reward) and obs.shape == env.observation_space.shape
@@ -47,7 +47,7 @@ def test_render_fps_is_the_policy_rate_of_the_instance() -> None:
     import ortho_gym  # noqa: F401
 
     for rate in (50.0, 100.0):
-        env = gym.make("OrthoGym/PlanarCircle-v1", policy_rate=rate, duration=0.3)
+        env = gym.make("OrthoGym/PlanarCircle-v2", policy_rate=rate, duration=0.3)
         try:
             assert env.unwrapped.metadata["render_fps"] == rate
         finally:

@@ -15,13 +15,13 @@ import pytest
 import ortho_gym  # noqa: F401  (registers the ids)
 from ortho_gym.baselines import HybridConfig
 
-CLAIM_IDS = ("OrthoGym/PlanarCircle-v1", "OrthoGym/PolishSphere-v1")
+CLAIM_IDS = ("OrthoGym/PlanarCircle-v2", "OrthoGym/PolishSphere-v2")
 
 #: Measured (seed 1, 3 s): V(3 s)/V(0), max e_t(t > 2 s)/e_t(0), RMS Δf(t > 2 s) (N),
 #: max |ΔF|(t > 2 s) (N·s). The limits below are 3× these.
 MEASURED = {
-    "OrthoGym/PlanarCircle-v1": (6.0e-9, 0.0033, 0.00060, 1.19e-5),
-    "OrthoGym/PolishSphere-v1": (4.3e-8, 0.0032, 0.00054, 1.60e-4),
+    "OrthoGym/PlanarCircle-v2": (6.0e-9, 0.0033, 0.00060, 1.19e-5),
+    "OrthoGym/PolishSphere-v2": (4.3e-8, 0.0032, 0.00054, 1.60e-4),
 }
 
 

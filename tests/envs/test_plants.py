@@ -10,7 +10,7 @@ import ortho_gym  # noqa: F401
 from ortho_gym.envs.plants import FAMILIES, sample_plant
 from ortho_gym.envs.scenarios import SCENARIO_NAMES
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 
 
 def test_every_family_is_a_scenario_name() -> None:

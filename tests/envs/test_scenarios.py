@@ -21,9 +21,9 @@ from ortho_gym.baselines.orthogonal import OrthogonalTerms
 from ortho_gym.envs.plants import FAMILY_NAMES
 from ortho_gym.envs.scenarios import FIXED_SCENARIO_NAMES, SCENARIO_NAMES, SCENARIOS
 
-PLANE = "OrthoGym/PolishPlane-v1"
-PLANAR = "OrthoGym/PlanarCircle-v1"
-SPHERE = "OrthoGym/PolishSphere-v1"
+PLANE = "OrthoGym/PolishPlane-v2"
+PLANAR = "OrthoGym/PlanarCircle-v2"
+SPHERE = "OrthoGym/PolishSphere-v2"
 
 
 @dataclass

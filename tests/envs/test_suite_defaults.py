@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import ortho_gym
+from ortho_gym.envs.registration import ENV_VERSION
 
 
 def _episode_metrics(env_id: str, **kwargs: object) -> dict:
@@ -32,15 +33,16 @@ def test_hybrid_keeps_contact_on_every_id(env_id: str) -> None:
 
 
 def test_polish_sphere_accuracy() -> None:
-    metrics = _episode_metrics("OrthoGym/PolishSphere-v1")
+    metrics = _episode_metrics("OrthoGym/PolishSphere-v2")
     assert metrics["rms_tangential_error_mm"] <= 0.08  # measured 0.0268 mm (seed 0)
     assert metrics["rms_force_error_N"] <= 0.0035  # measured 0.00113 N
 
 
 @pytest.mark.parametrize("env_id", ortho_gym.ENV_IDS)
-def test_the_v0_ids_are_refused_naming_v1(env_id: str) -> None:
-    """v1 bumped every id at once; gymnasium refuses the old -v0 and names the new id."""
-    assert env_id.endswith("-v1")
-    old = env_id.removesuffix("-v1") + "-v0"
+@pytest.mark.parametrize("version", range(ENV_VERSION))
+def test_the_earlier_versions_are_refused_naming_the_current(env_id: str, version: int) -> None:
+    """Every bump moves every id at once; gymnasium refuses an earlier one naming the new id."""
+    assert env_id.endswith(f"-v{ENV_VERSION}")
+    old = env_id.removesuffix(f"-v{ENV_VERSION}") + f"-v{version}"
     with pytest.raises(gym.error.DeprecatedEnv, match=f"{env_id}"):
         gym.make(old)

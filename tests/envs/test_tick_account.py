@@ -111,7 +111,7 @@ def test_the_fused_tick_equals_its_three_parts() -> None:
 
 
 def test_the_episode_metrics_equal_a_recomputation_from_the_tick_log() -> None:
-    env = gym.make("OrthoGym/PolishSphere-v1", controller="hybrid", duration=0.6)
+    env = gym.make("OrthoGym/PolishSphere-v2", controller="hybrid", duration=0.6)
     inner = env.unwrapped
     inner.record_ticks(True)
     env.reset(seed=0)

@@ -90,10 +90,10 @@ def _endings(steps: list[tuple]) -> set[str]:
 
 # (id, env kwargs, steps, action scale, replay, an ending that must occur)
 _CASES = {
-    "force_limit": ("OrthoGym/PolishSphere-v1", {}, 60, 1.0, False, "force_limit"),
-    "truncated": ("OrthoGym/PolishSphere-v1", {"duration": 1.0}, 60, 0.0, True, "truncated"),
+    "force_limit": ("OrthoGym/PolishSphere-v2", {}, 60, 1.0, False, "force_limit"),
+    "truncated": ("OrthoGym/PolishSphere-v2", {"duration": 1.0}, 60, 0.0, True, "truncated"),
     "tracking_lost": (
-        "OrthoGym/PolishPlane-v1",
+        "OrthoGym/PolishPlane-v2",
         {"max_tracking_error": 0.004},
         80,
         0.2,
@@ -101,7 +101,7 @@ _CASES = {
         "tracking_lost",
     ),
     "contact_lost": (
-        "OrthoGym/WriteBoard-v1",
+        "OrthoGym/WriteBoard-v2",
         {"contact_loss_time": 0.01},
         60,
         0.3,
@@ -109,7 +109,7 @@ _CASES = {
         "contact_lost",
     ),
     "bias_payload": (
-        "OrthoGym/PolishSphere-v1",
+        "OrthoGym/PolishSphere-v2",
         {"force_bias": 0.1, "payload_mass": 0.3, "torque_limit": 60.0, "duration": 0.6},
         60,
         0.0,
@@ -117,7 +117,7 @@ _CASES = {
         "truncated",
     ),
     # the residual alone passes ±20 N·m: the limits clip it
-    "torques_clipped": ("OrthoGym/Contact-v1", {"torque_limit": 20.0}, 40, 1.0, False, None),
+    "torques_clipped": ("OrthoGym/Contact-v2", {"torque_limit": 20.0}, 40, 1.0, False, None),
 }
 
 
@@ -134,7 +134,7 @@ def test_the_compiled_tick_loop_gives_the_python_loops_episodes(case: str) -> No
 
 @pytest.mark.parametrize("controller", ["none", "hybrid"])
 def test_a_tick_with_more_contact_points_than_rows_is_finished_in_python(controller: str) -> None:
-    env_id, kwargs = "OrthoGym/PolishSphere-v1", {"duration": 0.5}
+    env_id, kwargs = "OrthoGym/PolishSphere-v2", {"duration": 0.5}
     replay = controller == "none"
     compiled, used = _episodes(
         env_id, kwargs, True, 30, 0.0, replay, shrink_contact_rows=True, controller=controller
@@ -145,32 +145,32 @@ def test_a_tick_with_more_contact_points_than_rows_is_finished_in_python(control
 
 
 _CONTROLLED = {  # controller: (id, env kwargs, steps, action scale)
-    "hybrid": ("OrthoGym/PolishSphere-v1", {"duration": 1.0}, 60, 0.05),
-    "adaptive": ("OrthoGym/Contact-v1", {"duration": 0.5, "payload_mass": 0.3}, 30, 0.05),
-    "ilc": ("OrthoGym/WriteBoard-v1", {"duration": 0.5}, 30, 0.05),
+    "hybrid": ("OrthoGym/PolishSphere-v2", {"duration": 1.0}, 60, 0.05),
+    "adaptive": ("OrthoGym/Contact-v2", {"duration": 0.5, "payload_mass": 0.3}, 30, 0.05),
+    "ilc": ("OrthoGym/WriteBoard-v2", {"duration": 0.5}, 30, 0.05),
     # the learning law compiled too (a sphere): three trials, the first fills the q_d cache
-    "ilc_sphere": ("OrthoGym/PolishSphere-v1", {"duration": 0.3}, 45, 0.05),
+    "ilc_sphere": ("OrthoGym/PolishSphere-v2", {"duration": 0.3}, 45, 0.05),
     # the compiled laws with a plane's constant ∇φ, ∇²φ (ilc above is on the board)
-    "hybrid_plane": ("OrthoGym/PolishPlane-v1", {"duration": 0.5}, 30, 0.05),
-    "hybrid_paper": ("OrthoGym/PolishPlane-v1", {"duration": 0.5}, 30, 0.05),
-    "adaptive_paper": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
-    "ilc_paper": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
-    "computed_torque": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
-    "raibert_craig": ("OrthoGym/PolishPlane-v1", {"duration": 0.5}, 30, 0.05),
-    "impedance": ("OrthoGym/PolishSphere-v1", {"duration": 0.5, "torque_limit": 40.0}, 30, 0.3),
-    "feedforward": ("OrthoGym/PolishSphere-v1", {"duration": 0.5}, 30, 0.05),
+    "hybrid_plane": ("OrthoGym/PolishPlane-v2", {"duration": 0.5}, 30, 0.05),
+    "hybrid_paper": ("OrthoGym/PolishPlane-v2", {"duration": 0.5}, 30, 0.05),
+    "adaptive_paper": ("OrthoGym/PolishSphere-v2", {"duration": 0.5}, 30, 0.05),
+    "ilc_paper": ("OrthoGym/PolishSphere-v2", {"duration": 0.5}, 30, 0.05),
+    "computed_torque": ("OrthoGym/PolishSphere-v2", {"duration": 0.5}, 30, 0.05),
+    "raibert_craig": ("OrthoGym/PolishPlane-v2", {"duration": 0.5}, 30, 0.05),
+    "impedance": ("OrthoGym/PolishSphere-v2", {"duration": 0.5, "torque_limit": 40.0}, 30, 0.3),
+    "feedforward": ("OrthoGym/PolishSphere-v2", {"duration": 0.5}, 30, 0.05),
     # the tangent-plane proxy, placed by the kernels before every tick
-    "hybrid_panel": ("OrthoGym/PolishPanel-v1", {"duration": 0.5}, 30, 0.05),
-    "ilc_cylinder": ("OrthoGym/GrindCylinder-v1", {"duration": 0.5}, 30, 0.05),
-    "adaptive_panel": ("OrthoGym/PolishPanel-v1", {"duration": 0.5}, 30, 0.05),
+    "hybrid_panel": ("OrthoGym/PolishPanel-v2", {"duration": 0.5}, 30, 0.05),
+    "ilc_cylinder": ("OrthoGym/GrindCylinder-v2", {"duration": 0.5}, 30, 0.05),
+    "adaptive_panel": ("OrthoGym/PolishPanel-v2", {"duration": 0.5}, 30, 0.05),
     # the wrist's limit clips the residual: the composite term is told the clipped torque
     "adaptive_clipped": (
-        "OrthoGym/PolishSphere-v1",
+        "OrthoGym/PolishSphere-v2",
         {"duration": 0.5, "policy_rate": 1000.0, "torque_limit": (300.0,) * 6 + (0.3,)},
         300,
         0.3,
     ),
-    "none_circle": ("OrthoGym/PlanarCircle-v1", {"duration": 0.5}, 30, 0.3),
+    "none_circle": ("OrthoGym/PlanarCircle-v2", {"duration": 0.5}, 30, 0.3),
 }
 
 
@@ -193,7 +193,7 @@ def test_a_controllers_ticks_through_the_kernel_give_the_python_loops_episodes(
 
 @pytest.mark.parametrize(
     ("env_id", "controller"),
-    [("OrthoGym/GrindCylinder-v1", "none"), ("OrthoGym/PolishPanel-v1", "hybrid")],
+    [("OrthoGym/GrindCylinder-v2", "none"), ("OrthoGym/PolishPanel-v2", "hybrid")],
 )
 def test_a_proxy_surface_without_a_compiled_placement_is_placed_in_python_between_calls(
     env_id: str, controller: str, monkeypatch: pytest.MonkeyPatch
@@ -221,10 +221,10 @@ def test_a_proxy_surface_without_a_compiled_placement_is_placed_in_python_betwee
 @pytest.mark.parametrize(
     ("env_id", "controller", "kwargs"),
     [
-        ("OrthoGym/PolishSphere-v1", "none", {"force_noise_std": 0.1}),  # draws from the rng
-        ("OrthoGym/PolishSphere-v1", "none", {"sensor_cutoff": 50.0}),  # the sensor's filter
-        ("OrthoGym/PolishSphere-v1", "none", {"tip_friction": 0.5}),  # applied in Python
-        ("OrthoGym/PolishSphere-v1", "none", {"actuation_delay": 2}),
+        ("OrthoGym/PolishSphere-v2", "none", {"force_noise_std": 0.1}),  # draws from the rng
+        ("OrthoGym/PolishSphere-v2", "none", {"sensor_cutoff": 50.0}),  # the sensor's filter
+        ("OrthoGym/PolishSphere-v2", "none", {"tip_friction": 0.5}),  # applied in Python
+        ("OrthoGym/PolishSphere-v2", "none", {"actuation_delay": 2}),
     ],
 )
 def test_what_the_kernels_cannot_follow_runs_the_python_loop(
@@ -237,7 +237,7 @@ def test_what_the_kernels_cannot_follow_runs_the_python_loop(
 
 
 def test_recording_the_ticks_runs_the_python_loop_and_records_every_tick() -> None:
-    env = gym.make("OrthoGym/PolishSphere-v1", controller="none", duration=0.3)
+    env = gym.make("OrthoGym/PolishSphere-v2", controller="none", duration=0.3)
     inner = env.unwrapped
     env.reset(seed=0)
     assert inner._driven is not None
@@ -274,7 +274,7 @@ def _law_episodes(
         return result
 
     def run(compiled: bool) -> list[tuple]:
-        env = gym.make("OrthoGym/PolishSphere-v1", controller=controller, duration=duration)
+        env = gym.make("OrthoGym/PolishSphere-v2", controller=controller, duration=duration)
         inner = env.unwrapped
         if parameter is not None or python_terms:
             arrays = inner._law_arrays
@@ -322,7 +322,7 @@ def test_the_compiled_learning_law_gives_the_python_loops_trials(degenerate_at_p
 
     parameter = None
     if degenerate_at_path:
-        env = gym.make("OrthoGym/PolishSphere-v1", controller="ilc", duration=0.3)
+        env = gym.make("OrthoGym/PolishSphere-v2", controller="ilc", duration=0.3)
         _, origin = env.unwrapped.controller._sphere
         parameter = (
             DEGENERATE,
@@ -345,7 +345,7 @@ def _median_normal_norm() -> float:
     """The median ‖J_xᵀ∇φ‖ over the first steps of the hybrid episode (from the law's state)."""
     from ortho_gym.kernels import LAW_NORM
 
-    env = gym.make("OrthoGym/PolishSphere-v1", controller="hybrid", duration=0.4)
+    env = gym.make("OrthoGym/PolishSphere-v2", controller="hybrid", duration=0.4)
     inner = env.unwrapped
     env.reset(seed=0)
     norms = []
@@ -420,7 +420,7 @@ def test_without_pinocchios_compiled_calls_the_episodes_are_the_same(
     hybrid law one kernel call a tick, the adaptive compute in Python; the same steps."""
 
     def run() -> list[tuple]:
-        env = gym.make("OrthoGym/PolishSphere-v1", controller=controller, duration=0.3)
+        env = gym.make("OrthoGym/PolishSphere-v2", controller=controller, duration=0.3)
         rng = np.random.default_rng(2)
         env.reset(seed=1)
         out = []
@@ -443,7 +443,7 @@ def test_without_pinocchios_compiled_calls_the_episodes_are_the_same(
 
 
 @pytest.mark.parametrize(
-    "env_id", ["OrthoGym/GrindCylinder-v1", "OrthoGym/PolishPanel-v1", "OrthoGym/PlanarCircle-v1"]
+    "env_id", ["OrthoGym/GrindCylinder-v2", "OrthoGym/PolishPanel-v2", "OrthoGym/PlanarCircle-v2"]
 )
 @pytest.mark.parametrize(
     ("controller", "kernel"),

@@ -9,7 +9,7 @@ import pytest
 import ortho_gym  # noqa: F401
 from ortho_gym.evaluation import contact_env
 
-ENV = "OrthoGym/PolishSphere-v1"
+ENV = "OrthoGym/PolishSphere-v2"
 
 
 def _points_wrench(env: gym.Env) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:

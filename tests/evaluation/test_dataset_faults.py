@@ -30,7 +30,7 @@ from ortho_gym.evaluation import (
 )
 from ortho_gym.evaluation.datasets import DatasetMismatchError, dataset_path, read_dataset
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 EPISODES = 2
 ENV_KWARGS = {"duration": 0.4, "scenario": "payload_random"}
 

@@ -29,7 +29,7 @@ from ortho_gym.evaluation import (
     run_evaluation,
 )
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 SEED = 3
 BIAS = 0.75  # N
 DURATION = 0.3  # s

@@ -19,7 +19,7 @@ from ortho_gym.evaluation.datasets import (
     write_dataset,
 )
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 ARGS = ["evaluate", "--env", ENV, "--controllers", "hybrid", "--no-plots"]
 ARGS += ["--save-traces", "all", "duration=0.4", "scenario=payload_random"]
 

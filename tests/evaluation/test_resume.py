@@ -18,7 +18,7 @@ from ortho_gym.evaluation import EvaluationConfig, RunOptions, plan_jobs, run_ev
 from ortho_gym.evaluation import run as run_module
 from ortho_gym.evaluation.results import trace_path
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 SEED = 1  # episodes of seeds 1 … 3 keep contact under hybrid and ilc
 
 
@@ -141,7 +141,7 @@ def test_seeds_and_recorded_traces_of_a_resumed_learning_run(tmp_path) -> None:
 
 
 def test_ran_and_skipped_count_every_env(tmp_path) -> None:
-    envs = (ENV, "OrthoGym/PolishPlane-v1")
+    envs = (ENV, "OrthoGym/PolishPlane-v2")
     first = run(tmp_path, config(episodes=1, env_ids=envs))
     assert (first.ran, first.skipped) == (2, 0)
     second = run(tmp_path, config(episodes=2, env_ids=envs))

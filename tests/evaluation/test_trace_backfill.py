@@ -23,7 +23,7 @@ from ortho_gym.evaluation import load_traces, read_trace
 from ortho_gym.evaluation.datasets import dataset_path
 from ortho_gym.evaluation.results import TRACE_ARRAYS, read_traces, trace_path
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 SEED = 1
 
 
@@ -113,7 +113,7 @@ def test_a_truncated_trace_is_named_and_made_again_on_resume(
     again = read_trace(path)
     for name in TRACE_ARRAYS:
         np.testing.assert_array_equal(getattr(again, name), getattr(whole, name), err_msg=name)
-    assert (tmp_path / "PlanarCircle-v1_force.png").stat().st_size > 10_000
+    assert (tmp_path / "PlanarCircle-v2_force.png").stat().st_size > 10_000
     assert len(raw_rows(tmp_path)) == 1
 
 

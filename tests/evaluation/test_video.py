@@ -16,7 +16,7 @@ from ortho_gym.evaluation.video import frame_stride, video_path
 pytest.importorskip("moviepy")
 pytest.importorskip("imageio_ffmpeg")
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 
 
 def frames_of(path: Path) -> int:

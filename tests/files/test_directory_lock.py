@@ -47,7 +47,7 @@ def test_evaluate_into_a_locked_directory_exits_2_and_overwrite_deletes_nothing(
 ) -> None:
     out, process = held
     (out / "episodes.csv").write_text("kept\n", encoding="utf-8")
-    args = ["evaluate", "--env", "OrthoGym/PlanarCircle-v1", "--controllers", "hybrid"]
+    args = ["evaluate", "--env", "OrthoGym/PlanarCircle-v2", "--controllers", "hybrid"]
     args += ["--episodes", "1", "--out", str(out), "--no-plots", "duration=0.3"]
     for extra in ([], ["--overwrite"]):
         assert main([*args, *extra]) == 2

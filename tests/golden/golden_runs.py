@@ -39,17 +39,17 @@ CONTROLLERS: tuple[str, ...] = (
     "feedforward",
     "none",
 )
-EVALUATE_ENVS: tuple[str, ...] = ("OrthoGym/PlanarCircle-v1", "OrthoGym/PolishSphere-v1")
+EVALUATE_ENVS: tuple[str, ...] = ("OrthoGym/PlanarCircle-v2", "OrthoGym/PolishSphere-v2")
 EVALUATE_DURATION = 1.0
-COMPARE_ENV = "OrthoGym/PlanarCircle-v1"
+COMPARE_ENV = "OrthoGym/PlanarCircle-v2"
 #: (env id, controllers, duration s) of the per-tick trajectories.
 TRAJECTORY_RUNS: tuple[tuple[str, tuple[str, ...], float], ...] = (
-    ("OrthoGym/PlanarCircle-v1", CONTROLLERS, 0.4),
-    ("OrthoGym/PolishSphere-v1", CONTROLLERS, 0.4),
-    ("OrthoGym/GrindCylinder-v1", ("hybrid",), 0.3),
-    ("OrthoGym/PolishPanel-v1", ("hybrid",), 0.3),
+    ("OrthoGym/PlanarCircle-v2", CONTROLLERS, 0.4),
+    ("OrthoGym/PolishSphere-v2", CONTROLLERS, 0.4),
+    ("OrthoGym/GrindCylinder-v2", ("hybrid",), 0.3),
+    ("OrthoGym/PolishPanel-v2", ("hybrid",), 0.3),
     # past the 1 s warm-up, so adaptive's composite torque term (v1) acts
-    ("OrthoGym/Contact-v1", ("adaptive",), 1.3),
+    ("OrthoGym/Contact-v2", ("adaptive",), 1.3),
 )
 #: Columns that change from run to run (not compared).
 VOLATILE_COLUMNS = frozenset({"wall_time_s"})

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_step_cost_prints_every_row_and_the_ratios() -> None:
     done = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "step_cost.py"), "--quick", "--repeats", "1",
-         "--no-vector", "--env", "OrthoGym/PlanarCircle-v1"],
+         "--no-vector", "--env", "OrthoGym/PlanarCircle-v2"],
         capture_output=True, text=True, check=True, timeout=600,
     )  # fmt: skip
     out = done.stdout
@@ -27,7 +27,7 @@ def test_step_cost_prints_every_row_and_the_ratios() -> None:
 def test_step_cost_compute_only_runs() -> None:
     done = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "step_cost.py"), "--quick", "--repeats", "1",
-         "--compute-only", "hybrid", "ilc", "--env", "OrthoGym/PlanarCircle-v1"],
+         "--compute-only", "hybrid", "ilc", "--env", "OrthoGym/PlanarCircle-v2"],
         capture_output=True, text=True, check=True, timeout=600,
     )  # fmt: skip
     assert re.search(r"^\s+hybrid\s+[\d.]+\s+[\d.]+$", done.stdout, re.MULTILINE)

@@ -219,10 +219,10 @@ def test_use_cache_false_at_make_touches_no_cache(cache: Path) -> None:
 
     import ortho_gym  # noqa: F401  (registers the ids)
 
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=0.5, use_cache=False)
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=0.5, use_cache=False)
     env.close()
     assert cached_reference_count() == 0
     assert not cache.exists() or not list(cache.glob("*.npz"))
-    env = gym.make("OrthoGym/PlanarCircle-v1", duration=0.5)
+    env = gym.make("OrthoGym/PlanarCircle-v2", duration=0.5)
     env.close()
     assert cached_reference_count() == 1 and len(list(cache.glob("*.npz"))) == 1

@@ -18,11 +18,11 @@ from ortho_gym.rl.algorithms import ALGORITHMS, actor_access, algorithm, algorit
 from ortho_gym.rl.callbacks import CriticWarmup
 from ortho_gym.rl.train import latest_checkpoint
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 #: A small CrossQ: updates from step 100, every step, one actor update per critic update
 #: (policy_delay 1: one compiled update instead of three).
 TINY_CROSSQ = """\
-OrthoGym/PlanarCircle-v1:
+OrthoGym/PlanarCircle-v2:
   n_timesteps: 300
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3

@@ -15,13 +15,13 @@ from ortho_gym.evaluation.results import CSV_COLUMNS, read_episodes
 from ortho_gym.rl.compare import PAIRED_METRICS, paired_differences
 from ortho_gym.rl.envs import TEST_SEED_START
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 #: No gradient step before step 1000: a shorter run keeps the policy at its initialisation,
 #: whose deterministic action is exactly zero. With observation normalisation, so that the
 #: saved VecNormalize statistics are loaded and applied by compare.
 UNTRAINED_SAC = """\
-OrthoGym/PlanarCircle-v1:
+OrthoGym/PlanarCircle-v2:
   n_timesteps: 150
   policy: 'MlpPolicy'
   buffer_size: 1000
@@ -90,7 +90,7 @@ def test_compare_writes_evaluate_files_and_plots(zero_run: tuple[Path, Path]) ->
         "force",
         "metrics",
     ):
-        png = out / f"PlanarCircle-v1_{name}.png"
+        png = out / f"PlanarCircle-v2_{name}.png"
         assert png.read_bytes()[:8] == PNG_MAGIC, name
 
 

@@ -12,7 +12,7 @@ pytest.importorskip("stable_baselines3")
 
 from ortho_gym.cli import main
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 EPISODES = 5
 
 

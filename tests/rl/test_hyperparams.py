@@ -111,11 +111,11 @@ def test_a_repeated_key_in_a_hyperparameter_file_is_refused_naming_both_lines(
 ) -> None:
     path = tmp_path / "hp.yml"
     path.write_text(
-        "OrthoGym/PlanarCircle-v1:\n  policy: MlpPolicy\n  n_timesteps: 100\n  gamma: 0.9\n"
+        "OrthoGym/PlanarCircle-v2:\n  policy: MlpPolicy\n  n_timesteps: 100\n  gamma: 0.9\n"
         "  gamma: 0.5\n",
         encoding="utf-8",
     )
     with pytest.raises(
         ValueError, match=r"hp\.yml: duplicate key 'gamma' at line 5 \(first at line 4\)"
     ):
-        load_hyperparams("sac", "OrthoGym/PlanarCircle-v1", path)
+        load_hyperparams("sac", "OrthoGym/PlanarCircle-v2", path)

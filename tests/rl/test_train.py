@@ -25,12 +25,12 @@ from ortho_gym.rl.hyperparams import (
 from ortho_gym.rl.residual import init_residual_policy
 from ortho_gym.rl.train import latest_checkpoint
 
-ENV = "OrthoGym/PlanarCircle-v1"
+ENV = "OrthoGym/PlanarCircle-v2"
 REPO = Path(__file__).resolve().parents[2]
 SHIPPED = REPO / "hyperparams" / "ortho_gym.yml"
 #: A small SAC for the tests: updates from step 100, every step, on a tiny network.
 TINY_SAC = """\
-OrthoGym/PlanarCircle-v1:
+OrthoGym/PlanarCircle-v2:
   n_timesteps: 400
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
@@ -278,7 +278,7 @@ def test_shipped_file_has_an_entry_for_every_id() -> None:
         params = load_hyperparams("sac", env_id, SHIPPED)
         assert params.policy == "MlpPolicy" and params.n_timesteps >= 1
         assert parse_policy_kwargs(params.policy_kwargs or "dict()")["net_arch"]
-    assert load_hyperparams("sac", "OrthoGym/PolishSphere-v1", SHIPPED).n_timesteps <= 200_000
+    assert load_hyperparams("sac", "OrthoGym/PolishSphere-v2", SHIPPED).n_timesteps <= 200_000
 
 
 def test_entry_validation() -> None:
@@ -358,7 +358,7 @@ def test_subprocess_training_workers_end_when_the_trainer_is_killed() -> None:
 
     script = (
         "from ortho_gym.rl.envs import make_training_vec_env\n"
-        "make_training_vec_env('OrthoGym/PolishSphere-v1', 'hybrid', "
+        "make_training_vec_env('OrthoGym/PolishSphere-v2', 'hybrid', "
         "{'duration': 120.0, 'use_cache': False}, 2, 0, vec_env='process')\n"
     )
     trainer = subprocess.Popen([sys.executable, "-c", script])

@@ -73,9 +73,9 @@ def assert_same(a: Any, b: Any, where: str = "") -> None:
 @pytest.mark.parametrize(
     ("env_id", "controller", "spin"),
     [
-        ("OrthoGym/PolishSphere-v1", "hybrid", 0.002),
-        ("OrthoGym/GrindCylinder-v1", "adaptive", 0.0),
-        ("OrthoGym/PlanarCircle-v1", "ilc", 0.002),
+        ("OrthoGym/PolishSphere-v2", "hybrid", 0.002),
+        ("OrthoGym/GrindCylinder-v2", "adaptive", 0.0),
+        ("OrthoGym/PlanarCircle-v2", "ilc", 0.002),
     ],
 )
 def test_threads_give_the_episodes_of_dummy_vec_env(
@@ -116,7 +116,7 @@ def _failing(factory: rl_envs.EnvFactory, at: int, message: str) -> Callable[[],
 def test_an_env_error_is_raised_after_every_env_stepped(spin: float) -> None:
     """The error of env 2's step (a runner thread) reaches ``step``; env 0's wins when both
     fail in one step; the vector env then still steps and closes."""
-    base = factories("OrthoGym/PlanarCircle-v1", "hybrid", 3)
+    base = factories("OrthoGym/PlanarCircle-v2", "hybrid", 3)
     vec = ThreadedVecEnv(
         [_failing(base[0], 3, "env 0"), base[1], _failing(base[2], 2, "env 2")], spin=spin
     )
@@ -138,7 +138,7 @@ def _runner_threads() -> int:
 
 def test_close_ends_the_runner_threads() -> None:
     before = _runner_threads()
-    vec = ThreadedVecEnv(list(factories("OrthoGym/PlanarCircle-v1", "hybrid", 3)))
+    vec = ThreadedVecEnv(list(factories("OrthoGym/PlanarCircle-v2", "hybrid", 3)))
     assert _runner_threads() == before + 2  # env 0 steps on the calling thread
     vec.reset()
     vec.step(np.zeros((3, *vec.action_space.shape), dtype=np.float32))
@@ -154,7 +154,7 @@ def test_a_dropped_vector_env_is_collected_with_its_threads() -> None:
     import weakref
 
     before = _runner_threads()
-    vec = ThreadedVecEnv(list(factories("OrthoGym/PlanarCircle-v1", "hybrid", 2)), spin=0.0)
+    vec = ThreadedVecEnv(list(factories("OrthoGym/PlanarCircle-v2", "hybrid", 2)), spin=0.0)
     vec.reset()
     vec.step(np.zeros((2, *vec.action_space.shape), dtype=np.float32))
     world = weakref.ref(vec.envs[1].unwrapped.world)
@@ -166,11 +166,11 @@ def test_a_dropped_vector_env_is_collected_with_its_threads() -> None:
 
 def test_bad_spin_is_refused() -> None:
     with pytest.raises(ValueError, match="spin must be ≥ 0"):
-        ThreadedVecEnv(list(factories("OrthoGym/PlanarCircle-v1", "hybrid", 2)), spin=-1.0)
+        ThreadedVecEnv(list(factories("OrthoGym/PlanarCircle-v2", "hybrid", 2)), spin=-1.0)
 
 
 def test_training_vec_env_kinds() -> None:
-    env_id = "OrthoGym/PlanarCircle-v1"
+    env_id = "OrthoGym/PlanarCircle-v2"
 
     def build(n: int, kind: str) -> Any:
         return rl_envs.make_training_vec_env(env_id, "hybrid", KWARGS, n, 0, vec_env=kind)
@@ -194,7 +194,7 @@ def test_process_and_thread_training_envs_give_the_same_episodes() -> None:
     """The training's two kinds of vector env (workers spawned: ~10 s) step the same
     episodes, bit for bit (the rewards float64 in both): the kind changes the wall time
     only."""
-    env_id = "OrthoGym/PlanarCircle-v1"
+    env_id = "OrthoGym/PlanarCircle-v2"
     built = {
         kind: rl_envs.make_training_vec_env(env_id, "hybrid", KWARGS, 2, 5, vec_env=kind)
         for kind in ("thread", "process")

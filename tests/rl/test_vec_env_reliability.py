@@ -279,7 +279,7 @@ def _real_envs(n: int) -> list[Any]:
     from ortho_gym.rl.envs import EnvFactory
 
     short = {"duration": 0.3, "settle_time": 0.1}
-    return [EnvFactory("OrthoGym/PolishSphere-v1", "hybrid", short, seeds=("train", 3, r))
+    return [EnvFactory("OrthoGym/PolishSphere-v2", "hybrid", short, seeds=("train", 3, r))
             for r in range(n)]  # fmt: skip
 
 

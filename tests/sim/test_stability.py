@@ -48,7 +48,7 @@ def _make(robot, **kwargs) -> gym.Env:
 
     args = {"duration": 1.0, "settle_time": 0.1, **kwargs}
     path = PolylinePath(points=((-0.03, 0.0), (0.03, 0.0)))
-    return gym.make("OrthoGym/Contact-v1", robot=robot, surface="plane", path=path, **args)
+    return gym.make("OrthoGym/Contact-v2", robot=robot, surface="plane", path=path, **args)
 
 
 def test_a_damped_light_wrist_is_refused_at_make_time(tmp_path: Path) -> None:
@@ -110,5 +110,5 @@ def test_a_urdf_with_a_missing_mesh_names_the_users_file(tmp_path: Path) -> None
 def test_the_check_is_on_the_plant_with_its_inertia_scaling(tmp_path: Path) -> None:
     # planar2's own ratio is 0.012 (measured); a plant with 1/200 of its inertias has 2.4
     with pytest.raises(ValueError, match="numerically unstable"):
-        gym.make("OrthoGym/PlanarCircle-v1", inertia_scale=0.005, duration=0.5).close()
-    gym.make("OrthoGym/PlanarCircle-v1", inertia_scale=0.5, duration=0.5).close()
+        gym.make("OrthoGym/PlanarCircle-v2", inertia_scale=0.005, duration=0.5).close()
+    gym.make("OrthoGym/PlanarCircle-v2", inertia_scale=0.5, duration=0.5).close()

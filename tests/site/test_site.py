@@ -34,7 +34,7 @@ def test_the_site_builds_strictly(tmp_path: Path) -> None:
     docs = tmp_path / "docs"
     shutil.copytree(ROOT / "docs", docs, ignore=shutil.ignore_patterns("envs", "controllers.md"))
     written = write_site_pages(docs, pictures=True)
-    assert (docs / "envs" / "PolishSphere-v1.png").read_bytes()[:4] == b"\x89PNG"
+    assert (docs / "envs" / "PolishSphere-v2.png").read_bytes()[:4] == b"\x89PNG"
     assert len([p for p in written if p.suffix == ".md"]) == 9  # 7 envs, index, controllers
     config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
     config["docs_dir"] = str(docs)
@@ -52,7 +52,7 @@ def test_the_site_builds_strictly(tmp_path: Path) -> None:
         timeout=300,
     )
     assert result.returncode == 0, result.stderr[-3000:]
-    for page in ("index.html", "envs/WriteBoard-v1/index.html", "api/index.html"):
+    for page in ("index.html", "envs/WriteBoard-v2/index.html", "api/index.html"):
         assert (tmp_path / "site" / page).exists(), page
     api = (tmp_path / "site" / "api" / "index.html").read_text(encoding="utf-8")
     assert "ContactEnv" in api and "run_episode" in api
