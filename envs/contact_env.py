@@ -499,6 +499,14 @@ class ContactEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode: ``(observation, info)``.
+
+        ``seed`` seeds the env's generator (the start offset, a randomized plant's draw, the
+        sensor noise); the same seed gives the same episode bit for bit. ``options``:
+        ``{"reset_learning": True}`` clears a learning controller's memory (it is kept across
+        resets otherwise). After ``close()`` or a foreign disconnect it starts over in a new
+        world. ``info`` holds the step keys of the class docstring at t = 0 and ``trial``.
+        """
         self._after_pending_close()
         with self._lock:
             return self._reset_locked(seed, options)
@@ -558,6 +566,14 @@ class ContactEnv(gym.Env):
         return self._observation(), self._step_info(0.0, 0.0, (0.0, 0.0, 0.0))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One policy step: ``(observation, reward, terminated, truncated, info)``.
+
+        ``action`` (n,) in [−1, 1] is the residual torque (scaled per joint) added to the base
+        controller's at each of the step's physics ticks; the zero action is exactly the
+        analytic controller, a NaN action is a ``ValueError``. Reward, termination and the
+        ``info`` keys (``info["metrics"]`` on the last step) are in the class docstring; a
+        closed env raises ``WorldClosedError``.
+        """
         self._after_pending_close()
         with self._lock:
             try:  # a closed or disconnected client must not reach the compiled ticks

@@ -428,6 +428,13 @@ def summary_json(groups: Sequence[GroupSummary], identity: Mapping[str, Any]) ->
     }
 
 
+#: The line under every table: what its "±" is.
+TABLE_NOTE = (
+    "mean ± half-width of its 95 % confidence interval (Student t with n − 1 degrees of "
+    "freedom) over the episodes"
+)
+
+
 def format_table(groups: Sequence[GroupSummary]) -> str:
     """An aligned text table per env: controller × main metrics (mean ± 95 % half width)."""
     header = ["controller", "n", *(title for _, title in TABLE_METRICS), "failures"]
@@ -452,7 +459,7 @@ def format_table(groups: Sequence[GroupSummary]) -> str:
             if k == 0:
                 text.write("  " + "  ".join("-" * w for w in widths) + "\n")
         blocks.append(text.getvalue())
-    return "\n".join(blocks)
+    return "\n".join(blocks) + "\n" + TABLE_NOTE + "\n"
 
 
 def _mean_ci(s: Statistic) -> str:

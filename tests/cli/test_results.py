@@ -14,6 +14,7 @@ from ortho_gym.evaluation.results import (
     CSV_COLUMNS,
     EPISODES_FILE,
     RUN_FILE,
+    TABLE_NOTE,
     EpisodeWriter,
     RunConfigMismatchError,
     Trace,
@@ -86,7 +87,8 @@ def test_summary_counts_failures_and_orders_controllers() -> None:
 def test_table_is_aligned() -> None:
     rows = [make_row("E", "hybrid", 0), make_row("E", "computed_torque", 0, failure="unstable")]
     text = format_table(summarize(rows))
-    lines = text.splitlines()
+    assert text.rstrip().endswith(TABLE_NOTE)  # what the ± is
+    lines = text.rstrip().removesuffix(TABLE_NOTE).rstrip().splitlines()
     assert lines[0] == "E"
     header, rule, *body = lines[1:]
     assert "rms e_t (mm)" in header and "failures" in header
