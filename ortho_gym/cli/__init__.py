@@ -59,6 +59,9 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
         "benchmark",
         "train residuals across seeds and families and rank them against the analytic controllers",
     ),
+    Subcommand(
+        "tune", "tune", "search the residual's hyperparameters (Optuna) on the validation seeds"
+    ),
 )
 
 
