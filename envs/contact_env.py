@@ -685,6 +685,10 @@ class ContactEnv(gym.Env):
             tip=tip,
             force=self.world.contact_wrench().force,
             force_error=float(self._true_force - self._point.force),
+            time=self._tick * self._dt,
+            normal_force=float(self._true_force),
+            desired_force=float(self._point.force),
+            controller=self.controller_name,
         )
         return self.world.render(camera=self.camera, overlay=overlay)
 

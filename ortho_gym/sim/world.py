@@ -64,7 +64,14 @@ from ortho_gym.sim.collision import create_body
 from ortho_gym.sim.config import RENDER_MODES, Perturbations, WorldConfig
 from ortho_gym.sim.display import require_display
 from ortho_gym.sim.proxy import FAR_AWAY, place_proxy
-from ortho_gym.sim.render import Overlay, camera_named, draw_overlay
+from ortho_gym.sim.render import (
+    DEFAULT_SCALE,
+    Overlay,
+    camera_named,
+    draw_overlay,
+    raster_size,
+    resample,
+)
 from ortho_gym.sim.sensor import ForceSensor
 from ortho_gym.sim.stability import MAX_JOINT_VELOCITY
 from ortho_gym.sim.wrench import wrench_from_rows
@@ -1011,24 +1018,29 @@ class World:
         height: int = 480,
         camera: str = "default",
         overlay: Overlay | None = None,
+        scale: float = DEFAULT_SCALE,
     ) -> NDArray[np.uint8]:
         """An RGB image (height, width, 3) uint8 from a named camera (:mod:`.render`).
 
-        Uses PyBullet's software renderer (``ER_TINY_RENDERER``), so it works headless; an
-        ``overlay`` (desired and traced paths, force arrow) is drawn on the image with the
-        camera's own matrices. Raises ``ValueError`` for a world made with
-        ``render_mode=None`` (it has no visual shapes).
+        Uses PyBullet's software renderer (``ER_TINY_RENDERER``, no shadows, no segmentation
+        mask), so it works headless. The scene is rasterised at ``scale`` times the size
+        (0.5: a quarter of the pixels, enlarged bilinearly, the fast default; 2: supersampled
+        and box-filtered, for still pictures) and resampled to it; an ``overlay`` (paths,
+        force arrow, caption) is then drawn with the camera's own matrices. Raises
+        ``ValueError`` for a world made with ``render_mode=None`` (it has no visual shapes)
+        and for a bad size or scale.
         """
         with self._lock:
             self._require_open()
-            return self._render(width, height, camera, overlay)
+            return self._render(width, height, camera, overlay, scale)
 
     def _render(
-        self, width: int, height: int, camera: str, overlay: Overlay | None
+        self, width: int, height: int, camera: str, overlay: Overlay | None, scale: float
     ) -> NDArray[np.uint8]:
         """:meth:`render` in an open world."""
         if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
             raise ValueError(f"width={width!r}, height={height!r} must be positive ints")
+        raster = raster_size((width, height), scale)
         if self._render_mode is None:
             raise ValueError(
                 "this world was made with render_mode=None, without the robot's visual "
@@ -1055,15 +1067,16 @@ class World:
             fov=view_spec.fov, aspect=width / height, nearVal=0.02, farVal=20.0
         )
         _, _, rgba, _, _ = c.getCameraImage(
-            width,
-            height,
+            raster[0],
+            raster[1],
             viewMatrix=view,
             projectionMatrix=proj,
             renderer=pybullet.ER_TINY_RENDERER,
+            shadow=0,
+            flags=pybullet.ER_NO_SEGMENTATION_MASK,
         )
-        image = np.ascontiguousarray(
-            np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
-        )
+        image = np.asarray(rgba, dtype=np.uint8).reshape(raster[1], raster[0], 4)[:, :, :3]
+        image = resample(np.ascontiguousarray(image), (width, height))
         if overlay is not None:
             image = draw_overlay(image, overlay, view, proj)
         return image
