@@ -10,10 +10,10 @@ import pytest
 pytest.importorskip("optuna")
 pytest.importorskip("stable_baselines3")
 
-from ortho_gym.cli import main  # noqa: E402
-from ortho_gym.rl import envs as rl_envs  # noqa: E402
-from ortho_gym.rl.hyperparams import load_hyperparams  # noqa: E402
-from ortho_gym.rl.tune import (  # noqa: E402
+from ortho_gym.cli import main
+from ortho_gym.rl import envs as rl_envs
+from ortho_gym.rl.hyperparams import load_hyperparams
+from ortho_gym.rl.tune import (
     PARAMS,
     TuneConfig,
     applicable,
