@@ -20,7 +20,7 @@ $(DEMO_STAMP): $(PY) pyproject.toml constraints.txt
 # Everything else (the tests, the benchmark, the docs) needs every extra.
 $(STAMP): $(PY) pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet -c constraints.txt torch==2.13.0
-	$(PY) -m pip install --quiet -c constraints.txt -e ".[rl,rl-jax,benchmark,ray,video,dev,docs]"
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[rl,rl-jax,benchmark,ray,tune,video,dev,docs]"
 	@touch $(STAMP) $(DEMO_STAMP)
 
 demo: $(DEMO_STAMP)
