@@ -103,25 +103,23 @@ class ContactEnv(gym.Env):
 
     A flat ``float32`` vector of length 6n + 10 (entries clipped to ±1e4):
 
-    ==========  ========  ====================================================  ========
-    index       size      observation                                           unit
-    ==========  ========  ====================================================  ========
-    0           n         joint positions q                                     rad
-    n           n         joint velocities q̇                                    rad/s
-    2n          n         desired joint positions q_d                           rad
-    3n          n         desired joint velocities q̇_d                          rad/s
-    4n          n         Δq = q − q_d, times 100                               crad
-    5n          n         Δq̇ = q̇ − q̇_d, times 10                               0.1 rad/s
-    6n          3         tip-centre error x − x_d (world frame)                mm
-    6n+3        1         measured normal force f / 10 N                        —
-    6n+4        1         desired force f_d / 10 N                              —
-    6n+5        1         force error Δf = f − f_d, / 10 N                      —
-    6n+6        1         impulse error ΔF = ∫(f − f_d)dt, / 1 N·s              —
-    6n+7        1         phase t / T                                           —
-    6n+8        1         pen signal (1 working, 0 on a connecting move)        —
-    6n+9        1         in contact (1 or 0)                                   —
-    6n+10       6         with ``observe_wrench``: contact wrench [F/10 N; M]   —
-    ==========  ========  ====================================================  ========
+    | index | size | observation                                         | unit      |
+    | ----- | ---- | --------------------------------------------------- | --------- |
+    | 0     | n    | joint positions q                                   | rad       |
+    | n     | n    | joint velocities q̇                                 | rad/s     |
+    | 2n    | n    | desired joint positions q_d                         | rad       |
+    | 3n    | n    | desired joint velocities q̇_d                       | rad/s     |
+    | 4n    | n    | Δq = q − q_d, times 100                             | crad      |
+    | 5n    | n    | Δq̇ = q̇ − q̇_d, times 10                           | 0.1 rad/s |
+    | 6n    | 3    | tip-centre error x − x_d (world frame)              | mm        |
+    | 6n+3  | 1    | measured normal force f / 10 N                      | —         |
+    | 6n+4  | 1    | desired force f_d / 10 N                            | —         |
+    | 6n+5  | 1    | force error Δf = f − f_d, / 10 N                    | —         |
+    | 6n+6  | 1    | impulse error ΔF = ∫(f − f_d)dt, / 1 N·s            | —         |
+    | 6n+7  | 1    | phase t / T                                         | —         |
+    | 6n+8  | 1    | pen signal (1 working, 0 on a connecting move)      | —         |
+    | 6n+9  | 1    | in contact (1 or 0)                                 | —         |
+    | 6n+10 | 6    | with ``observe_wrench``: contact wrench [F/10 N; M] | —         |
 
     The observed wrench is the one of ``info["wrench"]`` passed through the sensor's filter,
     sampling and delay (not its noise and bias, which are those of the normal force).
@@ -207,73 +205,75 @@ class ContactEnv(gym.Env):
     wrong kind raises ``TypeError`` (a string for a number, ``randomize="no"``), one out of
     range ``ValueError`` (``actuation_delay=2.7``); nothing is coerced silently.
 
-    robot, surface, path, force: a name or an object (``RobotSpec``, ``Surface``, ``Path2D``,
-        force profile or a number of newtons for a constant force). Named surfaces are placed
-        in the robot's workspace by :func:`ortho_gym.envs.tasks.resolve_task`.
-    controller: base controller name (:func:`ortho_gym.baselines.controller_names`);
-        ``controller_params`` overrides its config fields.
-    duration: task length (s), at most :data:`~ortho_gym.envs.arguments.MAX_DURATION` = 600 s
-        (the reference holds every tick in memory).
-    surface_pose: pose of a named surface, or ``placement``
-        (:class:`~ortho_gym.envs.tasks.Placement`): its orientation and offset relative to
-        the tool tip at the robot's home posture (the default puts the chart origin under the
-        home tip, normal up).
-    time_step: physics tick (s); ``policy_rate``: policy steps per second, a divisor of the
-        physics rate 1/time_step (a policy step is a whole number of ticks).
-    settle_time: seconds excluded from the metrics at the start.
-    randomize, initial_joint_noise: per-episode initial offset.
-    task_variants: K ≥ 1 variants of the task (:mod:`ortho_gym.envs.variation`: the path run
-        backwards, the force profile scaled within [0.8, 1.2]); with ``randomize`` each episode
-        draws one from ``np_random``, its index is ``info["variant"]``.
-    action_scale, reward_weights, cost_cap: see above.
-    max_force (N, default max(50, 5·max f_d)), contact_loss_time (s), max_tracking_error (m).
-    contact_stiffness (N/m), contact_damping (N·s/m), tip_friction (viscous ξ, N·s/m, known
-    to the controllers), and the plant perturbations the controllers are not told:
-    ``scenario`` (a name from :data:`ortho_gym.envs.scenarios.SCENARIO_NAMES`, default
-    ``"nominal"``) and, overriding its values, lateral_friction (Coulomb μ), payload_mass (kg),
-    inertia_scale, surface_offset (m), surface_tilt (rad, rad), force_noise_std (N),
-    force_bias (N), torque_limit (N·m, one value or one per joint), actuation_delay (ticks).
-    ``surface_offset`` d moves the true surface so that at the task's contact point p₀ (where
-    the reference starts: x_d(0) − r n_d(0)) it stands d·n₀·u further out along its outward
-    normal n₀ there (d < 0: lower). The direction u is the surface frame's local z where that
-    is within 45° of n₀ (a plane's normal: d exactly; the sphere's pole and the panel's
-    mid-plane normal on the registered ids: 0.9992 d and 0.9917 d), else n₀ itself (the
-    cylinders, whose frame z is their axis, along which a shift would change nothing). It is
-    a rigid displacement (a misplaced workpiece, not a resized one): where the normal n
-    differs from n₀ the surface moves by d·n·u (on PlanarCircle, whose path turns the
-    normal by ±43°, from d at the start to about 0.06 d at the end).
-    ``surface_tilt`` (θ_x, θ_y) turns the true surface by θ_x about the surface frame's local
-    x axis, then by θ_y about its local y axis, through the frame origin (a plane's and a
-    panel's chart origin, a cylinder's axis midpoint), except where a turn about the origin is
-    a symmetry (a sphere's centre): there through p₀. For a named surface placed by
-    ``placement`` the frame's x and y are the chart's u and v directions at the chart origin
-    (a cylinder's x is its normal there, y the u direction and z its axis).
-    The controllers keep the nominal surface (:meth:`ortho_gym.sim.config.Perturbations.anchored`).
-    The delays are bounded by the episode (N ticks = ``duration``/``time_step``): an
-    ``actuation_delay`` (or the top of its ``plant_ranges`` range, two integers) must be < N,
-    so that a commanded torque is applied, and the sensor's first sample after the start
-    must reach its output within the episode (the ``sensor_rate`` period in ticks plus
-    ``sensor_delay`` ≤ N); ``sensor_rate``, like ``policy_rate``, must divide the physics
-    rate.
-    The force sensor (:mod:`ortho_gym.sim.sensor`): ``force_noise_std`` and ``force_bias``
-    (N), a first-order low-pass ``sensor_cutoff`` (Hz), a ``sensor_rate`` (Hz, sample and
-    hold) and a ``sensor_delay`` (ticks); what the controllers, the observation and
-    ``force_measured_N`` see, never the metrics. ``observe_wrench``: add the contact wrench
-    to the observation.
-    A randomized scenario family (``payload_random``, ``inertia_random``, ``friction_random``,
-    ``surface_pose_random``, ``sensor_random``, ``delay_random``, ``torque_limits_random``;
-    :mod:`ortho_gym.envs.plants`) draws its perturbations from ``np_random`` at every
-    ``reset()``; ``plant_ranges`` = {quantity: (low, high)} overrides its ranges, and an
-    explicit perturbation argument fixes that quantity instead.
-    render_mode: ``None``, ``"rgb_array"`` (software renderer, works headless; one frame per
-        policy step, ``metadata["render_fps"]`` is the policy rate) or ``"human"``
-        (PyBullet GUI; ``ValueError`` at make time when no display is available, and such an
-        instance's ``metadata["render_modes"]`` lists ``"rgb_array"`` only). ``reset()``
-        after ``close()`` opens a new world.
-    camera: the view of ``render()`` (:data:`ortho_gym.sim.render.CAMERAS`: ``"default"``,
-        the tool on the surface; ``"scene"``, the arm and workpiece; ``"side"``; ``"top"``).
-    use_cache: read and write the reference caches (:mod:`ortho_gym.reference.task`);
-        ``False`` computes the reference afresh and stores it nowhere.
+    - robot, surface, path, force: a name or an object (``RobotSpec``, ``Surface``, ``Path2D``,
+      force profile or a number of newtons for a constant force). Named surfaces are placed
+      in the robot's workspace by :func:`ortho_gym.envs.tasks.resolve_task`.
+    - controller: base controller name (:func:`ortho_gym.baselines.controller_names`);
+      ``controller_params`` overrides its config fields.
+    - duration: task length (s), at most :data:`~ortho_gym.envs.arguments.MAX_DURATION` = 600 s
+      (the reference holds every tick in memory).
+    - surface_pose: pose of a named surface, or ``placement``
+      (:class:`~ortho_gym.envs.tasks.Placement`): its orientation and offset relative to
+      the tool tip at the robot's home posture (the default puts the chart origin under the
+      home tip, normal up).
+    - time_step: physics tick (s); ``policy_rate``: policy steps per second, a divisor of the
+      physics rate 1/time_step (a policy step is a whole number of ticks).
+    - settle_time: seconds excluded from the metrics at the start.
+    - randomize, initial_joint_noise: per-episode initial offset.
+    - task_variants: K ≥ 1 variants of the task (:mod:`ortho_gym.envs.variation`: the path run
+      backwards, the force profile scaled within [0.8, 1.2]); with ``randomize`` each episode
+      draws one from ``np_random``, its index is ``info["variant"]``.
+    - action_scale, reward_weights, cost_cap: see above.
+    - max_force (N, default max(50, 5·max f_d)), contact_loss_time (s), max_tracking_error (m).
+    - contact_stiffness (N/m), contact_damping (N·s/m), tip_friction (viscous ξ, N·s/m, known
+      to the controllers), and the plant perturbations the controllers are not told:
+      ``scenario`` (a name from :data:`ortho_gym.envs.scenarios.SCENARIO_NAMES`, default
+      ``"nominal"``) and, overriding its values, lateral_friction (Coulomb μ), payload_mass (kg),
+      inertia_scale, surface_offset (m), surface_tilt (rad, rad), force_noise_std (N),
+      force_bias (N), torque_limit (N·m, one value or one per joint), actuation_delay (ticks).
+    - ``surface_offset`` d moves the true surface so that at the task's contact point p₀ (where
+      the reference starts: x_d(0) − r n_d(0)) it stands d·n₀·u further out along its outward
+      normal n₀ there (d < 0: lower). The direction u is the surface frame's local z where that
+      is within 45° of n₀ (a plane's normal: d exactly; the sphere's pole and the panel's
+      mid-plane normal on the registered ids: 0.9992 d and 0.9917 d), else n₀ itself (the
+      cylinders, whose frame z is their axis, along which a shift would change nothing). It is
+      a rigid displacement (a misplaced workpiece, not a resized one): where the normal n
+      differs from n₀ the surface moves by d·n·u (on PlanarCircle, whose path turns the
+      normal by ±43°, from d at the start to about 0.06 d at the end).
+    - ``surface_tilt`` (θ_x, θ_y) turns the true surface by θ_x about the surface frame's local
+      x axis, then by θ_y about its local y axis, through the frame origin (a plane's and a
+      panel's chart origin, a cylinder's axis midpoint), except where a turn about the origin is
+      a symmetry (a sphere's centre): there through p₀. For a named surface placed by
+      ``placement`` the frame's x and y are the chart's u and v directions at the chart origin
+      (a cylinder's x is its normal there, y the u direction and z its axis).
+    - The controllers keep the nominal surface
+      (:meth:`ortho_gym.sim.config.Perturbations.anchored`).
+    - The delays are bounded by the episode (N ticks = ``duration``/``time_step``): an
+      ``actuation_delay`` (or the top of its ``plant_ranges`` range, two integers) must be < N,
+      so that a commanded torque is applied, and the sensor's first sample after the start
+      must reach its output within the episode (the ``sensor_rate`` period in ticks plus
+      ``sensor_delay`` ≤ N); ``sensor_rate``, like ``policy_rate``, must divide the physics
+      rate.
+    - The force sensor (:mod:`ortho_gym.sim.sensor`): ``force_noise_std`` and ``force_bias``
+      (N), a first-order low-pass ``sensor_cutoff`` (Hz), a ``sensor_rate`` (Hz, sample and
+      hold) and a ``sensor_delay`` (ticks); what the controllers, the observation and
+      ``force_measured_N`` see, never the metrics. ``observe_wrench``: add the contact wrench
+      to the observation.
+    - A randomized scenario family (``payload_random``, ``inertia_random``, ``friction_random``,
+      ``surface_pose_random``, ``sensor_random``, ``delay_random``, ``torque_limits_random``;
+      :mod:`ortho_gym.envs.plants`) draws its perturbations from ``np_random`` at every
+      ``reset()``; ``plant_ranges`` = {quantity: (low, high)} overrides its ranges, and an
+      explicit perturbation argument fixes that quantity instead.
+    - render_mode: ``None``, ``"rgb_array"`` (software renderer, works headless; one frame per
+      policy step, ``metadata["render_fps"]`` is the policy rate) or ``"human"``
+      (PyBullet GUI; ``ValueError`` at make time when no display is available, and such an
+      instance's ``metadata["render_modes"]`` lists ``"rgb_array"`` only). ``reset()``
+      after ``close()`` opens a new world.
+    - camera: the view of ``render()`` (:data:`ortho_gym.sim.render.CAMERAS`: ``"default"``,
+      the arm, the tool and the surface; ``"scene"``; ``"tool"``, the tool up close;
+      ``"side"``; ``"top"``).
+    - use_cache: read and write the reference caches (:mod:`ortho_gym.reference.task`);
+      ``False`` computes the reference afresh and stores it nowhere.
 
     ## Version history
 

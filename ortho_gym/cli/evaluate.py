@@ -151,6 +151,14 @@ def evaluation_config(args: argparse.Namespace) -> EvaluationConfig:
     )
 
 
+def video_warning(config: EvaluationConfig, videos: int) -> str:
+    """The line announcing what ``--video`` will cost (``video_cost_line``)."""
+    from ortho_gym.evaluation.video import video_cost_line
+
+    filmed = min(videos, config.episodes)
+    return video_cost_line(config.env_ids, config.env_kwargs, filmed, len(config.controllers))
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``ortho-gym evaluate``: episodes, summary, plots, the table on stdout."""
     from ortho_gym.evaluation import RunOptions, WorkerPoolError, run_evaluation
@@ -169,6 +177,8 @@ def run(args: argparse.Namespace) -> int:
             video=args.video,
             trace_rate=args.trace_rate,
         )
+        if options.video:
+            print(video_warning(config, options.video), file=sys.stderr, flush=True)
         outcome = run_evaluation(config, options)
     except (ValueError, TypeError) as exc:  # bad names or values, another run's directory
         return usage_error(prog, str(exc))
