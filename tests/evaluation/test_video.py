@@ -11,7 +11,7 @@ import pytest
 
 import ortho_gym  # noqa: F401
 from ortho_gym.cli import main
-from ortho_gym.evaluation.video import frame_stride, video_path
+from ortho_gym.evaluation.video import frame_stride, frames_per_episode, video_cost_line, video_path
 
 pytest.importorskip("moviepy")
 pytest.importorskip("imageio_ffmpeg")
@@ -59,10 +59,12 @@ def test_record_video_writes_an_mp4(tmp_path: Path) -> None:
     assert len(videos) == 1 and frames_of(videos[0]) >= 15  # 0.4 s at 50 fps, plus the reset
 
 
-def test_evaluate_films_the_first_episodes(tmp_path: Path) -> None:
+def test_evaluate_films_the_first_episodes(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     args = ["evaluate", "--env", ENV, "--controllers", "hybrid", "--episodes", "2"]
     args += ["--video", "1", "--no-plots", "--out", str(tmp_path), "duration=0.4"]
     assert main(args) == 0
+    # announced before it starts: 1 episode of 1 + 20 frames at 50 ms a frame
+    assert "rendering 1 episode(s) x 21 frames, about 1 s" in capsys.readouterr().err
     first = video_path(tmp_path, ENV, "hybrid", 0)
     assert first.exists() and not video_path(tmp_path, ENV, "hybrid", 1).exists()
     assert frames_of(first) == 1 + 20  # the reset and every policy step of 0.4 s at 50 Hz
@@ -72,6 +74,14 @@ def test_evaluate_films_the_first_episodes(tmp_path: Path) -> None:
 def test_frames_are_thinned_to_at_most_50_per_second() -> None:
     assert frame_stride(50.0) == 1 and frame_stride(100.0) == 2 and frame_stride(1000.0) == 20
     assert frame_stride(10.0) == 1
+
+
+def test_the_cost_line_counts_the_frames_of_every_env() -> None:
+    assert frames_per_episode(0.4, 50.0) == 21 and frames_per_episode(0.4, 100.0) == 21
+    line = video_cost_line([ENV, "OrthoGym/GrindCylinder-v2"], {"duration": 2.0}, 2, 3)
+    assert line.startswith("rendering 12 episode(s) x 101 frames, about 61 s")
+    default = video_cost_line([ENV], {}, 1, 1)  # PlanarCircle: 4 s at 50 Hz
+    assert default.startswith("rendering 1 episode(s) x 201 frames, about 10 s")
 
 
 def test_the_ffmpeg_of_the_extra_runs() -> None:
