@@ -24,6 +24,9 @@ plugins:
           # (envs/ and baselines/ are installed as ortho_gym.envs / ortho_gym.baselines)
           paths: [build/docs_src]
           options:
+            # the docstrings' Sphinx roles (:func:`x`) become cross-references
+            extensions:
+              - ortho_gym.site:SphinxRoles
             docstring_style: numpy
             show_source: false
             show_root_heading: true

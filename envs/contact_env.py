@@ -66,6 +66,16 @@ _TICK_METHODS = ("step_owned", "joint_state", "joint_state_finite", "contact_for
                  "measured_force")  # fmt: skip
 
 
+def _render_fps(ticks_per_step: int, time_step: float) -> int | float:
+    """The policy rate 1/(ticks_per_step·time_step), Hz: an ``int`` when whole (50, not 50.0).
+
+    Gymnasium's ``utils.play`` refuses a float ``render_fps``; ``RecordVideo`` and
+    ``HumanRendering`` pass it on to moviepy and pygame, which take either.
+    """
+    rate = 1.0 / (ticks_per_step * time_step)
+    return round(rate) if math.isclose(rate, round(rate), rel_tol=1e-9) else rate
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     """``array``, made read-only (q and q̇ handed to the controller)."""
     array.setflags(write=False)
@@ -413,7 +423,7 @@ class ContactEnv(gym.Env):
         self.metadata = {
             **type(self).metadata,
             "render_modes": available_render_modes(),
-            "render_fps": 1.0 / (setup.ticks_per_step * setup.time_step),
+            "render_fps": _render_fps(setup.ticks_per_step, setup.time_step),
         }
         self.setup = setup
         self.render_mode = render_mode

@@ -33,7 +33,7 @@ PROBLEMS: dict[str, re.Pattern[str]] = {
 
 
 def visible_text(page: str) -> str:
-    """The text of an HTML page as a reader sees it: no tags, scripts or styles; entities decoded."""
+    """An HTML page's text as a reader sees it: no tags, scripts or styles; entities decoded."""
     page = re.sub(r"<(script|style)\b.*?</\1>", "", page, flags=re.DOTALL)
     return html.unescape(re.sub(r"<[^>]+>", "", page))
 
@@ -92,3 +92,26 @@ def test_no_page_shows_raw_rst_a_retired_id_or_internal_wording(site: Path) -> N
     found = problems(site)
     counts = {key: len(excerpts) for key, excerpts in found.items()}
     assert not found, (counts, {key: excerpts[:2] for key, excerpts in found.items()})
+
+
+def test_a_role_becomes_an_optional_cross_reference_named_in_full() -> None:
+    from ortho_gym.site import in_module, rewrite_roles
+
+    text = rewrite_roles(
+        "see :func:`~ortho_gym.a.f` and :class:`Env`, :meth:`~Env\n    .step`.",
+        in_module("ortho_gym.m"),
+    )
+    assert text == (
+        'see <autoref identifier="ortho_gym.a.f" optional><code>f</code></autoref> and '
+        '<autoref identifier="ortho_gym.m.Env" optional><code>Env</code></autoref>, '
+        '<autoref identifier="ortho_gym.m.Env.step" optional><code>step</code></autoref>.'
+    )
+
+
+def test_the_env_manual_is_markdown_a_table_and_a_list_of_arguments() -> None:
+    from ortho_gym.site import _manual
+
+    manual = _manual()
+    assert "| index | size | observation" in manual and "\n- robot, surface, path, force:" in manual
+    assert not PROBLEMS["sphinx role"].search(manual)
+    assert not PROBLEMS["rst table rule"].search(manual)
