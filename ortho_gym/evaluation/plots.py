@@ -12,7 +12,9 @@ Per env id, :func:`plot_env` writes into the output directory:
 * ``<env>_metrics.png``: bar chart of the episode metrics, mean with the 95 % CI.
 
 The time plots use the recorded traces (the first episode of each controller and, for a
-learning controller, its last trial too); the learning curve and bars use every row.
+learning controller, its last trial too), and their titles say so; the learning curve and
+bars use every row. In the path plot every controller keeps a visible line (its own dash
+pattern and width, later ones on top) and paths that coincide are named in a note.
 """
 
 from __future__ import annotations
@@ -152,8 +154,10 @@ def plot_force(
     shown: Sequence[Trace],
     learning: set[str],
     failures: Mapping[tuple[str, int], str],
+    episodes: int | None = None,
 ) -> Path:
-    """Normal force against time with f_d, and |f − f_d| on a log axis."""
+    """Normal force against time with f_d, and |f − f_d| on a log axis; the title says which
+    episodes (of ``episodes`` per controller when given)."""
     fig = _figure(11.0, 6.2)
     top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
     _settle_band(top, shown)
@@ -194,7 +198,11 @@ def plot_force(
             color="0.3",
         )
     top.set_ylabel("normal force $f$ (N)")
-    top.set_title(f"{env_id}: normal contact force against the desired profile")
+    top.set_title(
+        f"{env_id}: normal contact force against the desired profile\n"
+        f"{episodes_title(shown, episodes, learning)}",
+        fontsize=10,
+    )
     _outside_legend(fig, top)
     top.grid(alpha=0.3)
     bottom.set_yscale("log")
@@ -211,8 +219,9 @@ def plot_tangential_error(
     shown: Sequence[Trace],
     learning: set[str],
     failures: Mapping[tuple[str, int], str],
+    episodes: int | None = None,
 ) -> Path:
-    """Tangential tracking error against time (log axis)."""
+    """Tangential tracking error against time (log axis); the title says which episodes."""
     fig = _figure(11.0, 4.6)
     ax = fig.subplots()
     _settle_band(ax, shown)
@@ -230,7 +239,11 @@ def plot_tangential_error(
     ax.set_yscale("log")
     ax.set_xlabel("time $t$ (s)")
     ax.set_ylabel("tangential error $\\|e_t\\|$ (mm)")
-    ax.set_title(f"{env_id}: tangential tracking error (× = episode ended on a failure)")
+    ax.set_title(
+        f"{env_id}: tangential tracking error (× = episode ended on a failure)\n"
+        f"{episodes_title(shown, episodes, learning)}",
+        fontsize=10,
+    )
     ax.grid(alpha=0.3)
     ax.set_xlim(0.0, max((float(t.time[-1]) for t in shown if len(t.time)), default=1.0))
     _outside_legend(fig, ax)
@@ -259,16 +272,77 @@ def principal_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return centre, np.vstack([first, second])
 
 
+#: Dash patterns of the traced paths, one per controller in the order drawn (the first solid).
+PATH_DASHES: tuple[Any, ...] = ("-", (0, (6, 2)), (0, (2, 2)), (0, (6, 2, 2, 2)), (0, (1, 1)))
+#: Two traced paths closer than this everywhere (mm) are said to coincide in the path plot.
+COINCIDE_MM = 0.05
+
+
+def max_distance_mm(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest distance (mm) between two paths sampled at the same steps (the shorter's
+    length; +inf when either is empty)."""
+    n = min(len(a), len(b))
+    if n == 0:
+        return math.inf
+    return 1e3 * float(np.max(np.linalg.norm(np.asarray(a)[:n] - np.asarray(b)[:n], axis=1)))
+
+
+def coincidences(shown: Sequence[Trace], labels: Sequence[str], tolerance_mm: float) -> list[str]:
+    """Sentences naming the traced paths that coincide with the desired path or with each
+    other within ``tolerance_mm`` everywhere."""
+    notes = []
+    on_desired = [
+        label
+        for trace, label in zip(shown, labels, strict=True)
+        if max_distance_mm(trace.tip, trace.tip_desired) <= tolerance_mm
+    ]
+    if on_desired:
+        notes.append(f"on the desired path within {tolerance_mm:g} mm: " + ", ".join(on_desired))
+    for i, first in enumerate(shown):
+        for j in range(i + 1, len(shown)):
+            if max_distance_mm(first.tip, shown[j].tip) <= tolerance_mm:
+                notes.append(f"{labels[i]} and {labels[j]} coincide within {tolerance_mm:g} mm")
+    return notes
+
+
+def episodes_title(shown: Sequence[Trace], episodes: int | None, learning: set[str]) -> str:
+    """Which episodes the time plots show, e.g. ``"episode 0 of 5 of each controller"``."""
+    numbers = sorted({t.episode for t in shown})
+    listed = ", ".join(map(str, numbers))
+    word = "episode" if len(numbers) == 1 else "episodes"
+    total = f" of {episodes}" if episodes is not None else ""
+    learner = (
+        " (a learner: its first and last trial)" if learning & {t.controller for t in shown} else ""
+    )
+    return f"{word} {listed}{total} of each controller{learner}"
+
+
+def distance_note(shown: Sequence[Trace], labels: Sequence[str]) -> str:
+    """``"largest distance from x_d: hybrid 0.12 mm, …"``: how far each traced path strays."""
+    parts = [
+        f"{label} {max_distance_mm(trace.tip, trace.tip_desired):.2g} mm"
+        for trace, label in zip(shown, labels, strict=True)
+    ]
+    return "largest distance from $x_d$: " + ", ".join(parts)
+
+
 def plot_path(
     path: Path,
     env_id: str,
     shown: Sequence[Trace],
     learning: set[str],
     failures: Mapping[tuple[str, int], str],
+    episodes: int | None = None,
 ) -> Path:
-    """Traced tip path against the desired one, on the desired path's principal plane."""
-    fig = _figure(9.5, 6.5)
-    ax = fig.subplots()
+    """Traced tip paths against the desired one, on the desired path's principal plane.
+
+    Every controller stays visible: each has its own dash pattern and width (the first drawn
+    widest, underneath; the later ones thinner, on top), and paths that coincide within
+    :data:`COINCIDE_MM` with the desired path or with each other are named in a note. The
+    title says which episodes are drawn (of ``episodes`` per controller when given).
+    """
+    fig = _figure(9.5, 8.0)
+    ax, below = fig.subplots(2, 1, height_ratios=(3, 1.2))
     reference = max(shown, key=lambda t: len(t.time))
     centre, axes = principal_axes(reference.tip_desired)
     desired = 1e3 * (reference.tip_desired - centre) @ axes.T
@@ -279,17 +353,37 @@ def plot_path(
         ls=(0, (3, 3)),
         lw=1.0,
         label="desired path $x_d$",
-        zorder=4,
+        zorder=len(shown) + 4,
     )
     ax.plot(desired[0, 0], desired[0, 1], "o", color="black", ms=6, label="start", zorder=3)
-    for trace in shown:
+    labels = [_label(trace, learning, failures) for trace in shown]
+    count = len(shown)
+    for k, (trace, label) in enumerate(zip(shown, labels, strict=True)):
         style = _style(trace, shown, learning)
+        style["lw"] = 1.2 + 1.8 * (count - 1 - k) / max(count - 1, 1)  # widest first
+        if style.get("ls") is None:
+            style["ls"] = PATH_DASHES[k % len(PATH_DASHES)]
         traced = 1e3 * (trace.tip - centre) @ axes.T
-        ax.plot(
-            traced[:, 0], traced[:, 1], label=_label(trace, learning, failures), zorder=2, **style
-        )
+        ax.plot(traced[:, 0], traced[:, 1], label=label, zorder=3 + k, **style)
+        n = min(len(trace.tip), len(trace.tip_desired), len(trace.time))
+        gap = 1e3 * np.linalg.norm(trace.tip[:n] - trace.tip_desired[:n], axis=1)
+        below.plot(trace.time[:n], gap, zorder=3 + k, **style)
         if (trace.controller, trace.episode) in failures:
             ax.plot(traced[-1, 0], traced[-1, 1], "x", ms=9, mew=2, color=style["color"])
+    notes = [distance_note(shown, labels), *coincidences(shown, labels, COINCIDE_MM)]
+    if notes:
+        ax.text(
+            0.01,
+            0.01,
+            "\n".join(notes),
+            transform=ax.transAxes,
+            ha="left",
+            va="bottom",
+            fontsize=8,
+            color="0.2",
+            bbox={"facecolor": "white", "alpha": 0.8, "lw": 0},
+            zorder=len(shown) + 10,
+        )
     span = np.ptp(desired, axis=0)
     if span[1] >= 0.05 * max(span[0], 1e-9):
         ax.set_aspect("equal", adjustable="datalim")
@@ -297,9 +391,15 @@ def plot_path(
     ax.set_ylabel("along principal axis 2 (mm)")
     ax.set_title(
         f"{env_id}: tool-tip path, traced against desired\n"
-        "(projected on the desired path's principal plane)"
+        f"{episodes_title(shown, episodes, learning)}; "
+        "projected on the desired path's principal plane",
+        fontsize=10,
     )
     ax.grid(alpha=0.3)
+    below.set_xlabel("time $t$ (s)")
+    below.set_ylabel("$\\|x - x_d\\|$ (mm)")
+    below.set_title("distance of each traced path from the desired one", fontsize=9)
+    below.grid(alpha=0.3)
     _outside_legend(fig, ax)
     return save_figure(fig, path)
 
@@ -429,14 +529,24 @@ def plot_env(
     }
     written = []
     shown = shown_traces(traces, learning)
+    episodes = len({int(r["episode"]) for r in rows}) or None
     if shown:
-        written.append(plot_force(out_dir / f"{slug}_force.png", env_id, shown, learning, failures))
+        written.append(
+            plot_force(out_dir / f"{slug}_force.png", env_id, shown, learning, failures, episodes)
+        )
         written.append(
             plot_tangential_error(
-                out_dir / f"{slug}_tangential_error.png", env_id, shown, learning, failures
+                out_dir / f"{slug}_tangential_error.png",
+                env_id,
+                shown,
+                learning,
+                failures,
+                episodes,
             )
         )
-        written.append(plot_path(out_dir / f"{slug}_path.png", env_id, shown, learning, failures))
+        written.append(
+            plot_path(out_dir / f"{slug}_path.png", env_id, shown, learning, failures, episodes)
+        )
     learners = learning & {str(r["controller"]) for r in rows}
     if learners:
         written.append(plot_learning(out_dir / f"{slug}_learning.png", env_id, rows, learners))
