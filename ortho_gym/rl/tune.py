@@ -37,6 +37,7 @@ training run.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
@@ -57,6 +58,10 @@ from .hyperparams import check_algo, default_entry, parse_entry, read_hyperparam
 STUDY_FILE = "study.json"
 BEST_FILE = "best.yml"
 TRIALS_DIR = "trials"
+#: Seconds between a running trial's heartbeats in the storage, and without one after which
+#: the trial counts as failed (its worker died).
+HEARTBEAT_S = 60
+GRACE_PERIOD_S = 300
 #: Most validation episodes of a trial (their seeds stay far below ``TEST_SEED_START``).
 MAX_EVAL_EPISODES = 100
 #: The update schedules searched: "train_freq x gradient_steps" (one gradient step per
@@ -354,7 +359,13 @@ def open_study(config: TuneConfig) -> Any:
     import optuna
 
     Path(config.out_dir).mkdir(parents=True, exist_ok=True)
-    storage = optuna.storages.RDBStorage(config.storage_url())
+    # A trial whose worker died (no heartbeat for GRACE_PERIOD_S) is marked failed when a
+    # worker next starts, instead of staying "running" in the shared storage forever.
+    with warnings.catch_warnings():  # the heartbeat is "experimental" in Optuna 5
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        storage = optuna.storages.RDBStorage(
+            config.storage_url(), heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_PERIOD_S
+        )
     existing = 0
     names = {s.study_name for s in optuna.get_all_study_summaries(storage)}
     if config.name() in names:
@@ -393,14 +404,17 @@ def tune(config: TuneConfig) -> TuneOutcome:
     def write(study: Any, _trial: Any) -> None:
         write_results(config, study, entry)
 
-    study.optimize(
-        lambda trial: run_trial(config, trial, entry),
-        n_trials=config.trials,
-        catch=(ValueError,),
-        callbacks=[write],
-        gc_after_trial=True,
-    )
-    return write_results(config, study, entry)
+    try:
+        study.optimize(
+            lambda trial: run_trial(config, trial, entry),
+            n_trials=config.trials,
+            catch=(ValueError,),
+            callbacks=[write],
+            gc_after_trial=True,
+        )
+    finally:  # also after Ctrl-C: the interrupted trial is recorded as failed
+        outcome = write_results(config, study, entry)
+    return outcome
 
 
 def study_record(study: Any) -> dict[str, Any]:
