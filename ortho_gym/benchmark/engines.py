@@ -10,15 +10,18 @@ exception, Ctrl-C included).
   signal (:func:`ortho_gym.processes.end_with_parent`). A worker that dies (``kill -9``, the
   OOM killer) breaks the pool: :class:`WorkerDiedError` names the task it was running.
 * :class:`RayEngine`: each task a Ray task with one CPU (``ray.init(address=...)``); tasks
-  are owned by the driver, so Ray ends them when the driver ends. The address is checked
-  first (:func:`check_ray_address`: a TCP connection within :data:`RAY_CONNECT_TIMEOUT_S`),
-  so an unreachable one is an error naming it, not a wait on Ray's retries.
+  are owned by the driver, so Ray ends them when the driver ends; each result's ``info``
+  names the Ray node that ran it (``ray_node``, in the task's ``benchmark.json``). The
+  address is checked first (:func:`check_ray_address`: a TCP connection within
+  :data:`RAY_CONNECT_TIMEOUT_S`), so an unreachable one is an error naming it, not a wait
+  on Ray's retries.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import dataclasses
 import multiprocessing as mp
 import os
 import signal
@@ -215,7 +218,7 @@ class RayEngine:
                 ray.init(address=address, log_to_driver=False)
             except ConnectionError as exc:
                 raise ValueError(f"--ray {address}: cannot connect ({exc})") from exc
-        self._remote = ray.remote(num_cpus=1, max_retries=0)(run_task)
+        self._remote = ray.remote(num_cpus=1, max_retries=0)(_run_on_ray)
         self._refs: dict[Any, Task] = {}
 
     def submit(self, task: Task) -> None:
@@ -238,6 +241,16 @@ class RayEngine:
             with contextlib.suppress(Exception):
                 self._ray.cancel(ref, force=True)
         self._refs.clear()
+
+
+def _run_on_ray(task: Task) -> TaskResult:
+    """:func:`run_task` in a Ray task; ``info`` gains ``ray_node``, the hex id of the node
+    it ran on (the files, and so the aggregate, are those of any other engine)."""
+    import ray
+
+    result = run_task(task)
+    node = ray.get_runtime_context().get_node_id()
+    return dataclasses.replace(result, info={**result.info, "ray_node": node})
 
 
 # ---------------------------------------------------------------------------- Ray addresses
