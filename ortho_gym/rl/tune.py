@@ -11,8 +11,8 @@ Why Optuna rather than Ray Tune (the ``ray`` extra is already there for the benc
   Ray Tune would add a head node and its own experiment directory for the same result.
 
 The search (:class:`SearchSpace`) is small: the learning rate (log-uniform), the env's
-``action_scale`` (N·m of residual torque per unit action, log-uniform), the anchor
-``residual_l2`` β (a choice; the algorithms that take it), the initial exploration std
+``action_scale`` F (N: a unit action is the joint torque a tip force F exerts; log-uniform),
+the anchor ``residual_l2`` β (a choice; the algorithms that take it), the initial exploration std
 ``initial_std`` (log-uniform; not TD3) and the update schedule ``train_freq``/
 ``gradient_steps`` (a choice of pairs; off-policy algorithms).
 
@@ -83,8 +83,8 @@ PARAMS: tuple[str, ...] = (
 class SearchSpace:
     """The ranges searched (log-uniform bounds; choices as tuples).
 
-    ``learning_rate`` (Adam step size), ``action_scale`` (N·m per unit action, the env's
-    argument), ``initial_std`` (std before SAC's tanh) are sampled log-uniformly in
+    ``learning_rate`` (Adam step size), ``action_scale`` (the env's argument: the tip force F,
+    N, of a unit action), ``initial_std`` (std before SAC's tanh) are sampled log-uniformly in
     [low, high]; ``residual_l2`` and ``update`` from their choices.
     """
 
