@@ -85,6 +85,55 @@ SUITE: dict[str, dict[str, Any]] = {
     env_id("Contact"): {},
 }
 
+#: What each registered id's task is, in the words of its documentation page (Markdown; the
+#: surface, the path, the force profile, the length; every other argument is ContactEnv's).
+DESCRIPTIONS: dict[str, str] = {
+    env_id("PlanarCircle"): (
+        "The two-joint planar arm of the paper presses its tool on a circular wall (a cylinder "
+        "of radius 0.08 m, its axis normal to the arm's vertical plane) and slides it 12 cm "
+        "along an arc of the wall, a straight segment of the wall's chart, with a constant 10 N "
+        "normal force "
+        "(reached by a 0.3 s smooth rise from 0), in 4 s. The path turns the contact normal by "
+        "±43°, so the force's direction in joint space changes all along it."
+    ),
+    env_id("PolishPlane"): (
+        "A KUKA iiwa 7 polishes a flat plate: a raster path (back-and-forth lines 2 cm apart "
+        "over a 12 cm × 8 cm patch) pressed with a constant 10 N normal force (0.3 s smooth "
+        "rise), in 10 s. The corners of the raster are the hard part of the tracking."
+    ),
+    env_id("PolishSphere"): (
+        "A KUKA iiwa 7 polishes a dome (a sphere of radius 0.25 m): a two-turn spiral from 1 cm "
+        "to 5 cm around the pole, pressed with a constant 10 N normal force (0.3 s smooth "
+        "rise), in 8 s. The surface curves in every direction, so the normal turns along the "
+        "whole path."
+    ),
+    env_id("GrindCylinder"): (
+        "A KUKA iiwa 7 grinds the top of a pipe (a cylinder of radius 0.08 m lying "
+        "horizontally): a *helical* segment, straight in the pipe's unrolled chart, 8 cm around "
+        "the circumference while it advances 16 cm along the axis, pressed with a constant "
+        "10 N normal force (0.3 s smooth rise), in 5 s."
+    ),
+    env_id("PolishPanel"): (
+        "A KUKA iiwa 7 polishes a freeform panel z = a sin(kx) cos(ky) (a = 2 cm, wavelength "
+        "30 cm, tilted): a Lissajous path "
+        "(amplitudes 6 cm and 4 cm, frequencies 1 and 2) pressed with a constant 10 N normal "
+        "force (0.3 s smooth rise), in 8 s. Both curvatures of the surface change sign along "
+        "the path."
+    ),
+    env_id("WriteBoard"): (
+        "A Franka Panda writes the word *ortho* (a Hershey script, letters 4 cm high) on a "
+        "board tilted 20° from the horizontal, in 10 s. The force follows the pen: 8 N of pen "
+        "pressure while a stroke is drawn, 2 N on the connecting moves between strokes (the "
+        "pen signal is in the observation), with a 0.3 s smooth rise at the start."
+    ),
+    env_id("Contact"): (
+        "The general env: no task arguments are registered, so `robot`, `surface`, `path` and "
+        "`force` are yours to give (names or objects), with every other argument of the "
+        "manual. Without arguments: the iiwa 7 on a dome of radius 0.25 m, a three-turn spiral "
+        "from 1 cm to 6 cm, a constant 10 N (0.3 s smooth rise), 8 s."
+    ),
+}
+
 #: The registered ids.
 ENV_IDS: tuple[str, ...] = tuple(SUITE)
 

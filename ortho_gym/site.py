@@ -1,7 +1,8 @@
 """Pages of the documentation site generated from the code: one per env, the controllers.
 
 ``python -m ortho_gym.site docs`` (run by ``make docs`` before ``mkdocs build --strict``)
-writes ``docs/envs/<Name>.md`` for every registered id — what the task is (robot, surface,
+writes ``docs/envs/<Name>.md`` for every registered id — its description (the id's entry of
+``DESCRIPTIONS`` beside ``SUITE``), what the task is (robot, surface,
 path, force, length, the spaces' sizes), a picture of the arm at the start of the task
 (PyBullet's renderer), its registration arguments, and the env manual (the class docstring)
 — plus ``docs/envs/index.md``, ``docs/controllers.md`` (the registry: name, family,
@@ -25,7 +26,7 @@ import numpy as np
 import ortho_gym
 from ortho_gym.baselines.registry import controller_entry, controller_names
 from ortho_gym.envs.contact_env import ContactEnv
-from ortho_gym.envs.registration import SUITE
+from ortho_gym.envs.registration import DESCRIPTIONS, SUITE
 from ortho_gym.evaluation import contact_env
 from ortho_gym.files import write_bytes_atomic, write_text_atomic
 
@@ -174,16 +175,20 @@ def env_grid(path: Path, steps: int = 25, columns: int = 4) -> Path:
 
 
 def env_page(env_id: str, image: str | None) -> str:
-    """The Markdown page of ``env_id``."""
+    """The Markdown page of ``env_id``: its description, picture, figures, arguments, manual.
+
+    The description is the id's entry of :data:`ortho_gym.envs.registration.DESCRIPTIONS`.
+    """
     kwargs = SUITE.get(env_id, {})
     env = gym.make(env_id)
     try:
         inner = contact_env(env)
         task = inner.task
         peak = float(np.max(inner.reference.force))
-        lines = [
-            GENERATED,
-            f"# {env_id}\n",
+        lines = [GENERATED, f"# {env_id}\n", DESCRIPTIONS[env_id], ""]
+        if image is not None:
+            lines += [f"![{slug(env_id)} at the start of the task]({image})", ""]
+        lines += [
             "```python",
             "import gymnasium as gym",
             "import ortho_gym",
@@ -203,8 +208,6 @@ def env_page(env_id: str, image: str | None) -> str:
         ]
     finally:
         env.close()
-    if image is not None:
-        lines += ["", f"![{slug(env_id)} at the start of the task]({image})"]
     if kwargs:
         lines += ["", "## Registered arguments", "", "| argument | value |", "|---|---|"]
         lines += [f"| `{k}` | {describe(v)} |" for k, v in kwargs.items()]

@@ -115,3 +115,18 @@ def test_the_env_manual_is_markdown_a_table_and_a_list_of_arguments() -> None:
     assert "| index | size | observation" in manual and "\n- robot, surface, path, force:" in manual
     assert not PROBLEMS["sphinx role"].search(manual)
     assert not PROBLEMS["rst table rule"].search(manual)
+
+
+def test_every_env_page_opens_with_its_own_description() -> None:
+    import ortho_gym
+    from ortho_gym.envs.registration import DESCRIPTIONS
+    from ortho_gym.site import env_page
+
+    assert set(DESCRIPTIONS) == set(ortho_gym.ENV_IDS)
+    pages = {env_id: env_page(env_id, "x.png") for env_id in ortho_gym.ENV_IDS}
+    for env_id, page in pages.items():
+        description = page.index(DESCRIPTIONS[env_id])
+        assert description < page.index("![") < page.index("## Manual"), env_id
+    assert "helical" in pages["OrthoGym/GrindCylinder-v2"]
+    assert "*ortho*" in pages["OrthoGym/WriteBoard-v2"] and "8 N" in pages["OrthoGym/WriteBoard-v2"]
+    assert len(set(DESCRIPTIONS.values())) == len(DESCRIPTIONS)
