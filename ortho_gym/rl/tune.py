@@ -170,8 +170,13 @@ class TuneConfig:
             raise ValueError(f"critic_warmup must be an integer ≥ 0, got {self.critic_warmup!r}")
         if not 0 <= self.seed < 2**31:
             raise ValueError(f"seed must be in [0, 2**31), got {self.seed!r}")
-        if self.study_name is not None and not self.study_name.strip():
-            raise ValueError("study_name must not be empty")
+        if self.study_name is not None and (
+            not self.study_name.strip() or Path(self.study_name).name != self.study_name
+        ):
+            raise ValueError(
+                f"study_name must be a plain name (it names the trials' folder), "
+                f"got {self.study_name!r}"
+            )
         check_env_kwargs(self.env_id, self.controller, self.env_kwargs)
         searched(self)
         check_seed_ranges(self.eval_episodes)

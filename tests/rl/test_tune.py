@@ -135,6 +135,7 @@ def test_bad_algo_is_refused_naming_the_choices(
         (("--timesteps", "0"), "timesteps"),
         (("--eval-episodes", "1000"), "eval_episodes"),
         (("--report-every", "500"), "report_every"),
+        (("--study-name", "../up"), "'../up'"),
     ],
 )
 def test_bad_input_exits_2_naming_the_value(
