@@ -9,6 +9,8 @@ theme:
   features:
     - navigation.sections
     - content.code.copy
+extra_css:
+  - stylesheets/extra.css
 markdown_extensions:
   - tables
   - admonition
@@ -38,6 +40,7 @@ plugins:
               warn_missing_types: false
 nav:
   - Home: index.md
+  - Installation: install.md
   - Environments:
       - envs/index.md
       - PlanarCircle-v2: envs/PlanarCircle-v2.md
