@@ -10,8 +10,10 @@ env's world after a few policy steps, for:
 * shadows on/off, the segmentation mask computed or not (``ER_NO_SEGMENTATION_MASK``);
 * the 2× supersampled frame reduced to 640×480 by a 2×2 box mean (the anti-aliasing cost);
 * the overlay drawn with PIL;
-* the full ``world.render`` of the package (what ``--video`` pays per frame), and its cost
-  per policy step when only every k-th step is rendered (k = 1, 2, 5).
+* the full ``env.render()`` of the package (what ``--video`` pays per frame: the default
+  ``scale=0.5``, half the size enlarged bilinearly, and the caption), ``world.render`` at
+  each scale, and the cost per policy step when only every k-th step is rendered (k = 1, 2,
+  5).
 
 Figures, never assertions. Run: ``.venv/bin/python benchmarks/render_cost.py [--env ID]
 [--repeats N]``.
@@ -30,6 +32,7 @@ import pybullet
 
 import ortho_gym  # noqa: F401
 from ortho_gym.evaluation import contact_env
+from ortho_gym.sim.render import resample
 
 
 def median_ms(call: Callable[[], object], repeats: int) -> float:
@@ -67,7 +70,8 @@ def camera_call(
             shadow=shadow,
             flags=flags,
         )
-        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        return np.ascontiguousarray(image)
 
     return call
 
@@ -98,19 +102,27 @@ def main() -> None:
     rows.append(
         (
             "2x2 box mean 1280x960 -> 640x480",
-            median_ms(
-                lambda: big.reshape(480, 2, 640, 2, 3).mean(axis=(1, 3)).astype(np.uint8),
-                args.repeats,
-            ),
+            median_ms(lambda: resample(big, (640, 480)), args.repeats),
+        )
+    )
+    small = camera_call(env, 320, 240, tiny, 0, no_mask)()
+    rows.append(
+        (
+            "bilinear 320x240 -> 640x480",
+            median_ms(lambda: resample(small, (640, 480)), args.repeats),
         )
     )
     inner = contact_env(env)
     rows.append(("env.render() (package, with overlay)", median_ms(env.render, args.repeats)))
-    rows.append(
-        ("world.render() (package, no overlay)", median_ms(inner.world.render, args.repeats))
-    )
+    for scale in (0.5, 1.0, 2.0):
+        rows.append(
+            (
+                f"world.render(scale={scale}) (package, no overlay)",
+                median_ms(lambda scale=scale: inner.world.render(scale=scale), args.repeats),
+            )
+        )
     step = median_ms(lambda: env.step(np.zeros(env.action_space.shape)), args.repeats)
-    frame = rows[-2][1]
+    frame = rows[-4][1]
     env.close()
     width = max(len(label) for label, _ in rows)
     print(f"{args.env}: ms per frame (median of {args.repeats})")
