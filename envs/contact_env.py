@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from collections.abc import Callable, Mapping, Sequence
@@ -10,6 +11,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 
 from ortho_gym.baselines import ControllerContext, make_controller
 from ortho_gym.baselines.adaptive import AdaptiveTickArrays
@@ -325,6 +327,7 @@ class ContactEnv(gym.Env):
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}  # noqa: RUF012
+    _spec: EnvSpec | None = None
 
     def __init__(
         self,
@@ -506,6 +509,26 @@ class ContactEnv(gym.Env):
         self._done = False
 
     # ------------------------------------------------------------------ gymnasium API
+    @property
+    def spec(self) -> EnvSpec | None:
+        """What ``gymnasium.make`` made, ``max_episode_steps`` = this instance's episode length.
+
+        The registered ids carry no ``max_episode_steps`` (``ortho_gym.envs.registration``
+        says why: a ``TimeLimit`` from the registry ignores a ``duration`` or ``policy_rate``
+        override); the instance reports ⌈N/k⌉ policy steps (N physics ticks of ``duration``,
+        k ticks per policy step), the step at which it truncates itself, so
+        ``TimeAwareObservation``, sb3-contrib's ``TimeFeatureWrapper`` and
+        ``gymnasium.make(env.spec)`` see the true length.
+        """
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            steps = math.ceil(self._last_tick / self._ticks_per_step)
+            value = dataclasses.replace(value, max_episode_steps=steps)
+        self._spec = value
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:

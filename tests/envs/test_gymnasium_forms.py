@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
 
 FRESH = """
 import gymnasium as gym
@@ -49,9 +54,137 @@ def test_render_fps_is_the_policy_rate_of_the_instance() -> None:
     for rate in (50.0, 100.0):
         env = gym.make("OrthoGym/PlanarCircle-v2", policy_rate=rate, duration=0.3)
         try:
-            assert env.unwrapped.metadata["render_fps"] == rate
+            fps = env.unwrapped.metadata["render_fps"]
+            assert fps == rate and type(fps) is int  # gymnasium.utils.play refuses a float
         finally:
             env.close()
     from ortho_gym.envs.contact_env import ContactEnv
 
     assert ContactEnv.metadata["render_fps"] == 50  # the default rate; never changed per instance
+
+
+def test_render_fps_stays_a_float_when_the_policy_rate_is_not_whole() -> None:
+    import gymnasium as gym
+
+    import ortho_gym  # noqa: F401
+
+    env = gym.make("OrthoGym/PlanarCircle-v2", policy_rate=1000 / 3, duration=0.3)
+    try:
+        fps = env.unwrapped.metadata["render_fps"]
+        assert isinstance(fps, float) and abs(fps - 1000 / 3) < 1e-9
+    finally:
+        env.close()
+
+
+PLANAR = "OrthoGym/PlanarCircle-v2"
+
+
+def _episode(env: gym.Env) -> tuple[int, bool, bool]:
+    """Zero actions to the end: (steps, terminated, whether ``info`` had the metrics)."""
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        steps += 1
+        _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, np.float32))
+        if terminated or truncated:
+            return steps, terminated, "metrics" in info
+
+
+def test_no_id_registers_max_episode_steps() -> None:
+    import ortho_gym
+
+    for env_id in ortho_gym.ENV_IDS:
+        assert gym.spec(env_id).max_episode_steps is None, env_id
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "steps"),
+    [
+        ({"duration": 0.3}, 15),  # 0.3 s at the default 50 Hz
+        ({"duration": 0.5}, 25),
+        ({"duration": 0.3, "policy_rate": 100.0}, 30),
+    ],
+)
+def test_the_instance_spec_reports_the_length_it_truncates_at(
+    kwargs: dict[str, float], steps: int
+) -> None:
+    import ortho_gym  # noqa: F401
+
+    env = gym.make(PLANAR, **kwargs)
+    try:
+        assert env.spec.max_episode_steps == env.unwrapped.spec.max_episode_steps == steps
+        assert env.spec.kwargs["duration"] == kwargs["duration"]
+        assert _episode(env) == (steps, False, True)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize(("limit", "steps", "metrics"), [(7, 7, False), (40, 15, True)])
+def test_make_max_episode_steps_and_the_env_whichever_comes_first(
+    limit: int, steps: int, metrics: bool
+) -> None:
+    import ortho_gym  # noqa: F401
+
+    env = gym.make(PLANAR, duration=0.3, max_episode_steps=limit)
+    try:
+        assert env.spec.max_episode_steps == limit  # the TimeLimit's; the env's own stays 15
+        assert env.unwrapped.spec.max_episode_steps == 15
+        assert _episode(env) == (steps, False, metrics)
+    finally:
+        env.close()
+
+
+def test_make_of_the_instance_spec_keeps_its_length() -> None:
+    import ortho_gym  # noqa: F401
+
+    first = gym.make(PLANAR, duration=0.3, policy_rate=100.0)
+    again = gym.make(first.spec)  # a TimeLimit of 30 steps on an env of 30 steps
+    try:
+        assert again.spec.max_episode_steps == 30
+        assert _episode(again) == (30, False, True)
+    finally:
+        first.close()
+        again.close()
+
+
+def test_time_aware_observation_reads_the_episode_length() -> None:
+    import ortho_gym  # noqa: F401
+
+    env = gym.wrappers.TimeAwareObservation(gym.make(PLANAR, duration=0.3))
+    try:
+        assert env.max_timesteps == 15
+    finally:
+        env.close()
+
+
+def test_sb3_contrib_time_feature_reads_the_episode_length() -> None:
+    time_feature = pytest.importorskip("sb3_contrib.common.wrappers").TimeFeatureWrapper
+
+    import ortho_gym  # noqa: F401
+
+    env = time_feature(gym.make(PLANAR, duration=0.3))
+    try:
+        assert env._max_steps == 15
+    finally:
+        env.close()
+
+
+def test_record_video_writes_a_clip_at_the_policy_rate(tmp_path: Path) -> None:
+    pytest.importorskip("moviepy")
+    from moviepy import VideoFileClip
+
+    import ortho_gym  # noqa: F401
+
+    env = gym.make(PLANAR, duration=0.2, render_mode="rgb_array")
+    env = gym.wrappers.RecordVideo(env, str(tmp_path), disable_logger=True)
+    try:
+        assert env.frames_per_sec == 50 and type(env.frames_per_sec) is int
+        assert _episode(env)[0] == 10
+    finally:
+        env.close()  # writes the clip of the episode
+    (clip_path,) = tmp_path.glob("*.mp4")
+    clip = VideoFileClip(str(clip_path))
+    try:
+        assert clip.fps == 50
+    finally:
+        clip.close()
