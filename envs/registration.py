@@ -1,9 +1,17 @@
 """The registered suite under the ``OrthoGym/`` namespace.
 
 Each id is :class:`~ortho_gym.envs.contact_env.ContactEnv` with task defaults; every argument of
-``ContactEnv`` can still be overridden through ``gymnasium.make(id, ...)``. No
-``max_episode_steps`` is registered: the episode is truncated by the environment itself when
-the task's time is over, so a ``duration`` override changes the episode length consistently.
+``ContactEnv`` can still be overridden through ``gymnasium.make(id, ...)``.
+
+No ``max_episode_steps`` is registered (``gymnasium.spec(id).max_episode_steps`` is ``None``):
+the environment truncates itself when the task's time is over, after ⌈duration·policy_rate⌉
+steps. A registered value would be wrapped by ``gymnasium.make`` as ``TimeLimit`` whatever
+the keyword arguments: ``PolishSphere`` registered at 400 steps (8 s at 50 Hz) and made with
+``duration=16`` or ``policy_rate=100`` would be cut at 400 steps, half the episode, with no
+``info["metrics"]``. The instance's ``env.spec.max_episode_steps`` is its own length instead
+(``ContactEnv.spec``), which is what ``TimeAwareObservation`` and sb3-contrib's
+``TimeFeatureWrapper`` read; ``gymnasium.make(id, max_episode_steps=n)`` still adds a
+``TimeLimit`` of ``n`` steps, and the episode ends at whichever comes first.
 """
 
 from __future__ import annotations
