@@ -343,13 +343,26 @@ def run_trial(config: TuneConfig, trial: Any, entry: Mapping[str, Any]) -> float
         **train_options(config, values),
     )
     cost = math.nan
-    for steps in segment_ends(config.timesteps, config.report_every):
-        train(replace(train_config, timesteps=steps), resume=steps > config.report_every)
-        cost = last_validation_cost(train_config.out_dir)
-        trial.report(cost, steps)
-        if steps < config.timesteps and trial.should_prune():
-            raise optuna.TrialPruned(f"validation cost {cost:.4g} at step {steps}")
+    try:
+        for steps in segment_ends(config.timesteps, config.report_every):
+            train(replace(train_config, timesteps=steps), resume=steps > config.report_every)
+            cost = last_validation_cost(train_config.out_dir)
+            trial.report(cost, steps)
+            if steps < config.timesteps and trial.should_prune():
+                raise optuna.TrialPruned(f"validation cost {cost:.4g} at step {steps}")
+    finally:
+        drop_replay_buffers(train_config.out_dir)
     return cost
+
+
+def drop_replay_buffers(run_dir: Path) -> None:
+    """Delete a trial's checkpointed replay buffers once it ended (the buffer is only for
+    resuming, which an ended trial never does; at the default 200 000 transitions one is
+    ~90 MB on PolishSphere). The models, validation metrics and logs stay."""
+    from .train import CHECKPOINT_DIR
+
+    for path in (Path(run_dir) / CHECKPOINT_DIR).glob("rl_model_replay_buffer_*_steps.pkl"):
+        path.unlink(missing_ok=True)
 
 
 def segment_ends(timesteps: int, every: int) -> list[int]:

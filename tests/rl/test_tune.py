@@ -95,6 +95,8 @@ def test_tune_writes_the_study_and_best_file(study: Path) -> None:
     config = json.loads((run / "config.json").read_text(encoding="utf-8"))
     assert config["seeds"]["validation"] == [rl_envs.VALIDATION_SEED_START]
     assert config["timesteps_done"] == 200
+    assert (run / "model.zip").is_file()
+    assert not list((run / "checkpoints").glob("rl_model_replay_buffer_*"))  # dropped at the end
 
 
 def test_a_second_call_adds_trials_to_the_study(study: Path) -> None:
