@@ -188,3 +188,21 @@ def test_record_video_writes_a_clip_at_the_policy_rate(tmp_path: Path) -> None:
         assert clip.fps == 50
     finally:
         clip.close()
+
+
+def test_a_registered_limit_would_cut_a_longer_duration_without_metrics() -> None:
+    """Why no id registers ``max_episode_steps``: the registry's ``TimeLimit`` ignores kwargs."""
+    import ortho_gym  # noqa: F401
+
+    limited = "OrthoGymProbe/PlanarCircleLimited-v0"
+    spec = gym.spec(PLANAR)
+    gym.register(limited, entry_point=spec.entry_point, kwargs=spec.kwargs, max_episode_steps=15)
+    try:
+        env = gym.make(limited, duration=0.5)  # the env's own length: 25 steps
+        try:
+            assert env.unwrapped.spec.max_episode_steps == 25
+            assert _episode(env) == (15, False, False)  # cut at 15, no info["metrics"]
+        finally:
+            env.close()
+    finally:
+        del gym.registry[limited]
