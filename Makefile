@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DEMO_STAMP := $(VENV)/.installed-demo
 
-.PHONY: demo test test-all lint format bench validation docs mutation clean
+.PHONY: demo test test-all lint format bench validation docs mutation wheel-check clean
 
 $(PY):
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH (or make PYTHON=python3)"; exit 1; }
@@ -46,6 +46,11 @@ docs: $(STAMP)
 
 mutation: $(STAMP)
 	$(PY) tools/mutation.py
+
+# Build the wheel, install it (core only) into a fresh $(PYTHON) venv in a temporary directory
+# and run examples/quickstart.py and `ortho-gym list` from outside the repository.
+wheel-check: $(PY)
+	$(PY) tools/check_wheel.py --python $(PYTHON)
 
 bench: $(STAMP)
 	$(PY) benchmarks/model_functions.py
