@@ -9,6 +9,9 @@ theme:
   features:
     - navigation.sections
     - content.code.copy
+    # the page's table of contents in the left navigation: the content column gets the width
+    # of the right sidebar, and the eight-column leaderboards fit at 1280 px
+    - toc.integrate
 extra_css:
   - stylesheets/extra.css
 markdown_extensions:
