@@ -36,6 +36,7 @@ training run.
 
 from __future__ import annotations
 
+import json
 import math
 import warnings
 from collections.abc import Mapping, Sequence
@@ -504,13 +505,19 @@ def best_yaml(config: TuneConfig, study: Any, best: Any, entry: Mapping[str, Any
     command = (
         f"ortho-gym train --env {config.env_id} --controller {config.controller} "
         f"--algo {config.algo} --hyperparams {BEST_FILE} "
-        f"--residual-l2 {options['residual_l2']:g} --initial-std {options['initial_std']:g}"
+        f"--residual-l2 {options['residual_l2']:g} --initial-std {options['initial_std']:g} "
+        f"--critic-warmup {config.critic_warmup}"
     )
-    if "action_scale" in values:
-        command += f" action_scale={options['env_kwargs']['action_scale']:g}"
+    if config.shaped_reward is not None:
+        reward = config.shaped_reward
+        command += f" --shaped-reward {reward.scale:g} {reward.failure_penalty:g}"
+    command += "".join(
+        f" {key}={json.dumps(value)}" for key, value in options["env_kwargs"].items()
+    )
+    count = len(study.trials)
     header = [
         f"# Tuned by ortho-gym tune (Optuna {_optuna_version()}): study {study.study_name!r}",
-        f"# in {_safe_url(config.storage_url())}, {len(study.trials)} trials, "
+        f"# in {_safe_url(config.storage_url())}, {count} trial{'' if count == 1 else 's'}, "
         f"{config.timesteps} steps each, on {datetime.now(UTC).date().isoformat()}.",
         f"# Best: trial {best.number}, validation cost {best.value:.6g} (mean episode cost on "
         f"seeds {VALIDATION_SEED_START}..{VALIDATION_SEED_START + config.eval_episodes - 1}).",
