@@ -54,7 +54,6 @@ from .envs import (
     check_env_kwargs,
     validation_seeds,
 )
-from .hyperparams import check_algo, default_entry, parse_entry, read_hyperparams_file
 
 STUDY_FILE = "study.json"
 BEST_FILE = "best.yml"
@@ -154,7 +153,7 @@ class TuneConfig:
 
     def validate(self) -> None:
         """``ValueError`` naming the bad value (and the valid choices) before any work."""
-        check_algo(self.algo)
+        _algo_name(self.algo)
         for name in ("trials", "timesteps", "report_every", "eval_episodes", "threads"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -185,7 +184,7 @@ class TuneConfig:
     def name(self) -> str:
         """The study name (``study_name`` or ``<env slug>_<controller>_<algo>``)."""
         slug = self.env_id.rsplit("/", 1)[-1]
-        return self.study_name or f"{slug}_{self.controller}_{check_algo(self.algo)}"
+        return self.study_name or f"{slug}_{self.controller}_{_algo_name(self.algo)}"
 
     def storage_url(self) -> str:
         """The storage URL (default: ``sqlite:///<out_dir>/study.db``)."""
@@ -236,7 +235,9 @@ def check_seed_ranges(eval_episodes: int) -> None:
 def base_entry(config: TuneConfig) -> dict[str, Any]:
     """The hyperparameter entry the trials start from (the file's for ``env_id``, or the
     built-in one), checked."""
-    algo = check_algo(config.algo)
+    from .hyperparams import default_entry, parse_entry, read_hyperparams_file
+
+    algo = _algo_name(config.algo)
     if config.hyperparams_file is None:
         entry = default_entry(algo)
     else:
@@ -541,3 +542,8 @@ def _safe_url(url: str) -> str:
     if not at or ":" not in credentials:
         return url
     return f"{scheme}{sep}{credentials.split(':', 1)[0]}:***@{host}"
+
+
+def _algo_name(name: str) -> str:
+    """The registry name of ``name``; ``ValueError`` naming the choices (no extra imported)."""
+    return algorithm(name).name

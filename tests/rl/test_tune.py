@@ -171,3 +171,27 @@ def test_segments_end_at_the_budget() -> None:
     assert segment_ends(200, 100) == [100, 200]
     assert segment_ends(250, 100) == [100, 200, 250]
     assert segment_ends(100, 100) == [100]
+
+
+def test_tune_says_which_extra_is_missing(tmp_path: Path) -> None:
+    """Without optuna and the rl extra, the command names the extras (exit 2, no traceback)."""
+    import subprocess
+    import sys
+
+    code = f"""
+import sys
+HIDDEN = {{"optuna", "stable_baselines3", "torch", "yaml"}}
+class Hide:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in HIDDEN:
+            raise ModuleNotFoundError(f"No module named {{name!r}}", name=name)
+        return None
+sys.meta_path.insert(0, Hide())
+from ortho_gym.cli import main
+sys.exit(main(["tune", "--env", "{ENV}", "--out", {str(tmp_path)!r}]))
+"""
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300
+    )
+    assert result.returncode == 2, result.stderr[-2000:]
+    assert "'tune'" in result.stderr and "Traceback" not in result.stderr
