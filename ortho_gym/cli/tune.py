@@ -86,10 +86,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default: 0)")
     parser.add_argument(
         "--params",
-        nargs="+",
         default=None,
-        metavar="NAME",
-        help=f"parameters searched (default: all that apply to --algo): {', '.join(PARAMS)}",
+        metavar="NAMES",
+        help="comma-separated parameters searched (default: all that apply to --algo): "
+        f"{', '.join(PARAMS)}",
     )
     parser.add_argument(
         "--hyperparams",
@@ -155,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
             report_every=report_every,
             eval_episodes=args.eval_episodes,
             seed=args.seed,
-            params=None if args.params is None else tuple(split_names(args.params)),
+            params=None if args.params is None else tuple(split_names([args.params])),
             hyperparams_file=args.hyperparams,
             env_kwargs=env_kwargs_from_args(args.env_kwargs, args.overrides),
             critic_warmup=args.critic_warmup,

@@ -160,6 +160,16 @@ def test_the_search_never_reaches_the_test_seeds() -> None:
         TuneConfig(env_id=ENV, out_dir=Path("."), eval_episodes=101).validate()
 
 
+def test_params_choose_the_searched_parameters(tmp_path: Path, tiny_hyperparams: Path) -> None:
+    """``--params a,b`` (before the env's KEY=VALUE items) narrows the search; the trial's
+    other values are train's defaults."""
+    args = tune_args(tmp_path, tiny_hyperparams, 1, "--params", "learning_rate,action_scale")
+    args[args.index("200")] = "100"  # --timesteps 100
+    assert main(args) == 0
+    record = json.loads((tmp_path / "study.json").read_text(encoding="utf-8"))
+    assert set(record["trials"][0]["params"]) == {"learning_rate", "action_scale"}
+
+
 def test_the_space_follows_the_algorithm() -> None:
     assert applicable("sac") == PARAMS
     assert "residual_l2" not in applicable("ppo")
