@@ -176,13 +176,13 @@ def test_record_video_writes_a_clip_at_the_policy_rate(tmp_path: Path) -> None:
     import ortho_gym  # noqa: F401
 
     env = gym.make(PLANAR, duration=0.2, render_mode="rgb_array")
-    env = gym.wrappers.RecordVideo(env, str(tmp_path), disable_logger=True)
+    env = gym.wrappers.RecordVideo(env, str(tmp_path / "videos"), disable_logger=True)
     try:
         assert env.frames_per_sec == 50 and type(env.frames_per_sec) is int
         assert _episode(env)[0] == 10
     finally:
         env.close()  # writes the clip of the episode
-    (clip_path,) = tmp_path.glob("*.mp4")
+    (clip_path,) = (tmp_path / "videos").glob("*.mp4")
     clip = VideoFileClip(str(clip_path))
     try:
         assert clip.fps == 50
