@@ -162,7 +162,7 @@ def env_grid(path: Path, steps: int = 25, columns: int = 4) -> Path:
                 _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
                 if terminated or truncated:
                     break
-            axis.imshow(contact_env(env).world.render(480, 360, camera="scene"))
+            axis.imshow(contact_env(env).world.render(480, 360, camera="scene", scale=2.0))
         finally:
             env.close()
         axis.set_title(slug(env_id), fontsize=10)

@@ -261,6 +261,7 @@ def markers(out: Path) -> dict[str, bytes]:
 
 
 # ---------------------------------------------------------------------------- the tests
+@pytest.mark.slow  # ~2-3 min on 2 cores: .ci/run runs it after the default run
 def test_two_nodes_run_the_tasks_and_give_the_numbers_of_a_pool(
     cluster: TwoNodeCluster, suite_file: Path, pool_numbers: dict, tmp_path: Path
 ) -> None:

@@ -335,6 +335,9 @@ def _probe(name: str, *args: int) -> dict[str, int]:
     process (exit 3) when it hangs."""
     script = (
         f"import sys, threading, os; sys.path.insert(0, {os.path.dirname(__file__)!r})\n"
+        # Ctrl-C raises KeyboardInterrupt even where the parent ignores SIGINT (a job a
+        # non-interactive shell started in the background inherits SIG_IGN, which Python keeps)
+        "import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         f"threading.Timer({4 * HANG_S}, lambda: os._exit(3)).start()\n"
         f"import json, test_vec_env_reliability as t\n"
         f"print(json.dumps(t.{name}(*{args!r}))); os._exit(0)\n"
