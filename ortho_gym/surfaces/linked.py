@@ -21,8 +21,11 @@ import numpy as np
 from llvmlite import binding
 from numba import carray, cfunc, njit, types
 
+from ortho_gym.compile_notice import announce_first_compile
 from ortho_gym.surfaces.compiled import surface_grad_hess, tangent_plane_pose
 from ortho_gym.type_aliases import Array
+
+announce_first_compile(__file__)  # before the callbacks below compile (first run only)
 
 _JIT = {"cache": True, "error_model": "numpy", "nogil": True}
 _f64p = types.CPointer(types.float64)

@@ -26,6 +26,7 @@ LAYERS: dict[str, float] = {
     "files": 0,
     "untrusted": 0,
     "processes": 0,
+    "compile_notice": 0,
     "constraint": 0,
     "kernels": 0,
     "surfaces": 0,
