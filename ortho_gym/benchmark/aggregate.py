@@ -154,30 +154,20 @@ def task_contenders(
                 )
                 raw[controller] = [_ordered(rows, controller, episodes)]
                 kinds[controller] = "analytic"
-            for run in learner_runs(suite):
-                if run.env_id != env_id or run.family != family:
+            trained = [(run, run.controller, "learning") for run in learner_runs(suite)]
+            trained += [(cell, cell.contender, "residual") for cell in cells(suite)]
+            for unit, name, kind in trained:  # one run per training seed
+                if unit.env_id != env_id or unit.family != family:
                     continue
-                raw[run.controller] = [
+                raw[name] = [
                     _ordered(
-                        read_episodes(out_dir / run.eval_key(seed) / EPISODES_FILE),
-                        run.controller,
+                        read_episodes(out_dir / unit.eval_key(seed) / EPISODES_FILE),
+                        name,
                         episodes,
                     )
                     for seed in suite.seeds
                 ]
-                kinds[run.controller] = "learning"
-            for cell in cells(suite):
-                if cell.env_id != env_id or cell.family != family:
-                    continue
-                raw[cell.contender] = [
-                    _ordered(
-                        read_episodes(out_dir / cell.eval_key(seed) / EPISODES_FILE),
-                        cell.contender,
-                        episodes,
-                    )
-                    for seed in suite.seeds
-                ]
-                kinds[cell.contender] = "residual"
+                kinds[name] = kind
             check_same_episodes(raw, f"{env_id} · {family.name}")
             bound = episode_cost_bound(env_id, evaluation_kwargs(suite, family))
             bounds[(env_id, family.name)] = bound

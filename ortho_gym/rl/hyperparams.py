@@ -109,21 +109,6 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "noise_std": 0.1,
         "policy_kwargs": "dict(net_arch=[256, 256])",
     },
-    # sbx's SAC: the SAC entry (its keys are all sbx SAC arguments too).
-    "sbx_sac": {
-        "n_timesteps": 200_000,
-        "policy": "MlpPolicy",
-        "learning_rate": 3e-4,
-        "buffer_size": 200_000,
-        "batch_size": 256,
-        "gamma": 0.95,
-        "tau": 0.01,
-        "train_freq": 2,
-        "gradient_steps": 1,
-        "learning_starts": 0,
-        "ent_coef": "auto_0.1",
-        "policy_kwargs": "dict(net_arch=[128, 128])",
-    },
     "crossq": {
         "n_timesteps": 200_000,
         "policy": "MlpPolicy",
@@ -151,6 +136,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "policy_kwargs": "dict(net_arch=[256, 256], log_std_init=-1.5)",
     },
 }
+#: sbx's SAC takes the SAC entry as it is (its keys are all sbx SAC arguments too).
+DEFAULTS["sbx_sac"] = dict(DEFAULTS["sac"])
 
 
 #: The entry of an algorithm without built-in defaults: the library's own defaults.
