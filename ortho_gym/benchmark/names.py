@@ -20,6 +20,7 @@ import re
 import string
 from pathlib import Path
 
+from ortho_gym.files import path_inside
 from ortho_gym.untrusted import short_repr
 
 #: Longest label (characters); a key's longest part (``<base>+<algorithm>``) stays far
@@ -68,18 +69,17 @@ def safe_key(key: str, where: str = "task key") -> str:
 
 def inside(root: Path, path: Path) -> Path:
     """``path`` resolved, when it lies strictly inside ``root`` (resolved: symbolic links and
-    ``..`` followed); :class:`UnsafeNameError` naming both otherwise (``root`` itself too)."""
+    ``..`` followed); :class:`UnsafeNameError` naming both otherwise (``root`` itself too).
+
+    The check is :func:`ortho_gym.files.path_inside`, the one every delete of a run goes
+    through; this names the path in the suite's terms.
+    """
     try:
-        resolved_root = Path(root).resolve()
-        resolved = Path(path).resolve()
-    except (OSError, ValueError) as exc:  # e.g. an embedded NUL
-        raise UnsafeNameError(f"{short_repr(str(path))} cannot be resolved: {exc}") from None
-    if resolved == resolved_root or not resolved.is_relative_to(resolved_root):
+        return path_inside(root, path)
+    except (OSError, ValueError) as exc:  # outside, or not resolvable (e.g. an embedded NUL)
         raise UnsafeNameError(
-            f"{short_repr(str(path))} resolves to {short_repr(str(resolved))}, which is not "
-            f"inside {resolved_root}; refused"
-        )
-    return resolved
+            f"{short_repr(str(path))} is not inside {short_repr(str(root))}; refused ({exc})"
+        ) from None
 
 
 def task_directory(root: Path, key: str) -> Path:
