@@ -195,6 +195,10 @@ class ThreadedVecEnv(DummyVecEnv):
         if not spin >= 0:
             raise ValueError(f"spin must be ≥ 0 seconds, got {spin!r}")
         self._lock = threading.RLock()  # (before VecEnv's __init__, which calls get_attr)
+        # Python's locks are not fair: close() says it is waiting first, and step_wait and
+        # reset let it go before they take the lock again (as ContactEnv does).
+        self._close_pending = threading.Event()
+        self._close_finished = threading.Event()
         self._closed = False
         self._runners: list[_Runner] = []
         super().__init__(env_fns)
@@ -240,6 +244,8 @@ class ThreadedVecEnv(DummyVecEnv):
             yield
 
     def step_wait(self) -> VecEnvStepReturn:
+        if self._close_pending.is_set():
+            self._close_finished.wait()
         with self._lock:  # (_idle(), without a generator's cost on every step)
             for runner in self._runners:
                 runner.wait()
@@ -269,6 +275,8 @@ class ThreadedVecEnv(DummyVecEnv):
         )
 
     def reset(self) -> VecEnvObs:
+        if self._close_pending.is_set():
+            self._close_finished.wait()
         with self._idle():
             return super().reset()
 
@@ -296,9 +304,14 @@ class ThreadedVecEnv(DummyVecEnv):
 
     def close(self) -> None:
         """Stop the runners and close the envs; from another thread, once the step under
-        way has ended. A second call closes the envs again (a no-op for ours)."""
-        with self._idle():
-            self._closed = True
-            self._stop()  # once: a second close() finds the runners ended
-            self._runners = []
-            super().close()
+        way has ended (and before the stepping thread's next step). A second call closes the
+        envs again (a no-op for ours)."""
+        self._close_pending.set()
+        try:
+            with self._idle():
+                self._closed = True
+                self._stop()  # once: a second close() finds the runners ended
+                self._runners = []
+                super().close()
+        finally:
+            self._close_finished.set()
